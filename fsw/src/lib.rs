@@ -1,0 +1,2 @@
+//! Fluxpin flight software core.
+#![cfg_attr(not(any(test, feature = "std")), no_std)]

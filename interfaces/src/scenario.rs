@@ -1,0 +1,404 @@
+//! Scenario files: the one TOML document that every Fluxpin binary reads.
+//!
+//! This module owns the scenario contract (section and key names, defaults,
+//! allowed ranges) and turns a bad file into one line that names the file,
+//! the key, the value and the allowed range. Every key has a default; unknown
+//! keys are refused, so a typo never silently falls back to a default.
+//!
+//! ```
+//! use interfaces::scenario::Scenario;
+//! let s = Scenario::from_toml_str("[run]\nduration_s = 100\n", "inline.toml")?;
+//! assert_eq!(s.run.duration_s, 100.0);
+//! assert_eq!(s.formation.d0_m, 0.02);
+//! # Ok::<(), interfaces::scenario::ScenarioError>(())
+//! ```
+
+use crate::params::{check_range, FormationParams, ParamError};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::Path;
+use std::string::{String, ToString};
+use std::vec::Vec;
+
+/// Which exact equilibrium root of Fig. 4 the run is about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Target {
+    /// The smallest root: near the field-cooled separation, passively stable (Eq. 11).
+    Near,
+    /// The largest root: farther out, open-loop unstable (Eq. 13).
+    Far,
+}
+
+/// How the two processes share time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RunMode {
+    /// Plant and FSW take turns on simulated time: deterministic, faster than real time.
+    Lockstep,
+    /// Both run on the wall clock.
+    Realtime,
+}
+
+/// The electromagnet model the plant applies commands through.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CoilModel {
+    /// The applied dipole equals the commanded one exactly (the paper's assumption).
+    Ideal,
+    /// Voltage-driven R-L coil with current and voltage limits.
+    Rl,
+}
+
+/// `[control]`: the flight software's law and limits.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControlConfig {
+    /// false: the paper's uncontrolled case, the FSW commands mu_bar every cycle.
+    pub enabled: bool,
+    /// Which equilibrium to hold.
+    pub target: Target,
+    /// Control rate, in hertz.
+    pub rate_hz: f64,
+    /// Diagonal of the LQR state weight Q, order [theta1, theta2, rho, u1, u2, u3];
+    /// absent: the weights that reproduce the paper at the chosen target.
+    pub q_diag: Option<[f64; 6]>,
+    /// LQR input weight R (> 0).
+    pub r: f64,
+    /// Smallest dipole the FSW may command, in A m^2 (>= 0).
+    pub mu_min_am2: f64,
+    /// Largest dipole the FSW may command, in A m^2.
+    pub mu_max_am2: f64,
+    /// Consecutive cycles without a good state before SafeHold.
+    pub safehold_after_bad_cycles: u32,
+    /// Optional gain file written by `fsw-design --gains`, relative to the scenario file.
+    pub gain_file: Option<String>,
+}
+
+impl Default for ControlConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            target: Target::Far,
+            rate_hz: 10.0,
+            q_diag: None,
+            r: 1.0,
+            mu_min_am2: 0.0,
+            mu_max_am2: 10.0,
+            safehold_after_bad_cycles: 5,
+            gain_file: None,
+        }
+    }
+}
+
+/// `[initial]`: offsets of the initial state from the target equilibrium
+/// x_bar = [0, 0, rho0, 0, Omega rho0, 0].
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct InitialOffsets {
+    /// Offset of theta1, in radians.
+    pub d_theta1_rad: f64,
+    /// Offset of theta2, in radians.
+    pub d_theta2_rad: f64,
+    /// Offset of rho, in metres.
+    pub d_rho_m: f64,
+    /// Offset of u1 (along b1), in m/s.
+    pub d_u1_m_s: f64,
+    /// Offset of u2 (along b2), in m/s.
+    pub d_u2_m_s: f64,
+    /// Offset of u3 (along b3), in m/s.
+    pub d_u3_m_s: f64,
+}
+
+impl InitialOffsets {
+    /// The offsets as a state vector in the order [theta1, theta2, rho, u1, u2, u3].
+    pub fn as_array(&self) -> [f64; 6] {
+        [
+            self.d_theta1_rad,
+            self.d_theta2_rad,
+            self.d_rho_m,
+            self.d_u1_m_s,
+            self.d_u2_m_s,
+            self.d_u3_m_s,
+        ]
+    }
+}
+
+/// `[coil]`: the electromagnet and its driver.
+///
+/// Defaults describe a 200-turn air-core loop of 0.126 m radius (area 0.05 m^2)
+/// wound with 0.5 mm^2 copper: R = rho_cu * length / section = 5.4 ohm, and
+/// L from the thin-loop formula mu0 N^2 a (ln(8a/b) - 2) = 16.5 mH, so L/R = 3 ms.
+/// 2 A through 200 turns of 0.05 m^2 gives 20 A m^2, twice the default command limit.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CoilConfig {
+    /// Which model the plant applies commands through.
+    pub model: CoilModel,
+    /// Number of turns.
+    pub turns: f64,
+    /// Loop area, in m^2.
+    pub area_m2: f64,
+    /// Inductance, in henries.
+    pub inductance_h: f64,
+    /// Resistance, in ohms.
+    pub resistance_ohm: f64,
+    /// Largest coil current the driver allows, in amperes.
+    pub current_max_a: f64,
+    /// Largest driver output voltage, in volts.
+    pub voltage_max_v: f64,
+    /// Standard deviation of additive current noise, in amperes (0 = off).
+    pub current_noise_a: f64,
+    /// Driver current quantization step, in amperes (0 = off).
+    pub current_quantum_a: f64,
+    /// No fresh command within this time and the driver ramps to its safe dipole, in seconds.
+    pub watchdog_timeout_s: f64,
+    /// Rate at which the watchdog ramps the commanded dipole to the safe value, in A m^2/s.
+    pub watchdog_ramp_am2_s: f64,
+    /// The safe dipole, in A m^2; absent: the formation's mu_bar.
+    pub safe_dipole_am2: Option<f64>,
+}
+
+impl Default for CoilConfig {
+    fn default() -> Self {
+        Self {
+            model: CoilModel::Ideal,
+            turns: 200.0,
+            area_m2: 0.05,
+            inductance_h: 0.0165,
+            resistance_ohm: 5.4,
+            current_max_a: 2.0,
+            voltage_max_v: 24.0,
+            current_noise_a: 0.0,
+            current_quantum_a: 0.0,
+            watchdog_timeout_s: 1.0,
+            watchdog_ramp_am2_s: 1.0,
+            safe_dipole_am2: None,
+        }
+    }
+}
+
+/// `[sensor]`: what the FSW reads. Noise is off unless set, and then seeded.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SensorConfig {
+    /// Standard deviation of the angle noise on theta1, theta2, in radians.
+    pub angle_noise_rad: f64,
+    /// Standard deviation of the range noise on rho, in metres.
+    pub rho_noise_m: f64,
+    /// Standard deviation of the velocity noise on u1..u3, in m/s.
+    pub velocity_noise_m_s: f64,
+    /// Standard deviation of the measured coil dipole noise, in A m^2.
+    pub dipole_noise_am2: f64,
+}
+
+/// `[plant]`: the truth integrator.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlantConfig {
+    /// Relative tolerance of the adaptive Runge-Kutta integrator.
+    pub rtol: f64,
+    /// Absolute tolerance of the adaptive Runge-Kutta integrator (state units).
+    pub atol: f64,
+    /// Sensor publication rate in real-time mode, in hertz.
+    pub sensor_rate_hz: f64,
+}
+
+impl Default for PlantConfig {
+    fn default() -> Self {
+        Self {
+            rtol: 1e-12,
+            atol: 1e-15,
+            sensor_rate_hz: 100.0,
+        }
+    }
+}
+
+/// `[run]`: how long and on which clock.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RunConfig {
+    /// Simulated (lockstep) or wall-clock (real time) duration, in seconds.
+    pub duration_s: f64,
+    /// Lockstep or real time.
+    pub mode: RunMode,
+    /// A lockstep peer silent for this long on the wall clock is declared dead, in seconds.
+    pub lockstep_timeout_s: f64,
+    /// Master seed for every noise source of the run.
+    pub seed: u64,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        Self {
+            duration_s: 3000.0,
+            mode: RunMode::Lockstep,
+            lockstep_timeout_s: 5.0,
+            seed: 1,
+        }
+    }
+}
+
+/// A whole scenario file.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Scenario {
+    /// `[formation]`: Table 1 by default.
+    pub formation: FormationParams,
+    /// `[control]`.
+    pub control: ControlConfig,
+    /// `[initial]`.
+    pub initial: InitialOffsets,
+    /// `[coil]`.
+    pub coil: CoilConfig,
+    /// `[sensor]`.
+    pub sensor: SensorConfig,
+    /// `[plant]`.
+    pub plant: PlantConfig,
+    /// `[run]`.
+    pub run: RunConfig,
+    /// `[[events]]`: timed ground commands (reserved for the command timeline).
+    pub events: Vec<toml::Table>,
+}
+
+/// A scenario that could not be read, parsed or validated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScenarioError {
+    /// The file the scenario came from.
+    pub file: String,
+    /// What was wrong: names the key, the value and the allowed range where there is one.
+    pub message: String,
+}
+
+impl fmt::Display for ScenarioError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {}", self.file, self.message)
+    }
+}
+
+impl std::error::Error for ScenarioError {}
+
+impl Scenario {
+    /// Reads, parses and validates a scenario file.
+    pub fn from_file(path: &Path) -> Result<Self, ScenarioError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+            file: file.clone(),
+            message: format!("cannot read the file: {e}"),
+        })?;
+        Self::from_toml_str(&text, &file)
+    }
+
+    /// Parses and validates scenario text; `file` names it in errors.
+    pub fn from_toml_str(text: &str, file: &str) -> Result<Self, ScenarioError> {
+        let s: Scenario = toml::from_str(text).map_err(|e| ScenarioError {
+            file: file.to_string(),
+            message: describe_toml_error(text, &e),
+        })?;
+        s.validate().map_err(|message| ScenarioError {
+            file: file.to_string(),
+            message,
+        })?;
+        Ok(s)
+    }
+
+    /// Checks every value against its allowed range; the message names the key.
+    pub fn validate(&self) -> Result<(), String> {
+        let p = |e: ParamError| e.to_string();
+        self.formation.validate().map_err(p)?;
+        let c = &self.control;
+        check_range("control.rate_hz", c.rate_hz, 1e-3, 10_000.0).map_err(p)?;
+        if c.rate_hz <= 0.0 {
+            return Err(format!("control.rate_hz = {} must be > 0", c.rate_hz));
+        }
+        check_range("control.r", c.r, f64::MIN_POSITIVE, 1e12).map_err(p)?;
+        if let Some(q) = c.q_diag {
+            const KEYS: [&str; 6] = [
+                "control.q_diag[0]",
+                "control.q_diag[1]",
+                "control.q_diag[2]",
+                "control.q_diag[3]",
+                "control.q_diag[4]",
+                "control.q_diag[5]",
+            ];
+            for (k, v) in KEYS.iter().zip(q) {
+                check_range(k, v, 0.0, 1e15).map_err(p)?;
+            }
+        }
+        check_range("control.mu_min_am2", c.mu_min_am2, 0.0, 1e4).map_err(p)?;
+        check_range("control.mu_max_am2", c.mu_max_am2, 0.0, 1e4).map_err(p)?;
+        let mu_bar = self.formation.mu_bar_am2;
+        if !(c.mu_min_am2 <= mu_bar && mu_bar < c.mu_max_am2) {
+            return Err(format!(
+                "control.mu_min_am2 = {} and control.mu_max_am2 = {} must satisfy mu_min <= formation.mu_bar_am2 = {} < mu_max (SafeHold commands mu_bar)",
+                c.mu_min_am2, c.mu_max_am2, mu_bar
+            ));
+        }
+        if !(1..=1_000_000).contains(&c.safehold_after_bad_cycles) {
+            return Err(format!(
+                "control.safehold_after_bad_cycles = {} is out of range: allowed 1 ..= 1000000",
+                c.safehold_after_bad_cycles
+            ));
+        }
+        for (k, v, lim) in [
+            ("initial.d_theta1_rad", self.initial.d_theta1_rad, 0.5),
+            ("initial.d_theta2_rad", self.initial.d_theta2_rad, 0.5),
+            ("initial.d_rho_m", self.initial.d_rho_m, 0.5),
+            ("initial.d_u1_m_s", self.initial.d_u1_m_s, 1.0),
+            ("initial.d_u2_m_s", self.initial.d_u2_m_s, 1.0),
+            ("initial.d_u3_m_s", self.initial.d_u3_m_s, 1.0),
+        ] {
+            check_range(k, v, -lim, lim).map_err(p)?;
+        }
+        let k = &self.coil;
+        check_range("coil.turns", k.turns, 1.0, 1e6).map_err(p)?;
+        check_range("coil.area_m2", k.area_m2, 1e-6, 100.0).map_err(p)?;
+        check_range("coil.inductance_h", k.inductance_h, 1e-9, 1e3).map_err(p)?;
+        check_range("coil.resistance_ohm", k.resistance_ohm, 1e-6, 1e6).map_err(p)?;
+        check_range("coil.current_max_a", k.current_max_a, 1e-6, 1e4).map_err(p)?;
+        check_range("coil.voltage_max_v", k.voltage_max_v, 1e-6, 1e5).map_err(p)?;
+        check_range("coil.current_noise_a", k.current_noise_a, 0.0, 1e3).map_err(p)?;
+        check_range("coil.current_quantum_a", k.current_quantum_a, 0.0, 1e3).map_err(p)?;
+        check_range("coil.watchdog_timeout_s", k.watchdog_timeout_s, 1e-4, 1e4).map_err(p)?;
+        check_range("coil.watchdog_ramp_am2_s", k.watchdog_ramp_am2_s, 1e-9, 1e6).map_err(p)?;
+        if let Some(v) = k.safe_dipole_am2 {
+            check_range("coil.safe_dipole_am2", v, 0.0, 1e4).map_err(p)?;
+        }
+        let sn = &self.sensor;
+        check_range("sensor.angle_noise_rad", sn.angle_noise_rad, 0.0, 1.0).map_err(p)?;
+        check_range("sensor.rho_noise_m", sn.rho_noise_m, 0.0, 1.0).map_err(p)?;
+        check_range("sensor.velocity_noise_m_s", sn.velocity_noise_m_s, 0.0, 1.0).map_err(p)?;
+        check_range("sensor.dipole_noise_am2", sn.dipole_noise_am2, 0.0, 1e3).map_err(p)?;
+        let pl = &self.plant;
+        check_range("plant.rtol", pl.rtol, 1e-15, 1e-3).map_err(p)?;
+        check_range("plant.atol", pl.atol, 1e-20, 1e-3).map_err(p)?;
+        check_range("plant.sensor_rate_hz", pl.sensor_rate_hz, 1e-3, 100_000.0).map_err(p)?;
+        let r = &self.run;
+        check_range("run.duration_s", r.duration_s, 0.0, 1e7).map_err(p)?;
+        if r.duration_s <= 0.0 {
+            return Err(format!("run.duration_s = {} must be > 0 (allowed 0 < d <= 1e7)", r.duration_s));
+        }
+        check_range("run.lockstep_timeout_s", r.lockstep_timeout_s, 1e-3, 3600.0).map_err(p)?;
+        Ok(())
+    }
+}
+
+/// Turns a TOML/serde error into one line: `line N: [section] key: problem`.
+fn describe_toml_error(text: &str, e: &toml::de::Error) -> String {
+    let msg = e.message().trim().replace('\n', " ");
+    let Some(span) = e.span() else {
+        return msg;
+    };
+    let start = span.start.min(text.len());
+    let line_no = text[..start].matches('\n').count() + 1;
+    let line_start = text[..start].rfind('\n').map_or(0, |i| i + 1);
+    let line_end = text[start..].find('\n').map_or(text.len(), |i| start + i);
+    let line = text[line_start..line_end].trim();
+    let section = text[..line_start]
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| l.starts_with('['))
+        .unwrap_or("(top level)");
+    format!("line {line_no}: in {section}, `{line}`: {msg}")
+}

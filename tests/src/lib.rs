@@ -1,0 +1,1 @@
+//! SIL test helpers: locate and start the real binaries.

@@ -160,23 +160,26 @@ pub fn paper_weights(root: TargetRoot) -> LqrWeights {
     }
 }
 
-/// The rounded separation the paper linearized at (Eqs. 11 and 13), in metres.
-pub fn paper_rho_m(root: TargetRoot) -> f64 {
-    match root {
-        TargetRoot::Near => 0.6201,
-        TargetRoot::Far => 0.7000,
-    }
+/// The separation the paper linearized at: the root rounded to 0.1 mm, as Eqs. 11 and 13
+/// print it (0.6201 and 0.7000 m for Table 1), in metres.
+pub fn paper_rho_m(eq: &Equilibrium) -> f64 {
+    libm::round(eq.rho_m * 1e4) / 1e4
 }
 
 /// The near (first) or far (last) equilibrium root.
-pub fn target_equilibrium(p: &FormationParams, root: TargetRoot) -> Result<Equilibrium, DesignError> {
+pub fn target_equilibrium(
+    p: &FormationParams,
+    root: TargetRoot,
+) -> Result<Equilibrium, DesignError> {
     let eqs = equilibria(p)?;
     let e = match root {
         TargetRoot::Near => eqs.first(),
         TargetRoot::Far => eqs.last(),
     };
     e.copied()
-        .ok_or(DesignError::Model(ModelError::NoEquilibrium { s_max_m: p.s_max_m }))
+        .ok_or(DesignError::Model(ModelError::NoEquilibrium {
+            s_max_m: p.s_max_m,
+        }))
 }
 
 /// Designs about the near or far root with the given weights (the paper's when `None`).
@@ -190,14 +193,13 @@ pub fn design_target(
     design_equilibrium(p, &eq, &w)
 }
 
-/// The design at the paper's rounded point (0.6201 / 0.7000 m, mu = mu_bar held,
+/// The design at the paper's rounded point (the root rounded to 0.1 mm, mu = mu_bar held,
 /// u2 = Omega rho), which is not an exact equilibrium.
 pub fn design_paper_point(
     p: &FormationParams,
-    root: TargetRoot,
-    w: Option<&LqrWeights>,
+    eq: &Equilibrium,
+    w: &LqrWeights,
 ) -> Result<PointDesign, DesignError> {
-    let rho = paper_rho_m(root);
-    let w = w.copied().unwrap_or(paper_weights(root));
-    design_point(p, rho, omega_rad_s(p) * rho, p.mu_bar_am2, &w)
+    let rho = paper_rho_m(eq);
+    design_point(p, rho, omega_rad_s(p) * rho, p.mu_bar_am2, w)
 }

@@ -8,7 +8,12 @@
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 #![deny(missing_docs)]
 
+pub mod control;
 pub mod design;
+#[cfg(feature = "std")]
+pub mod gainfile;
 pub mod linear;
 pub mod lqr;
 pub mod model;
+#[cfg(feature = "std")]
+pub mod plot;

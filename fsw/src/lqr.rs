@@ -189,7 +189,12 @@ pub const CARE_RESIDUAL_TOL: f64 = 1e-9;
 /// Solves A'P + PA - P B R^-1 B' P + Q = 0 for the stabilizing P (4 states, one input).
 #[allow(non_snake_case)]
 pub fn care4(a: &Mat4, b: &SVector<f64, 4>, q: &Mat4, r: f64) -> Result<CareSolution, LqrError> {
-    if a.iter().chain(b.iter()).chain(q.iter()).any(|v| !v.is_finite()) || !r.is_finite() {
+    if a.iter()
+        .chain(b.iter())
+        .chain(q.iter())
+        .any(|v| !v.is_finite())
+        || !r.is_finite()
+    {
         return Err(LqrError::NotFinite);
     }
     if r <= 0.0 {
@@ -253,9 +258,11 @@ pub fn care4(a: &Mat4, b: &SVector<f64, 4>, q: &Mat4, r: f64) -> Result<CareSolu
     let w22 = z.fixed_view::<4, 4>(4, 4).into_owned();
     let mut lhs = SMatrix::<f64, 8, 4>::zeros();
     lhs.fixed_view_mut::<4, 4>(0, 0).copy_from(&w12);
-    lhs.fixed_view_mut::<4, 4>(4, 0).copy_from(&(w22 + Mat4::identity()));
+    lhs.fixed_view_mut::<4, 4>(4, 0)
+        .copy_from(&(w22 + Mat4::identity()));
     let mut rhs = SMatrix::<f64, 8, 4>::zeros();
-    rhs.fixed_view_mut::<4, 4>(0, 0).copy_from(&(-(w11 + Mat4::identity())));
+    rhs.fixed_view_mut::<4, 4>(0, 0)
+        .copy_from(&(-(w11 + Mat4::identity())));
     rhs.fixed_view_mut::<4, 4>(4, 0).copy_from(&(-w21));
     // Least squares through the normal equations of a well-conditioned 8x4 system.
     let nt = lhs.transpose();
@@ -285,7 +292,11 @@ pub fn care4(a: &Mat4, b: &SVector<f64, 4>, q: &Mat4, r: f64) -> Result<CareSolu
     }
     let p = xs * alpha;
     let residual = (a.transpose() * p + p * a - p * g * p + q).norm();
-    let residual_rel = if q_norm > 0.0 { residual / q_norm } else { residual };
+    let residual_rel = if q_norm > 0.0 {
+        residual / q_norm
+    } else {
+        residual
+    };
     if !(residual_rel <= CARE_RESIDUAL_TOL) {
         return Err(LqrError::Residual {
             relative: residual_rel,
@@ -444,7 +455,11 @@ mod tests {
         q[(0, 0)] = 5.0;
         let s = care4(&a, &b, &q, 0.5).unwrap();
         let p_exact = (0.7 + libm::sqrt(0.49 + 4.0 * 5.0 / 0.5)) * 0.5 / 4.0;
-        assert!((s.p[(0, 0)] - p_exact).abs() < 1e-12 * p_exact, "{}", s.p[(0, 0)]);
+        assert!(
+            (s.p[(0, 0)] - p_exact).abs() < 1e-12 * p_exact,
+            "{}",
+            s.p[(0, 0)]
+        );
         assert!(s.p[(1, 1)].abs() < 1e-12);
     }
 
@@ -484,7 +499,10 @@ mod tests {
             q_diag: [0.0, 0.0, -1.0, 0.0, 0.0, 0.0],
             r: 1.0,
         };
-        assert!(matches!(w.validate(), Err(LqrError::QNotPsd { index: 2, .. })));
+        assert!(matches!(
+            w.validate(),
+            Err(LqrError::QNotPsd { index: 2, .. })
+        ));
         let w = LqrWeights {
             q_diag: [0.0; 6],
             r: 0.0,

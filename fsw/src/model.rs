@@ -132,8 +132,7 @@ pub fn fp_force_n(p: &FormationParams, rho_m: f64, rho_dot_m_s: f64, mu_fp_am2: 
 /// Partial of Eq. 1 in rho, df/drho = -6 mu0 mu^2 / pi (1/(s+d0)^5 - 1/(16 s^5)), in N/m.
 pub fn fp_dforce_drho_n_m(p: &FormationParams, rho_m: f64, mu_fp_am2: f64) -> f64 {
     let s = rho_m - p.contact_rho_m();
-    -6.0 * MU0_H_M * mu_fp_am2 * mu_fp_am2 / core::f64::consts::PI
-        * fp_bracket5_per_m5(s, p.d0_m)
+    -6.0 * MU0_H_M * mu_fp_am2 * mu_fp_am2 / core::f64::consts::PI * fp_bracket5_per_m5(s, p.d0_m)
 }
 
 /// Partial of Eq. 1 in rho_dot: the damping coefficient C, in N s/m.
@@ -417,7 +416,10 @@ mod tests {
             }
             rho += 1e-5;
         }
-        assert!((min.0 - 0.046).abs() < 1e-3 && (min.1 - 0.627).abs() < 1e-3, "{min:?}");
+        assert!(
+            (min.0 - 0.046).abs() < 1e-3 && (min.1 - 0.627).abs() < 1e-3,
+            "{min:?}"
+        );
         // No holding dipole at or inside s = d0.
         assert!(matches!(
             mu_bar_am2(&p, 0.61),
@@ -431,11 +433,13 @@ mod tests {
         for rho in [0.6201, 0.65, 0.70] {
             let mu = 0.2212;
             let h = 1e-7;
-            let fd = (fp_force_n(&p, rho + h, 0.0, mu) - fp_force_n(&p, rho - h, 0.0, mu)) / (2.0 * h);
+            let fd =
+                (fp_force_n(&p, rho + h, 0.0, mu) - fp_force_n(&p, rho - h, 0.0, mu)) / (2.0 * h);
             let cf = fp_dforce_drho_n_m(&p, rho, mu);
             assert!(((fd - cf) / cf).abs() < 1e-6, "{fd} {cf}");
             let hm = 1e-6;
-            let fd = (fp_force_n(&p, rho, 0.0, mu + hm) - fp_force_n(&p, rho, 0.0, mu - hm)) / (2.0 * hm);
+            let fd = (fp_force_n(&p, rho, 0.0, mu + hm) - fp_force_n(&p, rho, 0.0, mu - hm))
+                / (2.0 * hm);
             let cf = fp_dforce_dmu_n_per_am2(&p, rho, mu);
             assert!(((fd - cf) / cf).abs() < 1e-7, "{fd} {cf}");
             let fd = (fp_force_n(&p, rho, 1e-3, mu) - fp_force_n(&p, rho, -1e-3, mu)) / 2e-3;
@@ -455,7 +459,10 @@ mod tests {
             s_max_m: 1e-4,
             ..FormationParams::default()
         };
-        assert!(matches!(equilibria(&p), Err(ModelError::NoEquilibrium { .. })));
+        assert!(matches!(
+            equilibria(&p),
+            Err(ModelError::NoEquilibrium { .. })
+        ));
         let x = [0.0, 0.0, 0.5, 0.0, 0.0, 0.0];
         assert!(matches!(
             rhs(&FormationParams::default(), &x, 0.2),

@@ -73,7 +73,12 @@ fn assert_gain(k: &[f64; 6], want: &[f64; 6], rel: f64, what: &str) {
             assert_eq!(k[i], 0.0, "{what}: K[{i}] must be exactly 0");
         } else {
             let e = ((k[i] - want[i]) / want[i]).abs();
-            assert!(e <= rel, "{what}: K[{i}] = {} vs paper {} ({e:e})", k[i], want[i]);
+            assert!(
+                e <= rel,
+                "{what}: K[{i}] = {} vs paper {} ({e:e})",
+                k[i],
+                want[i]
+            );
         }
     }
 }
@@ -84,11 +89,12 @@ fn table2_and_table3_open_loop_eigenvalues() {
     let ea = eigenvalues6(&linearize_equilibrium(&p, &near).unwrap(), None).unwrap();
     assert_eigs(&ea, &TABLE2_A, 1e-3, "Table 2 A");
     // The near libration pair's tiny damping to within 1 %.
-    let lib = ea
-        .iter()
-        .find(|c| (c.im - 0.001876).abs() < 1e-5)
-        .unwrap();
-    assert!(((lib.re - -3.379e-10) / 3.379e-10).abs() < 0.01, "{}", lib.re);
+    let lib = ea.iter().find(|c| (c.im - 0.001876).abs() < 1e-5).unwrap();
+    assert!(
+        ((lib.re - -3.379e-10) / 3.379e-10).abs() < 0.01,
+        "{}",
+        lib.re
+    );
     let ea = eigenvalues6(&linearize_equilibrium(&p, &far).unwrap(), None).unwrap();
     assert_eigs(&ea, &TABLE3_A, 1e-3, "Table 3 A");
     // Verdicts.
@@ -108,7 +114,9 @@ fn eq14_far_gain_at_the_exact_root() {
 #[test]
 fn eq12_near_gain_at_the_paper_point_and_at_the_root() {
     let p = FormationParams::default();
-    let pp = design_paper_point(&p, TargetRoot::Near, None).unwrap();
+    let (_, near, _) = eqs();
+    assert_eq!(fsw::design::paper_rho_m(&near), 0.6201);
+    let pp = design_paper_point(&p, &near, &paper_weights(TargetRoot::Near)).unwrap();
     assert_gain(&pp.gain.k, &EQ12, 1e-3, "Eq. 12 at 0.6201 m");
     // Table 2's A-BK column follows from Eq. 12.
     assert_eigs(&pp.eig_a_bk, &TABLE2_ABK, 1e-3, "Table 2 A-BK");
@@ -123,7 +131,11 @@ fn eq12_near_gain_at_the_paper_point_and_at_the_root() {
     // difference of two nearly equal terms, and 0.6201 is 3.1e-6 m from the root.
     let d = design_target(&p, TargetRoot::Near, None).unwrap();
     let off = ((d.at_root.gain.k[3] - EQ12[3]) / EQ12[3]).abs();
-    assert!(off > 0.01 && off < 0.05, "K[u1] at the root {} ({off})", d.at_root.gain.k[3]);
+    assert!(
+        off > 0.01 && off < 0.05,
+        "K[u1] at the root {} ({off})",
+        d.at_root.gain.k[3]
+    );
 }
 
 #[test]
@@ -221,10 +233,16 @@ fn closed_form_linearization_matches_numerical_jacobian() {
         let num = numerical_jacobian(&p, &x0, mu);
         let check = |c: f64, n: f64, what: &str| {
             if c == 0.0 {
-                assert!(n == 0.0, "{what} at rho {rho}: closed form 0, numerical {n:e}");
+                assert!(
+                    n == 0.0,
+                    "{what} at rho {rho}: closed form 0, numerical {n:e}"
+                );
             } else {
                 let e = ((c - n) / c).abs();
-                assert!(e <= 1e-8, "{what} at rho {rho}: {c:e} vs numerical {n:e} ({e:e})");
+                assert!(
+                    e <= 1e-8,
+                    "{what} at rho {rho}: {c:e} vs numerical {n:e} ({e:e})"
+                );
             }
         };
         for i in 0..6 {
@@ -256,7 +274,10 @@ fn printed_eq9_errata_are_real() {
         - om * om
         - m / (m1 * m2) * dfdq3;
     let excess = (printed - lin.a[(3, 2)]) / (2.0 * om * om);
-    assert!((excess - 1.0).abs() < 1e-6, "printed - derived = {excess} x 2 Omega^2");
+    assert!(
+        (excess - 1.0).abs() < 1e-6,
+        "printed - derived = {excess} x 2 Omega^2"
+    );
     // Erratum 1: u2_dot* depends on u1*, not u2*.
     assert!(lin.a[(4, 4)] == 0.0 && (lin.a[(4, 3)] + om).abs() < 1e-15);
 }
@@ -343,14 +364,20 @@ fn cancelling_terms_agree_with_double_double_to_1e12() {
         assert!(((got - exact) / exact).abs() < 1e-12, "bracket at s {s}");
     }
     // The naive difference really does lose digits (else this test proves nothing).
-    assert!(worst_naive > 1e-10, "naive difference only off by {worst_naive:e}");
+    assert!(
+        worst_naive > 1e-10,
+        "naive difference only off by {worst_naive:e}"
+    );
 }
 
 #[test]
 fn care_residual_and_stability_on_the_paper_designs() {
     let p = FormationParams::default();
     for root in [TargetRoot::Near, TargetRoot::Far] {
-        for w in [paper_weights(TargetRoot::Near), paper_weights(TargetRoot::Far)] {
+        for w in [
+            paper_weights(TargetRoot::Near),
+            paper_weights(TargetRoot::Far),
+        ] {
             let d = design_target(&p, root, Some(&w)).unwrap();
             let lin = d.at_root.lin;
             // Independent residual on the in-plane subspace, from P and the 6-state A, B.
@@ -362,7 +389,8 @@ fn care_residual_and_stability_on_the_paper_designs() {
                 for j in 0..4 {
                     let mut v = 0.0;
                     for k in 0..4 {
-                        v += lin.a[(idx[k], idx[i])] * pm[(k, j)] + pm[(i, k)] * lin.a[(idx[k], idx[j])];
+                        v += lin.a[(idx[k], idx[i])] * pm[(k, j)]
+                            + pm[(i, k)] * lin.a[(idx[k], idx[j])];
                     }
                     let pb_i: f64 = (0..4).map(|k| pm[(i, k)] * lin.b[idx[k]]).sum();
                     let pb_j: f64 = (0..4).map(|k| pm[(j, k)] * lin.b[idx[k]]).sum();
@@ -390,10 +418,16 @@ fn bad_weights_are_refused_with_the_reason() {
         r: 1.0,
     };
     let e = lqr_in_plane(&lin, &w).unwrap_err().to_string();
-    assert!(e.contains("q_diag[5]") && e.contains("uncontrollable"), "{e}");
+    assert!(
+        e.contains("q_diag[5]") && e.contains("uncontrollable"),
+        "{e}"
+    );
     let w = LqrWeights {
         q_diag: [0.0, 0.0, 1e3, 0.0, 0.0, 0.0],
         r: -1.0,
     };
-    assert!(lqr_in_plane(&lin, &w).unwrap_err().to_string().contains("control.r"));
+    assert!(lqr_in_plane(&lin, &w)
+        .unwrap_err()
+        .to_string()
+        .contains("control.r"));
 }

@@ -1,12 +1,27 @@
 //! The contract between the Fluxpin processes, and nothing else.
 //!
 //! - [`params`]: the formation parameter set (Table 1) and its validation;
-//! - [`scenario`] (feature `std`): the scenario file every binary reads.
+//! - [`scenario`] (feature `std`): the scenario file every binary reads;
+//! - [`messages`]: the messages ([`PlantState`], [`DipoleCommand`],
+//!   [`Housekeeping`]) and the service names built from an instance id;
+//! - `ipc` (feature `ipc`): the iceoryx2 transport helpers both processes use.
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 #![deny(missing_docs)]
 
+pub mod messages;
 pub mod params;
 #[cfg(feature = "std")]
 pub mod scenario;
 
-pub use params::{FormationParams, ParamError, MU0_H_M, S_VALIDATED_M};
+#[cfg(feature = "ipc")]
+pub mod ipc;
+
+pub use messages::names::{
+    dipole_cmd_service, events_service, housekeeping_service, plant_state_service,
+    validate_instance_id,
+};
+pub use messages::{
+    Channel, DipoleCommand, FswMode, Housekeeping, InstanceIdError, PlantState, RejectCounts,
+    RejectReason, ServiceNameBuf, UnknownModeError, INSTANCE_ID_MAX_LEN,
+};
+pub use params::{check_range, FormationParams, ParamError, MU0_H_M, S_VALIDATED_M};

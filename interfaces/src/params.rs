@@ -169,7 +169,12 @@ impl FormationParams {
         check_range("formation.mu_bar_am2", self.mu_bar_am2, 1e-6, 1e4)?;
         check_range("formation.damping_n_s_m", self.damping_n_s_m, 0.0, 1e4)?;
         check_range("formation.altitude_m", self.altitude_m, 1e3, 1e9)?;
-        check_range("formation.mu_central_m3_s2", self.mu_central_m3_s2, 1.0, 1e21)?;
+        check_range(
+            "formation.mu_central_m3_s2",
+            self.mu_central_m3_s2,
+            1.0,
+            1e21,
+        )?;
         check_range("formation.r_central_m", self.r_central_m, 1.0, 1e9)?;
         check_range("formation.s_max_m", self.s_max_m, 1e-4, 10.0)?;
         Ok(())
@@ -220,13 +225,28 @@ mod tests {
         assert!(p.validate().is_ok());
         let bad = FormationParams { d0_m: -0.01, ..p };
         let e = bad.validate().unwrap_err();
-        assert!(matches!(e, ParamError::OutOfRange { key: "formation.d0_m", .. }));
+        assert!(matches!(
+            e,
+            ParamError::OutOfRange {
+                key: "formation.d0_m",
+                ..
+            }
+        ));
         let msg = format!("{e}");
-        assert!(msg.contains("formation.d0_m") && msg.contains("-0.01"), "{msg}");
-        let nan = FormationParams { m2_kg: f64::NAN, ..p };
+        assert!(
+            msg.contains("formation.d0_m") && msg.contains("-0.01"),
+            "{msg}"
+        );
+        let nan = FormationParams {
+            m2_kg: f64::NAN,
+            ..p
+        };
         assert!(matches!(
             nan.validate(),
-            Err(ParamError::NotFinite { key: "formation.m2_kg", .. })
+            Err(ParamError::NotFinite {
+                key: "formation.m2_kg",
+                ..
+            })
         ));
     }
 

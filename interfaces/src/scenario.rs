@@ -376,7 +376,10 @@ impl Scenario {
         let r = &self.run;
         check_range("run.duration_s", r.duration_s, 0.0, 1e7).map_err(p)?;
         if r.duration_s <= 0.0 {
-            return Err(format!("run.duration_s = {} must be > 0 (allowed 0 < d <= 1e7)", r.duration_s));
+            return Err(format!(
+                "run.duration_s = {} must be > 0 (allowed 0 < d <= 1e7)",
+                r.duration_s
+            ));
         }
         check_range("run.lockstep_timeout_s", r.lockstep_timeout_s, 1e-3, 3600.0).map_err(p)?;
         Ok(())

@@ -23,6 +23,10 @@
 //! # Ok::<(), plant_sim::PlantError>(())
 //! ```
 
+// The DOP853 tables are kept digit for digit as published, so they can be
+// checked against the source by eye; f64 rounds them.
+#![allow(clippy::excessive_precision)]
+
 use crate::error::{check_config, PlantError};
 use interfaces::scenario::PlantConfig;
 
@@ -264,7 +268,9 @@ impl<const N: usize> Integrator<N> {
             // Time resolution: below this a step no longer moves t.
             let h_min = 16.0 * f64::EPSILON * t.abs().max(t1_s.abs()).max(1e-300);
             if h < h_min {
-                return Err(last_stage_error.unwrap_or(PlantError::StepSizeUnderflow { t_s: t, h_s: h }));
+                return Err(
+                    last_stage_error.unwrap_or(PlantError::StepSizeUnderflow { t_s: t, h_s: h })
+                );
             }
             let remaining = t1_s - t;
             // Land exactly on t1; stretch by up to 1e-9 to avoid a sliver step.

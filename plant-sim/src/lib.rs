@@ -1,1 +1,32 @@
-//! Plant simulator library.
+//! Fluxpin plant simulator library: the simulated world the flight software flies.
+//!
+//! - [`truth`]: the paper's nonlinear relative dynamics (Eqs. 4-7 with Eq. 1),
+//!   the Jacobi-like energy integral J, the Fig. 4 equilibrium residual;
+//! - [`integrator`]: adaptive Dormand-Prince 8(5,3) on fixed-size arrays, landing
+//!   exactly on each control tick, no allocation;
+//! - [`inertial`]: an independent two-point-mass inertial model to cross-check Eqs. 5-7;
+//! - [`coil`]: the coil driver and electromagnet (ideal or R-L, limits, noise,
+//!   quantization, watchdog);
+//! - [`sensor`]: what the FSW reads, with optional seeded noise;
+//! - [`plant`]: all of the above on an integer nanosecond clock, one control period at a time;
+//! - [`rng`]: the seeded generator behind every noise source;
+//! - [`error`]: [`PlantError`], returned by everything fallible (nothing panics).
+//!
+//! The IPC process (`src/main.rs`) wraps [`plant::Plant`]; it is not part of the library.
+#![deny(missing_docs)]
+
+pub mod coil;
+pub mod error;
+pub mod inertial;
+pub mod integrator;
+pub mod plant;
+pub mod rng;
+pub mod sensor;
+pub mod truth;
+#[cfg(test)]
+mod validation;
+
+pub use error::PlantError;
+pub use integrator::{Integrator, Stats};
+pub use plant::Plant;
+pub use truth::Truth;

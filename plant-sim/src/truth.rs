@@ -22,10 +22,12 @@
 //! use interfaces::FormationParams;
 //! use plant_sim::truth::Truth;
 //! let truth = Truth::new(FormationParams::default())?;
-//! let rho = 0.62;
-//! let x = [0.0, 0.0, rho, 0.0, truth.equilibrium_u2_m_s(rho), 0.0];
-//! let dx = truth.deriv(&x, 0.2212)?;
-//! assert!(dx[3].abs() < 1e-6); // close to the near root of Fig. 4
+//! // u1_dot at the equilibrium configuration changes sign across the near root (Fig. 4).
+//! let below = truth.equilibrium_residual_m_s2(0.615, 0.2212)?;
+//! let above = truth.equilibrium_residual_m_s2(0.625, 0.2212)?;
+//! assert!(below > 0.0 && above < 0.0);
+//! let dx = truth.deriv(&truth.equilibrium_state(0.6201), 0.2212)?;
+//! assert!(dx[3].abs() < 2e-7);
 //! # Ok::<(), plant_sim::PlantError>(())
 //! ```
 
@@ -204,8 +206,7 @@ impl Truth {
         mu_fp_am2: f64,
     ) -> Result<f64, PlantError> {
         let s = self.surface_separation_m(rho_m)?;
-        Ok(self.flux_force_conservative_n(s, mu_fp_am2)
-            + self.params.damping_n_s_m * rho_dot_m_s)
+        Ok(self.flux_force_conservative_n(s, mu_fp_am2) + self.params.damping_n_s_m * rho_dot_m_s)
     }
 
     /// Potential of the conservative flux-pinning force, V_fp(s) with dV/ds = f_cons, in joules:
@@ -291,17 +292,19 @@ impl Truth {
     /// along Eqs. 4-7 when C = 0 and the dipole is held, and dJ/dt = -C u1^2 otherwise.
     ///
     /// Derivation. In RSW, rotating at constant Omega about **w** with the centre of
-    /// mass fixed at r_cm **r**, the Lagrangian of the two points is
-    /// L = sum_i m_i |v_i + Omega x r_i|^2 / 2 - V. Because sum m_i rho_i = 0 it splits
-    /// into a constant plus mu_red |rho_dot|^2/2 + mu_red rho_dot . (Omega x rho)
-    /// + mu_red |Omega x rho|^2/2 - V, with no explicit time: the Jacobi integral
-    /// J = mu_red |v_rel|^2/2 - mu_red |Omega x rho|^2/2 + V_g + V_fp is conserved.
-    /// With v_rel = u1 **b1** + (u2 - Omega rho c2) **b2** + u3 **b3** and
-    /// |Omega x rho| = Omega rho c2. V_g = -mu m1/r1 - mu m2/r2 with its constant
-    /// -mu M / r_cm removed, computed without cancellation: with x_i = r_i^2/r_cm^2 - 1
-    /// and Phi(x) = (1+x)^(-1/2) - 1 + x/2, and m1 x1 + m2 x2 = mu_red q3^2 / r_cm^2
-    /// exactly, V_g = -(mu/r_cm) (m1 Phi(x1) + m2 Phi(x2) - mu_red q3^2 / (2 r_cm^2)).
-    /// V_fp(s) has dV_fp/ds = +f_cons because Eq. 5 has -M/(m1 m2) f.
+    /// mass held at r_cm **r** (the paper's assumption), the Lagrangian of the two
+    /// points is `L = sum_i m_i |v_i + Omega x r_i|^2 / 2 - V`. Because
+    /// `sum_i m_i rho_i = 0` it splits into a constant plus
+    /// `mu_red |v_rel|^2 / 2 + mu_red v_rel . (Omega x rho) + mu_red |Omega x rho|^2 / 2 - V`,
+    /// with no explicit time, so the Jacobi integral
+    /// `J = mu_red |v_rel|^2 / 2 - mu_red |Omega x rho|^2 / 2 + V_g + V_fp` is conserved.
+    /// Here v_rel (the rate of rho seen in RSW) is `u1 b1 + (u2 - Omega rho c2) b2 + u3 b3`
+    /// and `|Omega x rho| = Omega rho c2`. `V_g = -mu m1/r1 - mu m2/r2` with its constant
+    /// `-mu M / r_cm` removed, computed without cancellation: with
+    /// `x_i = r_i^2 / r_cm^2 - 1`, `Phi(x) = (1 + x)^(-1/2) - 1 + x/2` and
+    /// `m1 x1 + m2 x2 = mu_red q3^2 / r_cm^2` exactly,
+    /// `V_g = -(mu / r_cm) (m1 Phi(x1) + m2 Phi(x2) - mu_red q3^2 / (2 r_cm^2))`.
+    /// `V_fp(s)` has `dV_fp/ds = +f_cons` because Eq. 5 has `-M/(m1 m2) f`.
     pub fn energy_integral_j(&self, x: &[f64; 6], mu_fp_am2: f64) -> Result<f64, PlantError> {
         let s = self.check_inputs(x, mu_fp_am2)?;
         let [q1, q2, q3, u1, u2, u3] = *x;
@@ -427,10 +430,16 @@ pub(crate) mod tests {
             };
             let reference = (inv3(1.0, a) - inv3(-1.0, b)) / (r_cm * r_cm * r_cm);
             let rel = (rad.diff_inv3 - reference).abs() / reference.abs();
-            println!("diff_inv3 at {x:?}: {:e}, rel err vs series {rel:e}", rad.diff_inv3);
+            println!(
+                "diff_inv3 at {x:?}: {:e}, rel err vs series {rel:e}",
+                rad.diff_inv3
+            );
             assert!(rel < 1e-12, "rel {rel:e}");
             let naive = rad.inv_r2_3 - rad.inv_r1_3;
-            println!("  naive 1/r2^3 - 1/r1^3 rel err {:e}", (naive - reference).abs() / reference.abs());
+            println!(
+                "  naive 1/r2^3 - 1/r1^3 rel err {:e}",
+                (naive - reference).abs() / reference.abs()
+            );
         }
     }
 
@@ -443,12 +452,19 @@ pub(crate) mod tests {
             let direct = k * (1.0 / (s + p.d0_m).powi(4) - 1.0 / (16.0 * s.powi(4)));
             let fact = truth.flux_force_conservative_n(s, 0.2212);
             let scale = k / (16.0 * s.powi(4));
-            assert!((direct - fact).abs() <= 1e-14 * scale, "s {s}: {direct:e} vs {fact:e}");
+            assert!(
+                (direct - fact).abs() <= 1e-14 * scale,
+                "s {s}: {direct:e} vs {fact:e}"
+            );
             // dV/ds = f_cons (central difference).
             let h = 1e-6 * s;
-            let dv = (truth.flux_potential_j(s + h, 0.2212) - truth.flux_potential_j(s - h, 0.2212))
+            let dv = (truth.flux_potential_j(s + h, 0.2212)
+                - truth.flux_potential_j(s - h, 0.2212))
                 / (2.0 * h);
-            assert!((dv - fact).abs() <= 1e-6 * scale, "s {s}: dV/ds {dv:e} f {fact:e}");
+            assert!(
+                (dv - fact).abs() <= 1e-6 * scale,
+                "s {s}: dV/ds {dv:e} f {fact:e}"
+            );
         }
         assert_eq!(truth.flux_force_conservative_n(p.d0_m, 0.2212), 0.0);
     }
@@ -473,7 +489,10 @@ pub(crate) mod tests {
         }
         let expected = -truth.params().damping_n_s_m * x[3] * x[3];
         println!("dJ/dt numeric {djdt:e}, expected -C u1^2 = {expected:e}");
-        assert!((djdt - expected).abs() < 1e-3 * expected.abs(), "{djdt:e} vs {expected:e}");
+        assert!(
+            (djdt - expected).abs() < 1e-3 * expected.abs(),
+            "{djdt:e} vs {expected:e}"
+        );
     }
 
     #[test]

@@ -193,6 +193,36 @@ pub fn with_prefix(base: &Config, prefix: &str) -> Result<Config, IpcError> {
     Ok(config)
 }
 
+/// How long [`cleanup_dead_nodes`] waits for another cleaner of the same dead
+/// node. iceoryx2 serialises cleanups process-wide (one static flag), so a
+/// non-blocking `try_remove_stale_resources` fails whenever another thread
+/// (e.g. a node being created, which cleans up too) is cleaning at that moment.
+pub const CLEANUP_TIMEOUT: std::time::Duration = std::time::Duration::from_millis(500);
+
+/// `base` with `global.root-path` set to `root` (an absolute directory that
+/// iceoryx2 creates if needed): node and service files go there instead of
+/// `/tmp/iceoryx2/`. Shared memory itself stays in `/dev/shm`, kept apart by
+/// the prefix, so prefer [`with_prefix`] for isolation.
+pub fn with_root_path(base: &Config, root: &Path) -> Result<Config, IpcError> {
+    let refuse = |reason: String| IpcError::ConfigValue {
+        key: "global.root-path",
+        value: root.display().to_string(),
+        reason,
+    };
+    let text = root
+        .to_str()
+        .ok_or_else(|| refuse("not valid UTF-8".into()))?;
+    let mut dir = text.to_owned();
+    if !dir.ends_with('/') {
+        dir.push('/');
+    }
+    let path = iceoryx2::prelude::Path::new(dir.as_bytes())
+        .map_err(|e| refuse(format!("not a valid iceoryx2 path ({e:?})")))?;
+    let mut config = base.clone();
+    config.global.set_root_path(&path);
+    Ok(config)
+}
+
 /// What [`cleanup_dead_nodes`] did.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct CleanupReport {
@@ -209,12 +239,13 @@ pub struct CleanupReport {
 /// behind; `Node::list` finds it as `NodeState::Dead` and
 /// `DeadNodeView::try_remove_stale_resources` removes it and unregisters its
 /// ports from every service, which frees e.g. the single publisher slot).
-/// Never deletes files by hand.
+/// Never deletes files by hand. A node another cleaner is working on is
+/// waited for up to [`CLEANUP_TIMEOUT`].
 pub fn cleanup_dead_nodes<S: Service>(config: &Config) -> Result<CleanupReport, IpcError> {
     let mut report = CleanupReport::default();
     Node::<S>::list(config, |state| {
         match state {
-            NodeState::Dead(view) => match view.try_remove_stale_resources() {
+            NodeState::Dead(view) => match view.blocking_remove_stale_resources(CLEANUP_TIMEOUT) {
                 Ok(()) => report.cleaned += 1,
                 Err(e) => {
                     report.failed += 1;

@@ -162,7 +162,10 @@ impl fmt::Display for IpcError {
                 write!(f, "cannot open or create service {service}: {reason}")
             }
             IpcError::Incompatible { service, reason } => {
-                write!(f, "service {service} exists with incompatible settings: {reason}")
+                write!(
+                    f,
+                    "service {service} exists with incompatible settings: {reason}"
+                )
             }
             IpcError::AnotherPublisher {
                 role,

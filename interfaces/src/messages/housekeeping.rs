@@ -13,7 +13,7 @@ use super::fsw_mode::{FswMode, UnknownModeError};
 /// Why the FSW refused a [`PlantState`](super::PlantState).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum RejectReason {
-    /// Older than the staleness limit.
+    /// No fresh state this cycle.
     Stale,
     /// Same `seq` as a state already used.
     Duplicate,
@@ -27,13 +27,17 @@ pub enum RejectReason {
     BeyondSMax,
     /// Time stamp ahead of the FSW's clock.
     FutureTime,
-    /// Time stamp not later than the last state used.
+    /// Time stamp from the far past (older than the FSW accepts).
     PastTime,
+    /// Built for another formation parameter set (hash mismatch).
+    ParamMismatch,
+    /// `seq` jumped forward by more than one sample (lockstep).
+    SeqJump,
 }
 
 impl RejectReason {
     /// Every reason, in the order of the [`RejectCounts`] fields.
-    pub const ALL: [RejectReason; 8] = [
+    pub const ALL: [RejectReason; 10] = [
         RejectReason::Stale,
         RejectReason::Duplicate,
         RejectReason::OutOfOrder,
@@ -42,6 +46,8 @@ impl RejectReason {
         RejectReason::BeyondSMax,
         RejectReason::FutureTime,
         RejectReason::PastTime,
+        RejectReason::ParamMismatch,
+        RejectReason::SeqJump,
     ];
 
     /// The snake-case name used in telemetry and logs, e.g. `beyond_s_max`.
@@ -55,6 +61,8 @@ impl RejectReason {
             RejectReason::BeyondSMax => "beyond_s_max",
             RejectReason::FutureTime => "future_time",
             RejectReason::PastTime => "past_time",
+            RejectReason::ParamMismatch => "param_mismatch",
+            RejectReason::SeqJump => "seq_jump",
         }
     }
 }
@@ -68,7 +76,7 @@ impl fmt::Display for RejectReason {
 /// Number of rejected states per [`RejectReason`], each a count since FSW start.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "ipc", derive(ZeroCopySend))]
-#[cfg_attr(feature = "ipc", type_name("fluxpin::RejectCountsV1"))]
+#[cfg_attr(feature = "ipc", type_name("fluxpin::RejectCountsV2"))]
 #[repr(C)]
 pub struct RejectCounts {
     /// States refused as stale.
@@ -87,9 +95,13 @@ pub struct RejectCounts {
     pub future_time: u64,
     /// States refused for a time stamp in the past.
     pub past_time: u64,
+    /// States refused as built for another parameter set.
+    pub param_mismatch: u64,
+    /// States refused for a forward jump of the sequence counter.
+    pub seq_jump: u64,
 }
 
-const _: () = assert!(core::mem::size_of::<RejectCounts>() == 64);
+const _: () = assert!(core::mem::size_of::<RejectCounts>() == 80);
 
 impl RejectCounts {
     /// The count for `reason`.
@@ -103,6 +115,8 @@ impl RejectCounts {
             RejectReason::BeyondSMax => self.beyond_s_max,
             RejectReason::FutureTime => self.future_time,
             RejectReason::PastTime => self.past_time,
+            RejectReason::ParamMismatch => self.param_mismatch,
+            RejectReason::SeqJump => self.seq_jump,
         }
     }
 
@@ -117,6 +131,8 @@ impl RejectCounts {
             RejectReason::BeyondSMax => &mut self.beyond_s_max,
             RejectReason::FutureTime => &mut self.future_time,
             RejectReason::PastTime => &mut self.past_time,
+            RejectReason::ParamMismatch => &mut self.param_mismatch,
+            RejectReason::SeqJump => &mut self.seq_jump,
         };
         *c = c.saturating_add(1);
     }
@@ -132,7 +148,7 @@ impl RejectCounts {
 /// FSW housekeeping, published once per housekeeping period.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[cfg_attr(feature = "ipc", derive(ZeroCopySend))]
-#[cfg_attr(feature = "ipc", type_name("fluxpin::HousekeepingV1"))]
+#[cfg_attr(feature = "ipc", type_name("fluxpin::HousekeepingV2"))]
 #[repr(C)]
 pub struct Housekeeping {
     /// FSW time of this report, in nanoseconds (simulated in lockstep, the FSW clock in real time).
@@ -163,7 +179,7 @@ pub struct Housekeeping {
     pub _reserved: u32,
 }
 
-const _: () = assert!(core::mem::size_of::<Housekeeping>() == 152);
+const _: () = assert!(core::mem::size_of::<Housekeeping>() == 168);
 const _: () = assert!(core::mem::align_of::<Housekeeping>() == 8);
 
 impl Housekeeping {

@@ -15,7 +15,7 @@ use iceoryx2::prelude::ZeroCopySend;
 /// and waits for the [`DipoleCommand`](super::DipoleCommand) that names `k`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[cfg_attr(feature = "ipc", derive(ZeroCopySend))]
-#[cfg_attr(feature = "ipc", type_name("fluxpin::PlantStateV1"))]
+#[cfg_attr(feature = "ipc", type_name("fluxpin::PlantStateV2"))]
 #[repr(C)]
 pub struct PlantState {
     /// Sample counter `k`, starting at 0 and incremented by one per published state.
@@ -40,13 +40,16 @@ pub struct PlantState {
     pub coil_current_a: f64,
     /// [`FormationParams::hash`](crate::FormationParams::hash) of the plant's nominal formation, as read from the scenario.
     pub param_hash: u64,
+    /// Identifies one run of the plant process (e.g. its start time and pid): a change tells
+    /// the FSW the plant restarted, so its sequence counter starts afresh.
+    pub epoch: u64,
     /// Status bits, see the `FLAG_*` constants; unknown bits must be ignored.
     pub flags: u32,
     /// Explicit padding to an 8-byte multiple; always 0.
     pub _reserved: u32,
 }
 
-const _: () = assert!(core::mem::size_of::<PlantState>() == 96);
+const _: () = assert!(core::mem::size_of::<PlantState>() == 104);
 const _: () = assert!(core::mem::align_of::<PlantState>() == 8);
 
 impl PlantState {

@@ -1,0 +1,566 @@
+//! The controller: Eq. 10 at a fixed rate, with modes, limits, state checks and housekeeping.
+//!
+//! This module owns the flight behaviour: what the FSW commands for every state
+//! it is handed (or not handed) and why. It never reads a clock, never
+//! allocates and never panics; the runner hands it the state and the time.
+//!
+//! - **Standby**: before the first good state, and throughout when control is
+//!   disabled (the paper's uncontrolled case): commands mu_bar, as a permanent
+//!   magnet would.
+//! - **Regulate**: mu_FP = mu_bar - K (x - x_bar) (Eq. 10), clamped to
+//!   [mu_min, mu_max]. A rejected or missing state holds the last command.
+//! - **SafeHold**: after `safehold_after_bad_cycles` consecutive cycles without a
+//!   good state: commands mu_bar (the near equilibrium is passively stable with it).
+//!   Back to Regulate after `regulate_after_good_cycles` consecutive good states.
+//!
+//! A state is rejected, and counted by reason, when it is non-finite, built for
+//! another parameter set, stamped in the future or the far past, a duplicate,
+//! out of order, a sequence jump, or physically impossible (spheres in contact,
+//! or surface separation beyond `s_max_m`).
+//!
+//! ```
+//! use fsw::control::{Controller, ControllerConfig};
+//! use interfaces::{FormationParams, PlantState, FswMode};
+//! let cfg = ControllerConfig::paper(FormationParams::default(), fsw::design::TargetRoot::Far);
+//! let mut c = Controller::new(&cfg)?;
+//! let mut s = PlantState::default();
+//! s.set_state_array(c.x_bar());
+//! s.rho_m += 0.005;
+//! s.param_hash = cfg.params.hash();
+//! let cmd = c.step(Some(&s), 0);
+//! assert_eq!(cmd.mode(), Ok(FswMode::Regulate));
+//! assert!(cmd.mu_fp_am2 > 0.2212); // pull the formation back in
+//! # Ok::<(), fsw::control::ConfigError>(())
+//! ```
+
+use crate::design::{design_point, target_equilibrium, DesignError, TargetRoot};
+use crate::lqr::LqrWeights;
+use crate::model::{mu_bar_am2, omega_rad_s};
+use core::fmt;
+use interfaces::{
+    check_range, DipoleCommand, FormationParams, FswMode, Housekeeping, ParamError, PlantState,
+    RejectReason,
+};
+
+/// Controller configuration (the `[control]` section of a scenario, plus timing).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControllerConfig {
+    /// The nominal formation the gains are designed for.
+    pub params: FormationParams,
+    /// false: command mu_bar every cycle (the paper's uncontrolled case).
+    pub enabled: bool,
+    /// Which equilibrium to hold.
+    pub target: TargetRoot,
+    /// LQR weights; `None`: the paper's at the target.
+    pub weights: Option<LqrWeights>,
+    /// Control period, in nanoseconds.
+    pub period_ns: u64,
+    /// Smallest commandable dipole, in A m^2 (>= 0).
+    pub mu_min_am2: f64,
+    /// Largest commandable dipole, in A m^2.
+    pub mu_max_am2: f64,
+    /// Consecutive cycles without a good state before SafeHold.
+    pub safehold_after_bad_cycles: u32,
+    /// Consecutive good states before SafeHold returns to Regulate.
+    pub regulate_after_good_cycles: u32,
+    /// A state stamped more than this before `now` is from the far past, in ns.
+    pub max_state_age_ns: u64,
+    /// A state stamped more than this after `now` is from the future, in ns.
+    pub max_future_ns: u64,
+    /// Largest accepted forward jump of the sequence counter (1 in lockstep).
+    pub max_seq_step: u64,
+}
+
+impl ControllerConfig {
+    /// The paper's design at `target`, 10 Hz lockstep, Table 1 limits.
+    pub fn paper(params: FormationParams, target: TargetRoot) -> Self {
+        Self {
+            params,
+            enabled: true,
+            target,
+            weights: None,
+            period_ns: 100_000_000,
+            mu_min_am2: 0.0,
+            mu_max_am2: 10.0,
+            safehold_after_bad_cycles: 5,
+            regulate_after_good_cycles: 3,
+            max_state_age_ns: 300_000_000,
+            max_future_ns: 1_000_000,
+            max_seq_step: 1,
+        }
+    }
+
+    /// Checks every field; the error names it.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.params.validate()?;
+        if self.period_ns < 100_000 || self.period_ns > 1_000_000_000_000 {
+            return Err(ConfigError::Field {
+                key: "control.rate_hz",
+                why: "control period must be 100 us ..= 1000 s (rate 1e-3 ..= 10000 Hz)",
+            });
+        }
+        check_range("control.mu_min_am2", self.mu_min_am2, 0.0, 1e4)?;
+        check_range("control.mu_max_am2", self.mu_max_am2, 0.0, 1e4)?;
+        let mu_bar = self.params.mu_bar_am2;
+        if !(self.mu_min_am2 <= mu_bar && mu_bar < self.mu_max_am2) {
+            return Err(ConfigError::Field {
+                key: "control.mu_max_am2",
+                why: "need mu_min_am2 <= formation.mu_bar_am2 < mu_max_am2",
+            });
+        }
+        if self.safehold_after_bad_cycles == 0 {
+            return Err(ConfigError::Field {
+                key: "control.safehold_after_bad_cycles",
+                why: "must be >= 1",
+            });
+        }
+        if self.regulate_after_good_cycles == 0 {
+            return Err(ConfigError::Field {
+                key: "control.regulate_after_good_cycles",
+                why: "must be >= 1",
+            });
+        }
+        if self.max_seq_step == 0 {
+            return Err(ConfigError::Field {
+                key: "max_seq_step",
+                why: "must be >= 1",
+            });
+        }
+        if let Some(w) = &self.weights {
+            w.validate()
+                .map_err(|e| ConfigError::Design(DesignError::Lqr(e)))?;
+        }
+        Ok(())
+    }
+}
+
+/// A configuration or gain set the controller refuses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum ConfigError {
+    /// A parameter is out of range.
+    Param(ParamError),
+    /// A field is inconsistent.
+    Field {
+        /// The scenario key.
+        key: &'static str,
+        /// What is required.
+        why: &'static str,
+    },
+    /// The gain design failed.
+    Design(DesignError),
+    /// A loaded gain set was designed for another parameter set.
+    GainsForOtherParams {
+        /// Hash the gains were designed for.
+        gains_hash: u64,
+        /// Hash of the controller's parameter set.
+        params_hash: u64,
+    },
+    /// A loaded gain is not finite, or weights theta2/u3.
+    BadGain {
+        /// Index into K.
+        index: usize,
+        /// The value.
+        value: f64,
+    },
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ConfigError::Param(e) => write!(f, "{e}"),
+            ConfigError::Field { key, why } => write!(f, "{key}: {why}"),
+            ConfigError::Design(e) => write!(f, "gain design failed: {e}"),
+            ConfigError::GainsForOtherParams { gains_hash, params_hash } => write!(
+                f,
+                "the gain set was designed for parameter set {gains_hash:#018x}, this formation is {params_hash:#018x}"
+            ),
+            ConfigError::BadGain { index, value } => write!(
+                f,
+                "k[{index}] = {value}: gains must be finite, and 0 for theta2 (1) and u3 (5)"
+            ),
+        }
+    }
+}
+
+impl core::error::Error for ConfigError {}
+
+impl From<ParamError> for ConfigError {
+    fn from(e: ParamError) -> Self {
+        ConfigError::Param(e)
+    }
+}
+impl From<DesignError> for ConfigError {
+    fn from(e: DesignError) -> Self {
+        ConfigError::Design(e)
+    }
+}
+
+/// The gain set the law runs with: reference state, feedforward dipole and K.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GainSet {
+    /// Hash of the parameter set the gains were designed for.
+    pub param_hash: u64,
+    /// The reference separation rho_ref, in metres.
+    pub rho_ref_m: f64,
+    /// The reference state x_bar = [0, 0, rho_ref, 0, Omega rho_ref, 0].
+    pub x_bar: [f64; 6],
+    /// The feedforward dipole mu_bar(rho_ref), in A m^2.
+    pub mu_bar_am2: f64,
+    /// The gain K of Eq. 10, per state unit.
+    pub k: [f64; 6],
+}
+
+impl GainSet {
+    /// Designs the gain set about the exact `target` root of `p`.
+    pub fn design(
+        p: &FormationParams,
+        target: TargetRoot,
+        w: Option<&LqrWeights>,
+    ) -> Result<Self, DesignError> {
+        let eq = target_equilibrium(p, target)?;
+        let w = w.copied().unwrap_or(crate::design::paper_weights(target));
+        Self::design_at(p, eq.rho_m, eq.mu_bar_am2, &w)
+    }
+
+    /// Designs about x = [0, 0, rho, 0, Omega rho, 0] with feedforward `mu_am2`.
+    pub fn design_at(
+        p: &FormationParams,
+        rho_m: f64,
+        mu_am2: f64,
+        w: &LqrWeights,
+    ) -> Result<Self, DesignError> {
+        let u2 = omega_rad_s(p) * rho_m;
+        let d = design_point(p, rho_m, u2, mu_am2, w)?;
+        Ok(Self {
+            param_hash: p.hash(),
+            rho_ref_m: rho_m,
+            x_bar: [0.0, 0.0, rho_m, 0.0, u2, 0.0],
+            mu_bar_am2: mu_am2,
+            k: d.gain.k,
+        })
+    }
+
+    /// Checks the set against the parameter set it will fly with.
+    pub fn validate_for(&self, p: &FormationParams) -> Result<(), ConfigError> {
+        if self.param_hash != p.hash() {
+            return Err(ConfigError::GainsForOtherParams {
+                gains_hash: self.param_hash,
+                params_hash: p.hash(),
+            });
+        }
+        for (i, &k) in self.k.iter().enumerate() {
+            if !k.is_finite() || ((i == 1 || i == 5) && k != 0.0) {
+                return Err(ConfigError::BadGain { index: i, value: k });
+            }
+        }
+        check_range(
+            "gains.rho_ref_m",
+            self.rho_ref_m,
+            p.contact_rho_m(),
+            p.contact_rho_m() + p.s_max_m,
+        )?;
+        check_range("gains.mu_bar_am2", self.mu_bar_am2, 0.0, 1e4)?;
+        for v in self.x_bar {
+            if !v.is_finite() {
+                return Err(ConfigError::Field {
+                    key: "gains.x_bar",
+                    why: "must be finite",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The controller state machine. One instance per coil.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    cfg: ControllerConfig,
+    gains: GainSet,
+    mode: FswMode,
+    hk: Housekeeping,
+    last_seq: Option<u64>,
+    good_streak: u32,
+    last_mu_am2: f64,
+}
+
+impl Controller {
+    /// Validates `cfg` and designs the gains at its target.
+    pub fn new(cfg: &ControllerConfig) -> Result<Self, ConfigError> {
+        cfg.validate()?;
+        let gains = GainSet::design(&cfg.params, cfg.target, cfg.weights.as_ref())?;
+        Self::with_gains(cfg, gains)
+    }
+
+    /// Validates `cfg` and flies a given gain set (e.g. loaded from a gain file).
+    pub fn with_gains(cfg: &ControllerConfig, gains: GainSet) -> Result<Self, ConfigError> {
+        cfg.validate()?;
+        gains.validate_for(&cfg.params)?;
+        let hk = Housekeeping {
+            rho_target_m: gains.rho_ref_m,
+            param_hash: cfg.params.hash(),
+            ..Housekeeping::default()
+        };
+        Ok(Self {
+            cfg: *cfg,
+            last_mu_am2: gains.mu_bar_am2,
+            gains,
+            mode: FswMode::Standby,
+            hk,
+            last_seq: None,
+            good_streak: 0,
+        })
+    }
+
+    /// The reference state x_bar.
+    pub fn x_bar(&self) -> [f64; 6] {
+        self.gains.x_bar
+    }
+
+    /// The gain set in use.
+    pub fn gains(&self) -> &GainSet {
+        &self.gains
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.cfg
+    }
+
+    /// The current mode.
+    pub fn mode(&self) -> FswMode {
+        self.mode
+    }
+
+    /// Housekeeping counters so far.
+    pub fn housekeeping(&self) -> &Housekeeping {
+        &self.hk
+    }
+
+    /// Records the execution time of the last step, measured by the runner, in ns.
+    pub fn record_step_time(&mut self, ns: u64) {
+        self.hk.last_step_ns = ns;
+        self.hk.worst_step_ns = self.hk.worst_step_ns.max(ns);
+    }
+
+    /// Records one missed deadline, seen by the runner.
+    pub fn record_overrun(&mut self) {
+        self.hk.overruns += 1;
+    }
+
+    /// Forgets the sequence history (the plant restarted): the next state is judged afresh.
+    pub fn resync(&mut self) {
+        self.last_seq = None;
+    }
+
+    /// Re-designs the gains about a new reference separation, on board, without allocating.
+    /// On error nothing changes.
+    pub fn set_target_rho(&mut self, rho_m: f64) -> Result<(), ConfigError> {
+        let p = &self.cfg.params;
+        let mu = mu_bar_am2(p, rho_m).map_err(|e| ConfigError::Design(DesignError::Model(e)))?;
+        let w = self
+            .cfg
+            .weights
+            .unwrap_or(crate::design::paper_weights(self.cfg.target));
+        let g = GainSet::design_at(p, rho_m, mu, &w)?;
+        g.validate_for(p)?;
+        self.gains = g;
+        self.hk.rho_target_m = rho_m;
+        Ok(())
+    }
+
+    /// Why `state` is unusable at `now_ns`, or `None` if it is good.
+    pub fn check(&self, s: &PlantState, now_ns: u64) -> Option<RejectReason> {
+        let x = s.state_array();
+        if x.iter().any(|v| !v.is_finite()) {
+            return Some(RejectReason::NonFinite);
+        }
+        if s.param_hash != self.hk.param_hash {
+            return Some(RejectReason::ParamMismatch);
+        }
+        if s.t_ns > now_ns.saturating_add(self.cfg.max_future_ns) {
+            return Some(RejectReason::FutureTime);
+        }
+        if now_ns.saturating_sub(s.t_ns) > self.cfg.max_state_age_ns {
+            return Some(RejectReason::PastTime);
+        }
+        if let Some(last) = self.last_seq {
+            if s.seq == last {
+                return Some(RejectReason::Duplicate);
+            }
+            if s.seq < last {
+                return Some(RejectReason::OutOfOrder);
+            }
+            if s.seq - last > self.cfg.max_seq_step {
+                return Some(RejectReason::SeqJump);
+            }
+        }
+        let sep = s.rho_m - self.cfg.params.contact_rho_m();
+        if sep <= 0.0 {
+            return Some(RejectReason::Contact);
+        }
+        if sep > self.cfg.params.s_max_m {
+            return Some(RejectReason::BeyondSMax);
+        }
+        None
+    }
+
+    /// One control cycle. `state` is the newest sample (None: nothing new arrived, a stale
+    /// cycle); `now_ns` the time it is judged at (simulated k x period in lockstep).
+    pub fn step(&mut self, state: Option<&PlantState>, now_ns: u64) -> DipoleCommand {
+        self.hk.cycles += 1;
+        self.hk.t_ns = now_ns;
+        let verdict = match state {
+            None => Err(RejectReason::Stale),
+            Some(s) => match self.check(s, now_ns) {
+                None => Ok(s),
+                Some(r) => Err(r),
+            },
+        };
+        let mut flags = 0;
+        let good = match verdict {
+            Ok(s) => {
+                self.last_seq = Some(s.seq);
+                self.hk.consecutive_bad = 0;
+                self.good_streak = self.good_streak.saturating_add(1);
+                Some(s)
+            }
+            Err(r) => {
+                if let Some(s) = state {
+                    // A jump or a restart resynchronises on the new counter, so that one bad
+                    // sample costs one cycle, not the rest of the run.
+                    if r == RejectReason::SeqJump {
+                        self.last_seq = Some(s.seq);
+                    }
+                }
+                self.hk.rejects.increment(r);
+                self.hk.consecutive_bad += 1;
+                self.good_streak = 0;
+                flags |= DipoleCommand::FLAG_STATE_REJECTED;
+                None
+            }
+        };
+        let next_mode = self.next_mode(good.is_some());
+        if next_mode != self.mode {
+            self.mode = next_mode;
+            self.hk.mode_changes += 1;
+        }
+        let mu_bar = self.gains.mu_bar_am2;
+        let mu = match (self.mode, good) {
+            (FswMode::Regulate, Some(s)) => self.law(&s.state_array()),
+            (FswMode::Regulate, None) => self.last_mu_am2,
+            _ => mu_bar,
+        };
+        let (mu, saturated) = self.clamp(mu);
+        if saturated {
+            flags |= DipoleCommand::FLAG_SATURATED;
+        }
+        self.last_mu_am2 = mu;
+        self.hk.commands_sent += 1;
+        self.hk.set_mode(self.mode);
+        let seq = match (state, good) {
+            (_, Some(s)) => s.seq,
+            (Some(s), None) => s.seq,
+            (None, None) => self.last_seq.unwrap_or(0),
+        };
+        let mut cmd = DipoleCommand {
+            seq,
+            t_ns: now_ns,
+            mu_fp_am2: mu,
+            param_hash: self.hk.param_hash,
+            mode: 0,
+            flags,
+        };
+        cmd.set_mode(self.mode);
+        cmd
+    }
+
+    fn next_mode(&self, good: bool) -> FswMode {
+        if !self.cfg.enabled {
+            return FswMode::Standby;
+        }
+        match self.mode {
+            FswMode::Standby if good => FswMode::Regulate,
+            FswMode::Standby => {
+                if self.hk.consecutive_bad >= u64::from(self.cfg.safehold_after_bad_cycles) {
+                    FswMode::SafeHold
+                } else {
+                    FswMode::Standby
+                }
+            }
+            FswMode::Regulate => {
+                if self.hk.consecutive_bad >= u64::from(self.cfg.safehold_after_bad_cycles) {
+                    FswMode::SafeHold
+                } else {
+                    FswMode::Regulate
+                }
+            }
+            FswMode::SafeHold => {
+                if good && self.good_streak >= self.cfg.regulate_after_good_cycles {
+                    FswMode::Regulate
+                } else {
+                    FswMode::SafeHold
+                }
+            }
+        }
+    }
+
+    /// Eq. 10: mu_FP = mu_bar - K (x - x_bar).
+    fn law(&self, x: &[f64; 6]) -> f64 {
+        let mut kx = 0.0;
+        for i in 0..6 {
+            kx += self.gains.k[i] * (x[i] - self.gains.x_bar[i]);
+        }
+        self.gains.mu_bar_am2 - kx
+    }
+
+    fn clamp(&self, mu: f64) -> (f64, bool) {
+        if !mu.is_finite() {
+            return (self.gains.mu_bar_am2, true);
+        }
+        if mu < self.cfg.mu_min_am2 {
+            (self.cfg.mu_min_am2, true)
+        } else if mu > self.cfg.mu_max_am2 {
+            (self.cfg.mu_max_am2, true)
+        } else {
+            (mu, false)
+        }
+    }
+}
+
+/// Builds the controller configuration from a scenario (std only).
+#[cfg(feature = "std")]
+pub fn config_from_scenario(
+    s: &interfaces::scenario::Scenario,
+) -> Result<ControllerConfig, ConfigError> {
+    use interfaces::scenario::{RunMode, Target};
+    let c = &s.control;
+    let period_ns = libm::round(1e9 / c.rate_hz) as u64;
+    let lockstep = s.run.mode == RunMode::Lockstep;
+    let cfg = ControllerConfig {
+        params: s.formation,
+        enabled: c.enabled,
+        target: match c.target {
+            Target::Near => TargetRoot::Near,
+            Target::Far => TargetRoot::Far,
+        },
+        weights: c.q_diag.map(|q| LqrWeights { q_diag: q, r: c.r }),
+        period_ns,
+        mu_min_am2: c.mu_min_am2,
+        mu_max_am2: c.mu_max_am2,
+        safehold_after_bad_cycles: c.safehold_after_bad_cycles,
+        regulate_after_good_cycles: 3,
+        // Real time: a state older than three periods is from the past.
+        max_state_age_ns: if lockstep {
+            period_ns / 2
+        } else {
+            3 * period_ns
+        },
+        max_future_ns: if lockstep { period_ns / 2 } else { period_ns },
+        // Real time: the plant publishes at its sensor rate, faster than we read.
+        max_seq_step: if lockstep { 1 } else { u64::MAX },
+    };
+    cfg.validate()?;
+    Ok(cfg)
+}

@@ -1,0 +1,359 @@
+//! [`Link`]: one process's end of the plant <-> fsw connection.
+
+use core::cell::Cell;
+use core::fmt::Debug;
+use std::time::{Duration, Instant};
+
+use iceoryx2::node::Node;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::{EventActivation, ZeroCopySend};
+use iceoryx2::service::port_factory::PortFactory as _;
+use iceoryx2::service::Service;
+
+use super::services::{
+    exclusive_publisher, open_events, open_pubsub, subscriber, EventService, PubSubService,
+    EVENT_NEW_SAMPLE, EVENT_PEER_DIED, EVENT_PEER_JOINED, EVENT_PEER_LEFT,
+};
+use super::{IpcError, Role};
+use crate::messages::{Channel, DipoleCommand, PlantState};
+
+/// How a [`Link`] waits for the next sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum WaitMode {
+    /// Spin on the subscriber (lowest latency, burns a core).
+    BusyPoll,
+    /// Block on the peer's event service, waking on every "new sample" notification.
+    #[default]
+    Event,
+}
+
+/// Longest single block on the listener. Between blocks the link calls
+/// `update_connections` on its publisher, which is what delivers the history
+/// sample to a subscriber that connected late (iceoryx2 only does that on
+/// `send` or `update_connections`).
+pub const EVENT_WAIT_SLICE: Duration = Duration::from_millis(10);
+
+/// Peer arrivals and departures seen on the event service (only in [`WaitMode::Event`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PeerEvents {
+    /// A peer notifier was created.
+    pub joined: u64,
+    /// A peer notifier was dropped (clean exit).
+    pub left: u64,
+    /// A dead peer's notifier was reclaimed.
+    pub died: u64,
+}
+
+/// One end of the plant <-> fsw connection: a publisher of `Tx` and the
+/// event notifier that announces it, a subscriber of `Rx` and (in
+/// [`WaitMode::Event`]) the listener of the peer's notifier.
+pub struct Link<
+    S: Service,
+    Tx: Debug + ZeroCopySend + Copy + 'static,
+    Rx: Debug + ZeroCopySend + Copy + 'static,
+> {
+    instance: String,
+    role: Role,
+    wait_mode: WaitMode,
+    tx_service: PubSubService<S, Tx>,
+    rx_service: PubSubService<S, Rx>,
+    tx_events: EventService<S>,
+    rx_events: EventService<S>,
+    publisher: Publisher<S, Tx, ()>,
+    subscriber: Subscriber<S, Rx, ()>,
+    notifier: Notifier<S>,
+    listener: Option<Listener<S>>,
+    peer_events: Cell<PeerEvents>,
+}
+
+/// The plant's end: publishes [`PlantState`], receives [`DipoleCommand`].
+pub type PlantLink<S = iceoryx2::service::ipc::Service> = Link<S, PlantState, DipoleCommand>;
+/// The fsw's end: publishes [`DipoleCommand`], receives [`PlantState`].
+pub type FswLink<S = iceoryx2::service::ipc::Service> = Link<S, DipoleCommand, PlantState>;
+
+impl<S: Service> Link<S, PlantState, DipoleCommand> {
+    /// Opens the plant's end on `instance`. Refuses with
+    /// [`IpcError::AnotherPublisher`] when another plant publishes on the same instance.
+    pub fn plant(node: &Node<S>, instance: &str, wait_mode: WaitMode) -> Result<Self, IpcError> {
+        Self::open(
+            node,
+            instance,
+            Role::Plant,
+            Channel::PlantState,
+            Channel::DipoleCommand,
+            wait_mode,
+        )
+    }
+}
+
+impl<S: Service> Link<S, DipoleCommand, PlantState> {
+    /// Opens the fsw's end on `instance`. Refuses with
+    /// [`IpcError::AnotherPublisher`] ("another fsw is already publishing on
+    /// instance X") when another fsw commands the same coil.
+    pub fn fsw(node: &Node<S>, instance: &str, wait_mode: WaitMode) -> Result<Self, IpcError> {
+        Self::open(
+            node,
+            instance,
+            Role::Fsw,
+            Channel::DipoleCommand,
+            Channel::PlantState,
+            wait_mode,
+        )
+    }
+}
+
+impl<
+        S: Service,
+        Tx: Debug + ZeroCopySend + Copy + 'static,
+        Rx: Debug + ZeroCopySend + Copy + 'static,
+    > Link<S, Tx, Rx>
+{
+    fn open(
+        node: &Node<S>,
+        instance: &str,
+        role: Role,
+        tx: Channel,
+        rx: Channel,
+        wait_mode: WaitMode,
+    ) -> Result<Self, IpcError> {
+        let tx_service = open_pubsub::<S, Tx>(node, instance, tx)?;
+        let rx_service = open_pubsub::<S, Rx>(node, instance, rx)?;
+        let tx_events = open_events(node, instance, tx)?;
+        let rx_events = open_events(node, instance, rx)?;
+        // The exclusive publisher first: a refused second process creates nothing else.
+        let publisher = exclusive_publisher(node, &tx_service, role, instance)?;
+        let subscriber = subscriber(&rx_service)?;
+        let listener = match wait_mode {
+            WaitMode::Event => {
+                Some(
+                    rx_events
+                        .listener_builder()
+                        .create()
+                        .map_err(|e| IpcError::Port {
+                            service: rx_events.name().as_str().to_owned(),
+                            port: "listener",
+                            reason: e.to_string(),
+                        })?,
+                )
+            }
+            WaitMode::BusyPoll => None,
+        };
+        // The notifier last: its creation event tells a waiting peer that we
+        // are subscribed, so the peer's next update_connections delivers history.
+        let notifier = tx_events
+            .notifier_builder()
+            .default_event_id(EVENT_NEW_SAMPLE)
+            .create()
+            .map_err(|e| IpcError::Port {
+                service: tx_events.name().as_str().to_owned(),
+                port: "notifier",
+                reason: e.to_string(),
+            })?;
+        Ok(Self {
+            instance: instance.to_owned(),
+            role,
+            wait_mode,
+            tx_service,
+            rx_service,
+            tx_events,
+            rx_events,
+            publisher,
+            subscriber,
+            notifier,
+            listener,
+            peer_events: Cell::new(PeerEvents::default()),
+        })
+    }
+
+    /// The instance id.
+    pub fn instance(&self) -> &str {
+        &self.instance
+    }
+
+    /// Who this end is.
+    pub fn role(&self) -> Role {
+        self.role
+    }
+
+    /// How this end waits.
+    pub fn wait_mode(&self) -> WaitMode {
+        self.wait_mode
+    }
+
+    /// The name of the service this end publishes on.
+    pub fn tx_service_name(&self) -> &str {
+        self.tx_service.name().as_str()
+    }
+
+    /// The name of the service this end receives from.
+    pub fn rx_service_name(&self) -> &str {
+        self.rx_service.name().as_str()
+    }
+
+    /// Publishes `msg` (a copy into shared memory) and notifies the peer's
+    /// listener. Returns the number of subscribers the sample reached.
+    pub fn send(&self, msg: &Tx) -> Result<usize, IpcError> {
+        let reached = self.publisher.send_copy(*msg).map_err(|e| IpcError::Send {
+            service: self.tx_service_name().to_owned(),
+            reason: e.to_string(),
+        })?;
+        self.notifier.notify().map_err(|e| IpcError::Event {
+            service: self.tx_events.name().as_str().to_owned(),
+            reason: format!("notify failed: {e}"),
+        })?;
+        Ok(reached)
+    }
+
+    /// The next received sample in arrival order, without waiting.
+    pub fn try_recv(&self) -> Result<Option<Rx>, IpcError> {
+        match self.subscriber.receive() {
+            Ok(Some(sample)) => Ok(Some(*sample.payload())),
+            Ok(None) => Ok(None),
+            Err(e) => Err(IpcError::Receive {
+                service: self.rx_service_name().to_owned(),
+                reason: e.to_string(),
+            }),
+        }
+    }
+
+    /// Drains the queue and returns the newest sample, if any (real-time mode).
+    pub fn try_recv_latest(&self) -> Result<Option<Rx>, IpcError> {
+        let mut latest = None;
+        while let Some(v) = self.try_recv()? {
+            latest = Some(v);
+        }
+        Ok(latest)
+    }
+
+    /// Delivers the history sample to subscribers that connected since the
+    /// last send. [`Link::recv_timeout`] calls it while waiting.
+    pub fn update_connections(&self) -> Result<(), IpcError> {
+        self.publisher
+            .update_connections()
+            .map_err(|e| IpcError::Send {
+                service: self.tx_service_name().to_owned(),
+                reason: format!("update_connections failed: {e}"),
+            })
+    }
+
+    /// The next sample in arrival order, waiting at most `timeout` (a dead
+    /// peer shows as `Ok(None)`). Waits as [`WaitMode`] says; while waiting it
+    /// keeps delivering history to late subscribers.
+    pub fn recv_timeout(&self, timeout: Duration) -> Result<Option<Rx>, IpcError> {
+        let start = Instant::now();
+        let mut spins: u32 = 0;
+        loop {
+            if let Some(v) = self.try_recv()? {
+                return Ok(Some(v));
+            }
+            let elapsed = start.elapsed();
+            if elapsed >= timeout {
+                return Ok(None);
+            }
+            self.update_connections()?;
+            match &self.listener {
+                Some(listener) => {
+                    let slice = (timeout - elapsed).min(EVENT_WAIT_SLICE);
+                    listener
+                        .timed_wait(|a| self.note(a), slice)
+                        .map_err(|e| self.wait_error(e))?;
+                }
+                None => {
+                    spins = spins.wrapping_add(1);
+                    if spins.is_multiple_of(64) {
+                        std::thread::yield_now();
+                    } else {
+                        core::hint::spin_loop();
+                    }
+                }
+            }
+        }
+    }
+
+    /// The next sample, waiting as long as it takes (only a signal or an error ends the wait).
+    pub fn recv_blocking(&self) -> Result<Rx, IpcError> {
+        loop {
+            if let Some(v) = self.recv_timeout(Duration::from_secs(3600))? {
+                return Ok(v);
+            }
+        }
+    }
+
+    /// The next sample for which `accept` is true, waiting at most `timeout`
+    /// overall; samples refused by `accept` are dropped (e.g. a stale command
+    /// whose `seq` is not the one the plant waits for).
+    pub fn recv_matching(
+        &self,
+        timeout: Duration,
+        mut accept: impl FnMut(&Rx) -> bool,
+    ) -> Result<Option<Rx>, IpcError> {
+        let start = Instant::now();
+        loop {
+            let left = timeout.saturating_sub(start.elapsed());
+            match self.recv_timeout(left)? {
+                Some(v) if accept(&v) => return Ok(Some(v)),
+                Some(_) => continue,
+                None => return Ok(None),
+            }
+        }
+    }
+
+    fn note(&self, a: EventActivation) {
+        let mut p = self.peer_events.get();
+        if a.id == EVENT_PEER_JOINED {
+            p.joined += a.count;
+        } else if a.id == EVENT_PEER_LEFT {
+            p.left += a.count;
+        } else if a.id == EVENT_PEER_DIED {
+            p.died += a.count;
+        }
+        self.peer_events.set(p);
+    }
+
+    fn wait_error(&self, e: ListenerWaitError) -> IpcError {
+        let service = self.rx_events.name().as_str().to_owned();
+        match e {
+            ListenerWaitError::InterruptSignal => IpcError::Interrupted { service },
+            e => IpcError::Event {
+                service,
+                reason: format!("wait failed: {e}"),
+            },
+        }
+    }
+
+    /// Peer arrivals and departures seen so far (counted while waiting in [`WaitMode::Event`]).
+    pub fn peer_events(&self) -> PeerEvents {
+        self.peer_events.get()
+    }
+
+    /// True when a peer currently publishes on the service this end receives from.
+    pub fn peer_present(&self) -> bool {
+        self.rx_service.dynamic_config().number_of_publishers() > 0
+    }
+
+    /// Number of subscribers currently connected to the service this end publishes on.
+    pub fn subscriber_count(&self) -> usize {
+        self.tx_service.dynamic_config().number_of_subscribers()
+    }
+}
+
+impl<
+        S: Service,
+        Tx: Debug + ZeroCopySend + Copy + 'static,
+        Rx: Debug + ZeroCopySend + Copy + 'static,
+    > Debug for Link<S, Tx, Rx>
+{
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Link")
+            .field("instance", &self.instance)
+            .field("role", &self.role)
+            .field("wait_mode", &self.wait_mode)
+            .field("tx", &self.tx_service_name())
+            .field("rx", &self.rx_service_name())
+            .finish_non_exhaustive()
+    }
+}

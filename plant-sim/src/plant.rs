@@ -1,0 +1,126 @@
+//! The assembled plant: truth model + integrator + coil + sensor on an integer clock.
+//!
+//! This module owns one control period of the simulated world, the unit the
+//! plant process repeats: take the latest dipole command, drive the coil over
+//! the period, integrate Eqs. 4-7 with the coil's applied dipole mu(t) (held
+//! constant for the ideal coil: zero-order hold), land exactly on the tick, and
+//! measure. Time is an integer count of nanoseconds; seconds are derived from it
+//! for each interval, never summed.
+//!
+//! ```
+//! use interfaces::{scenario::Scenario, FormationParams};
+//! use plant_sim::{plant::Plant, truth::Truth};
+//! let sc = Scenario::default();
+//! let x0 = Truth::new(sc.formation)?.equilibrium_state(0.6201);
+//! let mut plant = Plant::new(sc.formation, &sc.coil, &sc.sensor, &sc.plant, sc.run.seed, x0)?;
+//! plant.command(0.2212)?;
+//! plant.advance_to(100_000_000)?; // one 0.1 s period
+//! assert_eq!(plant.t_ns(), 100_000_000);
+//! # Ok::<(), plant_sim::PlantError>(())
+//! ```
+
+use crate::coil::Coil;
+use crate::error::PlantError;
+use crate::integrator::{Integrator, Stats};
+use crate::rng::derive_seed;
+use crate::sensor::{Measurement, Sensor};
+use crate::truth::Truth;
+use interfaces::scenario::{CoilConfig, PlantConfig, SensorConfig};
+use interfaces::FormationParams;
+
+/// Stream salts: the coil and the sensor draw independent noise from one run seed.
+const SALT_COIL: u64 = 0xC011;
+const SALT_SENSOR: u64 = 0x5E45;
+
+/// The simulated formation with its hardware.
+#[derive(Debug, Clone)]
+pub struct Plant {
+    truth: Truth,
+    integrator: Integrator<6>,
+    coil: Coil,
+    sensor: Sensor,
+    x: [f64; 6],
+    t_ns: u64,
+}
+
+impl Plant {
+    /// A plant at t = 0 in state `x0` (checked against the model's domain), with
+    /// every configuration refused by key if out of range.
+    pub fn new(
+        params: FormationParams,
+        coil: &CoilConfig,
+        sensor: &SensorConfig,
+        plant: &PlantConfig,
+        seed: u64,
+        x0: [f64; 6],
+    ) -> Result<Self, PlantError> {
+        let truth = Truth::new(params)?;
+        truth.deriv(&x0, params.mu_bar_am2)?;
+        Ok(Self {
+            truth,
+            integrator: Integrator::from_config(plant)?,
+            coil: Coil::new(coil, params.mu_bar_am2, derive_seed(seed, SALT_COIL))?,
+            sensor: Sensor::new(sensor, derive_seed(seed, SALT_SENSOR))?,
+            x: x0,
+            t_ns: 0,
+        })
+    }
+
+    /// A fresh dipole command, stamped with the plant's current time.
+    pub fn command(&mut self, mu_cmd_am2: f64) -> Result<(), PlantError> {
+        self.coil.command(mu_cmd_am2, self.t_ns)
+    }
+
+    /// Advances the world to `t1_ns`. On error nothing changes (state, time and
+    /// coil stay at the start of the interval) and the error says where the
+    /// trajectory left the model (contact, range, non-finite).
+    pub fn advance_to(&mut self, t1_ns: u64) -> Result<Stats, PlantError> {
+        if t1_ns < self.t_ns {
+            return Err(PlantError::TimeWentBackwards {
+                last_ns: self.t_ns,
+                given_ns: t1_ns,
+            });
+        }
+        let mut coil = self.coil.clone();
+        let seg = coil.drive(self.t_ns, t1_ns)?;
+        let mut x = self.x;
+        let mut integ = self.integrator;
+        let truth = &self.truth;
+        let stats = integ.advance(
+            &mut x,
+            self.t_ns as f64 * 1e-9,
+            t1_ns as f64 * 1e-9,
+            |t, x| truth.deriv(x, seg.dipole_am2(t)),
+        )?;
+        self.coil = coil;
+        self.integrator = integ;
+        self.x = x;
+        self.t_ns = t1_ns;
+        Ok(stats)
+    }
+
+    /// What the FSW reads now.
+    pub fn measure(&mut self) -> Measurement {
+        self.sensor.measure(&self.x, self.coil.applied_dipole_am2())
+    }
+
+    /// The truth state [theta1, theta2, rho, u1, u2, u3].
+    pub fn state(&self) -> &[f64; 6] {
+        &self.x
+    }
+
+    /// Simulated time, in nanoseconds.
+    pub fn t_ns(&self) -> u64 {
+        self.t_ns
+    }
+
+    /// The truth model.
+    pub fn truth(&self) -> &Truth {
+        &self.truth
+    }
+
+    /// The coil (current, voltage, watchdog flag for telemetry).
+    pub fn coil(&self) -> &Coil {
+        &self.coil
+    }
+}

@@ -1,0 +1,117 @@
+//! The sensor model: what the FSW reads.
+//!
+//! This module owns the measurement of the truth state and of the coil dipole:
+//! q = [theta1, theta2, rho], u = [u1, u2, u3] and the applied dipole, each with
+//! additive Gaussian noise of the standard deviation `SensorConfig` gives. All
+//! noise is off by default; when set it is drawn from a seeded generator, so a
+//! scenario's telemetry is reproducible bit for bit.
+//!
+//! ```
+//! use interfaces::scenario::SensorConfig;
+//! use plant_sim::sensor::Sensor;
+//! let mut sensor = Sensor::new(&SensorConfig::default(), 1)?;
+//! let x = [0.0, 0.0, 0.62, 0.0, 6.7e-4, 0.0];
+//! let m = sensor.measure(&x, 0.2212);
+//! assert_eq!(m.state, x); // noise off: exact
+//! # Ok::<(), plant_sim::PlantError>(())
+//! ```
+
+use crate::error::{check_config, PlantError};
+use crate::rng::Rng;
+use interfaces::scenario::SensorConfig;
+
+/// One measurement, in the truth state's order and units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measurement {
+    /// [theta1 rad, theta2 rad, rho m, u1 m/s, u2 m/s, u3 m/s].
+    pub state: [f64; 6],
+    /// Measured coil dipole, in A m^2.
+    pub dipole_am2: f64,
+}
+
+/// The sensor suite with its noise generator.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sensor {
+    cfg: SensorConfig,
+    rng: Rng,
+}
+
+impl Sensor {
+    /// A sensor with the noise levels of `cfg` (refused by key if negative or non-finite).
+    pub fn new(cfg: &SensorConfig, seed: u64) -> Result<Self, PlantError> {
+        check_config("sensor.angle_noise_rad", cfg.angle_noise_rad, 0.0, 1.0)?;
+        check_config("sensor.rho_noise_m", cfg.rho_noise_m, 0.0, 1.0)?;
+        check_config(
+            "sensor.velocity_noise_m_s",
+            cfg.velocity_noise_m_s,
+            0.0,
+            1.0,
+        )?;
+        check_config("sensor.dipole_noise_am2", cfg.dipole_noise_am2, 0.0, 1e3)?;
+        Ok(Self {
+            cfg: *cfg,
+            rng: Rng::new(seed),
+        })
+    }
+
+    fn noisy(&mut self, value: f64, sigma: f64) -> f64 {
+        // Draw only when a noise is set, so noise-free channels stay exact.
+        if sigma > 0.0 {
+            value + sigma * self.rng.normal()
+        } else {
+            value
+        }
+    }
+
+    /// Measures truth state `x` and applied dipole `dipole_am2`.
+    pub fn measure(&mut self, x: &[f64; 6], dipole_am2: f64) -> Measurement {
+        let c = self.cfg;
+        let sig = [
+            c.angle_noise_rad,
+            c.angle_noise_rad,
+            c.rho_noise_m,
+            c.velocity_noise_m_s,
+            c.velocity_noise_m_s,
+            c.velocity_noise_m_s,
+        ];
+        let mut state = *x;
+        for (v, s) in state.iter_mut().zip(sig) {
+            *v = self.noisy(*v, s);
+        }
+        let dipole_am2 = self.noisy(dipole_am2, c.dipole_noise_am2);
+        Measurement { state, dipole_am2 }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn noise_is_seeded_and_sized() {
+        let cfg = SensorConfig {
+            rho_noise_m: 1e-3,
+            ..SensorConfig::default()
+        };
+        let x = [0.0, 0.0, 0.62, 0.0, 6.7e-4, 0.0];
+        let mut a = Sensor::new(&cfg, 3).unwrap();
+        let mut b = Sensor::new(&cfg, 3).unwrap();
+        let n = 20_000;
+        let mut sum2 = 0.0;
+        for _ in 0..n {
+            let ma = a.measure(&x, 0.2);
+            assert_eq!(ma, b.measure(&x, 0.2));
+            assert_eq!(ma.state[0], 0.0);
+            assert_eq!(ma.dipole_am2, 0.2);
+            sum2 += (ma.state[2] - 0.62).powi(2);
+        }
+        let sd = (sum2 / n as f64).sqrt();
+        assert!((sd - 1e-3).abs() < 3e-5, "{sd}");
+        let bad = SensorConfig {
+            rho_noise_m: -1.0,
+            ..SensorConfig::default()
+        };
+        let e = Sensor::new(&bad, 1).unwrap_err();
+        assert!(e.to_string().contains("sensor.rho_noise_m"), "{e}");
+    }
+}

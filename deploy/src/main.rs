@@ -1,1 +1,6 @@
-fn main() {}
+//! `sil`: the Fluxpin SIL launcher. See `sil --help` and the library docs.
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    std::process::exit(fluxpin_deploy::run::main_with_args(&args));
+}

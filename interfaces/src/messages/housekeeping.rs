@@ -209,7 +209,7 @@ mod tests {
         for (i, reason) in RejectReason::ALL.iter().enumerate() {
             assert_eq!(r.get(*reason), i as u64 + 1, "{reason}");
         }
-        assert_eq!(r.total(), 36);
+        assert_eq!(r.total(), 55);
         r.stale = u64::MAX;
         r.increment(RejectReason::Stale);
         assert_eq!(r.stale, u64::MAX);

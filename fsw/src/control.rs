@@ -508,10 +508,9 @@ impl Controller {
 
     /// Eq. 10: mu_FP = mu_bar - K (x - x_bar).
     fn law(&self, x: &[f64; 6]) -> f64 {
-        let mut kx = 0.0;
-        for i in 0..6 {
-            kx += self.gains.k[i] * (x[i] - self.gains.x_bar[i]);
-        }
+        let kx: f64 = (0..6)
+            .map(|i| self.gains.k[i] * (x[i] - self.gains.x_bar[i]))
+            .sum();
         self.gains.mu_bar_am2 - kx
     }
 

@@ -17,3 +17,5 @@ pub mod lqr;
 pub mod model;
 #[cfg(feature = "std")]
 pub mod plot;
+#[cfg(feature = "std")]
+pub mod runner;

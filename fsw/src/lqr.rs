@@ -297,7 +297,8 @@ pub fn care4(a: &Mat4, b: &SVector<f64, 4>, q: &Mat4, r: f64) -> Result<CareSolu
     } else {
         residual
     };
-    if !(residual_rel <= CARE_RESIDUAL_TOL) {
+    // NaN fails too.
+    if residual_rel.is_nan() || residual_rel > CARE_RESIDUAL_TOL {
         return Err(LqrError::Residual {
             relative: residual_rel,
         });
@@ -307,7 +308,7 @@ pub fn care4(a: &Mat4, b: &SVector<f64, 4>, q: &Mat4, r: f64) -> Result<CareSolu
     let eig = eigenvalues4(&ac).ok_or(LqrError::NoConvergence { iterations })?;
     let max_re = eig.iter().map(|c| c.re).fold(f64::NEG_INFINITY, f64::max);
     let max_abs = eig.iter().map(cabs).fold(0.0, f64::max);
-    if !(max_re < 0.0) || max_re > -1e-14 * max_abs {
+    if max_re.is_nan() || max_re >= 0.0 || max_re > -1e-14 * max_abs {
         return Err(LqrError::NotStabilizing { max_real: max_re });
     }
     Ok(CareSolution {

@@ -255,7 +255,7 @@ pub fn mu_bar_am2(p: &FormationParams, rho_m: f64) -> Result<f64, ModelError> {
     }
     let k = 3.0 * MU0_H_M / (2.0 * core::f64::consts::PI) * fp_bracket_per_m4(s, p.d0_m);
     let mu2 = tidal_accel_m_s2(p, rho_m) / (inv_reduced_mass_per_kg(p) * k);
-    if !(mu2 > 0.0) || !mu2.is_finite() {
+    if mu2.is_nan() || mu2 <= 0.0 || !mu2.is_finite() {
         return Err(ModelError::NoHoldingDipole {
             rho_m,
             s_m: s,

@@ -332,7 +332,7 @@ fn cancelling_terms_agree_with_double_double_to_1e12() {
     let mut worst_naive: f64 = 0.0;
     for &rho in &[0.6200968858, 0.62010, 0.65, 0.7000141, 0.9] {
         for &(q1, q2) in &[(0.0, 0.0), (0.01, 0.0), (0.003, -0.02)] {
-            let c12 = (q1 as f64).cos() * (q2 as f64).cos();
+            let c12 = f64::cos(q1) * f64::cos(q2);
             let q3 = d(rho);
             let a1 = div(mul(m2, q3), m);
             let a2 = div(mul(m1, q3), m);

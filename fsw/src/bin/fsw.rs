@@ -1,1 +1,217 @@
-fn main() {}
+//! `fsw --scenario FILE --instance ID [--out DIR] [--gains FILE]`: the flight software process.
+//!
+//! Builds the controller from the scenario (designing the gains at start, or
+//! loading a gain file written by `fsw-design --gains`), opens its end of the
+//! iceoryx2 link, and runs Eq. 10 in lockstep or in real time until the plant
+//! says the run is over, or SIGINT/SIGTERM. Exit codes: 0 done, 2 bad
+//! configuration, 3 another fsw holds the instance, 1 other errors.
+
+use fsw::control::{config_from_scenario, Controller};
+use fsw::runner::{monotonic_ns, CycleOutcome, Runner};
+use interfaces::ipc::{self, FswLink, IpcError, WaitMode};
+use interfaces::scenario::{RunMode, Scenario};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+struct Args {
+    scenario: PathBuf,
+    instance: String,
+    out: PathBuf,
+    gains: Option<PathBuf>,
+}
+
+const USAGE: &str = "usage: fsw --scenario FILE --instance ID [--out DIR] [--gains FILE]";
+
+fn parse_args() -> Result<Args, String> {
+    let mut scenario = None;
+    let mut instance = None;
+    let mut out = PathBuf::from(".");
+    let mut gains = None;
+    let mut it = std::env::args().skip(1);
+    while let Some(a) = it.next() {
+        let mut val = |name: &str| it.next().ok_or(format!("{name} needs a value; {USAGE}"));
+        match a.as_str() {
+            "--scenario" => scenario = Some(PathBuf::from(val("--scenario")?)),
+            "--instance" => instance = Some(val("--instance")?),
+            "--out" => out = PathBuf::from(val("--out")?),
+            "--gains" => gains = Some(PathBuf::from(val("--gains")?)),
+            "-h" | "--help" => return Err(USAGE.into()),
+            _ => return Err(format!("unknown argument {a}; {USAGE}")),
+        }
+    }
+    Ok(Args {
+        scenario: scenario.ok_or(format!("--scenario is required; {USAGE}"))?,
+        instance: instance.ok_or(format!("--instance is required; {USAGE}"))?,
+        out,
+        gains,
+    })
+}
+
+enum Failure {
+    Config(String),
+    Busy(String),
+    Other(String),
+}
+
+fn run() -> Result<(), Failure> {
+    let args = parse_args().map_err(Failure::Config)?;
+    let scenario =
+        Scenario::from_file(&args.scenario).map_err(|e| Failure::Config(e.to_string()))?;
+    interfaces::validate_instance_id(&args.instance)
+        .map_err(|e| Failure::Config(format!("--instance: {e}")))?;
+    let cfg = config_from_scenario(&scenario)
+        .map_err(|e| Failure::Config(format!("{}: {e}", args.scenario.display())))?;
+    let gain_path = args.gains.clone().or_else(|| {
+        scenario.control.gain_file.as_ref().map(|g| {
+            args.scenario
+                .parent()
+                .map(|d| d.join(g))
+                .unwrap_or_else(|| PathBuf::from(g))
+        })
+    });
+    let controller = match &gain_path {
+        Some(path) => {
+            let g = fsw::gainfile::read_gain_file(path, &cfg.params).map_err(Failure::Config)?;
+            Controller::with_gains(&cfg, g)
+                .map_err(|e| Failure::Config(format!("{}: {e}", path.display())))?
+        }
+        None => Controller::new(&cfg)
+            .map_err(|e| Failure::Config(format!("{}: {e}", args.scenario.display())))?,
+    };
+    tracing::info!(
+        "fsw on instance {}: target rho = {:.10} m, mu_bar = {} A m^2, K = {:?}, {} at {} Hz",
+        args.instance,
+        controller.gains().rho_ref_m,
+        controller.gains().mu_bar_am2,
+        controller.gains().k,
+        if cfg.enabled {
+            "Eq. 10 enabled"
+        } else {
+            "uncontrolled (mu_bar)"
+        },
+        scenario.control.rate_hz
+    );
+    let wait_mode = match std::env::var("FLUXPIN_WAIT").as_deref() {
+        Ok("busy") => WaitMode::BusyPoll,
+        _ => WaitMode::Event,
+    };
+    let node = ipc::node(&format!("fluxpin-fsw-{}", args.instance))
+        .map_err(|e| Failure::Other(e.to_string()))?;
+    let link = FswLink::fsw(&node, &args.instance, wait_mode).map_err(|e| match e {
+        IpcError::AnotherPublisher { .. } => Failure::Busy(e.to_string()),
+        e => Failure::Other(e.to_string()),
+    })?;
+    let hk_pub = ipc::housekeeping_publisher(&node, &args.instance).ok();
+    let cycles = (scenario.run.duration_s * scenario.control.rate_hz).round() as usize;
+    let mut runner = Runner::new(controller, link, hk_pub, cycles + 16);
+    let start = Instant::now();
+    let result = match scenario.run.mode {
+        RunMode::Lockstep => lockstep(&mut runner, &scenario),
+        RunMode::Realtime => realtime(&mut runner, &scenario, &node),
+    };
+    let wall_s = start.elapsed().as_secs_f64();
+    runner
+        .write_reports(&args.out, wall_s)
+        .map_err(Failure::Other)?;
+    let hk = runner.controller.housekeeping();
+    tracing::info!(
+        "fsw done: {} cycles, {} rejects, {} mode changes, {} overruns, worst step {} ns",
+        hk.cycles,
+        hk.rejects.total(),
+        hk.mode_changes,
+        hk.overruns,
+        hk.worst_step_ns
+    );
+    result
+}
+
+fn lockstep(runner: &mut Runner, s: &Scenario) -> Result<(), Failure> {
+    let timeout = Duration::from_secs_f64(s.run.lockstep_timeout_s);
+    loop {
+        match runner.lockstep_cycle(timeout) {
+            Ok(CycleOutcome::EndOfRun) => return Ok(()),
+            Ok(_) => {}
+            Err(IpcError::Interrupted { .. }) => {
+                tracing::info!("fsw: interrupted by a signal, stopping");
+                return Ok(());
+            }
+            Err(e) => return Err(Failure::Other(e.to_string())),
+        }
+    }
+}
+
+fn realtime(
+    runner: &mut Runner,
+    s: &Scenario,
+    node: &iceoryx2::node::Node<interfaces::ipc::IpcService>,
+) -> Result<(), Failure> {
+    let period_ns = runner.controller.config().period_ns;
+    let n = (s.run.duration_s * s.control.rate_hz).round() as u64;
+    let t0 = monotonic_ns();
+    // A little longer than the plant, so that its last state is answered.
+    for k in 0..n + (s.control.rate_hz as u64).max(1) {
+        let deadline = t0 + k * period_ns;
+        sleep_until(deadline);
+        let now = monotonic_ns();
+        let late = now.saturating_sub(deadline);
+        match runner.realtime_cycle(now, late) {
+            Ok(CycleOutcome::EndOfRun) => return Ok(()),
+            Ok(_) => {}
+            Err(IpcError::Interrupted { .. }) => return Ok(()),
+            Err(e) => return Err(Failure::Other(e.to_string())),
+        }
+        if monotonic_ns() > deadline + period_ns {
+            runner.controller.record_overrun();
+        }
+        // iceoryx2 owns SIGINT/SIGTERM; a zero wait on the node reports them.
+        if node.wait(Duration::ZERO).is_err() {
+            tracing::info!("fsw: termination requested, stopping");
+            return Ok(());
+        }
+    }
+    Ok(())
+}
+
+/// Sleeps until the absolute CLOCK_MONOTONIC time `deadline_ns` (no drift accumulates).
+fn sleep_until(deadline_ns: u64) {
+    let ts = libc::timespec {
+        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
+    };
+    // SAFETY: an absolute sleep on a timespec we own; EINTR simply returns early.
+    unsafe {
+        libc::clock_nanosleep(
+            libc::CLOCK_MONOTONIC,
+            libc::TIMER_ABSTIME,
+            &ts,
+            std::ptr::null_mut(),
+        );
+    }
+}
+
+fn main() -> ExitCode {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .init();
+    ipc::init_iceoryx2_logging();
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Config(m)) => {
+            eprintln!("fsw: {m}");
+            ExitCode::from(2)
+        }
+        Err(Failure::Busy(m)) => {
+            eprintln!("fsw: {m}");
+            ExitCode::from(3)
+        }
+        Err(Failure::Other(m)) => {
+            eprintln!("fsw: {m}");
+            ExitCode::from(1)
+        }
+    }
+}

@@ -1,0 +1,83 @@
+//! Where the child executables are found.
+//!
+//! Order: the env override (`FLUXPIN_PLANT_SIM_BIN`, `FLUXPIN_FSW_BIN`), the
+//! directory of the running `sil` (a `cargo build` puts all three side by
+//! side), then `$CARGO_TARGET_DIR/release` and `$CARGO_TARGET_DIR/debug`.
+//! Never a hard-coded `./target`.
+
+use std::path::{Path, PathBuf};
+
+/// One of the two child programs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Child {
+    /// The plant simulator.
+    PlantSim,
+    /// The flight software runner.
+    Fsw,
+}
+
+impl Child {
+    /// Executable (and display) name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Child::PlantSim => "plant-sim",
+            Child::Fsw => "fsw",
+        }
+    }
+
+    /// The environment variable that overrides the path.
+    pub fn env_var(self) -> &'static str {
+        match self {
+            Child::PlantSim => "FLUXPIN_PLANT_SIM_BIN",
+            Child::Fsw => "FLUXPIN_FSW_BIN",
+        }
+    }
+}
+
+/// Finds the executable of `child`; the error names every place looked at.
+pub fn find(child: Child) -> Result<PathBuf, String> {
+    if let Some(v) = std::env::var_os(child.env_var()) {
+        let p = PathBuf::from(v);
+        return if is_executable(&p) {
+            Ok(p)
+        } else {
+            Err(format!(
+                "{}={} is not an executable file",
+                child.env_var(),
+                p.display()
+            ))
+        };
+    }
+    let mut tried = Vec::new();
+    let exe_name = format!("{}{}", child.name(), std::env::consts::EXE_SUFFIX);
+    if let Some(dir) = std::env::current_exe()
+        .ok()
+        .and_then(|p| p.parent().map(Path::to_path_buf))
+    {
+        tried.push(dir.join(&exe_name));
+    }
+    if let Some(t) = std::env::var_os("CARGO_TARGET_DIR") {
+        let t = PathBuf::from(t);
+        tried.push(t.join("release").join(&exe_name));
+        tried.push(t.join("debug").join(&exe_name));
+    }
+    if let Some(p) = tried.iter().find(|p| is_executable(p)) {
+        return Ok(p.clone());
+    }
+    let list: Vec<String> = tried.iter().map(|p| p.display().to_string()).collect();
+    Err(format!(
+        "cannot find the {} executable (looked in: {}; set {} or build it with `cargo build -p {}`)",
+        child.name(),
+        if list.is_empty() { "nowhere".to_string() } else { list.join(", ") },
+        child.env_var(),
+        match child {
+            Child::PlantSim => "fluxpin-plant-sim",
+            Child::Fsw => "fluxpin-fsw",
+        }
+    ))
+}
+
+fn is_executable(p: &Path) -> bool {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::metadata(p).is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
+}

@@ -1,0 +1,231 @@
+//! The `sil` command line: verbs, options, usage text.
+//!
+//! Hand-rolled on purpose: two verbs and one option do not need a parser
+//! crate, and every error is one line with exit code 2.
+
+use std::path::PathBuf;
+
+/// Usage text for `sil --help`.
+pub const USAGE: &str = "\
+sil - the Fluxpin software-in-the-loop launcher
+
+Usage:
+  sil run SCENARIO.toml [--out DIR]
+        Run plant-sim and fsw on one scenario. Writes DIR/telemetry.csv,
+        separation.svg, dipole.svg, summary.json, timing.csv
+        (default DIR: out/<scenario-stem>).
+  sil run A.toml B.toml ... [--out DIR]
+        Run several scenarios one after another into DIR/<scenario-stem>/
+        and draw the overlay plots separation.svg and dipole.svg into DIR
+        (default DIR: out).
+  sil overlay RUN_DIR... --out DIR
+        Overlay finished runs: one curve per run, labelled by the scenario
+        name in each run's summary.json.
+  sil bench | campaign | cmd
+        Reserved (not yet implemented).
+  sil --help | -h | help [VERB]
+  sil --version
+
+Child executables (plant-sim, fsw) are taken from FLUXPIN_PLANT_SIM_BIN /
+FLUXPIN_FSW_BIN, else next to sil, else $CARGO_TARGET_DIR/{release,debug}.
+
+Exit codes: 0 run completed (whatever the formation did); 1 a child died or
+an output could not be written; 2 bad command line or scenario; 130 Ctrl-C.
+";
+
+/// A parsed command line.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Command {
+    /// Print the usage text and exit 0.
+    Help,
+    /// Print the version and exit 0.
+    Version,
+    /// `sil run SCENARIO... [--out DIR]`.
+    Run {
+        /// Scenario files, in run order.
+        scenarios: Vec<PathBuf>,
+        /// `--out`, if given.
+        out: Option<PathBuf>,
+    },
+    /// `sil overlay RUN_DIR... --out DIR`.
+    Overlay {
+        /// Finished run directories.
+        runs: Vec<PathBuf>,
+        /// Where the overlay plots go.
+        out: PathBuf,
+    },
+    /// A verb that is reserved but not built yet.
+    NotYetImplemented(&'static str),
+}
+
+/// Verbs that are reserved for later.
+const RESERVED: [&str; 3] = ["bench", "campaign", "cmd"];
+
+/// Parses the arguments after the program name; the error is one line.
+pub fn parse(args: &[String]) -> Result<Command, String> {
+    let Some((verb, rest)) = args.split_first() else {
+        return Err("missing verb (try `sil --help`)".into());
+    };
+    match verb.as_str() {
+        "-h" | "--help" | "help" => Ok(Command::Help),
+        "-V" | "--version" => Ok(Command::Version),
+        "run" => {
+            let (pos, out, help) = positional_and_out(rest, "run")?;
+            if help {
+                return Ok(Command::Help);
+            }
+            if pos.is_empty() {
+                return Err(
+                    "run: missing SCENARIO.toml (usage: sil run SCENARIO.toml... [--out DIR])"
+                        .into(),
+                );
+            }
+            Ok(Command::Run {
+                scenarios: pos.into_iter().map(PathBuf::from).collect(),
+                out: out.map(PathBuf::from),
+            })
+        }
+        "overlay" => {
+            let (pos, out, help) = positional_and_out(rest, "overlay")?;
+            if help {
+                return Ok(Command::Help);
+            }
+            if pos.is_empty() {
+                return Err(
+                    "overlay: missing RUN_DIR (usage: sil overlay RUN_DIR... --out DIR)".into(),
+                );
+            }
+            let Some(out) = out else {
+                return Err(
+                    "overlay: missing --out DIR (usage: sil overlay RUN_DIR... --out DIR)".into(),
+                );
+            };
+            Ok(Command::Overlay {
+                runs: pos.into_iter().map(PathBuf::from).collect(),
+                out: PathBuf::from(out),
+            })
+        }
+        v if RESERVED.contains(&v) => Ok(Command::NotYetImplemented(
+            RESERVED.iter().find(|r| **r == v).copied().unwrap_or("?"),
+        )),
+        v if v.starts_with('-') => Err(format!("unknown option `{v}` (try `sil --help`)")),
+        v => Err(format!(
+            "unknown verb `{v}` (verbs: run, overlay; try `sil --help`)"
+        )),
+    }
+}
+
+/// Splits `rest` into positional arguments and `--out`; flags `--help`.
+fn positional_and_out(
+    rest: &[String],
+    verb: &str,
+) -> Result<(Vec<String>, Option<String>, bool), String> {
+    let mut pos = Vec::new();
+    let mut out = None;
+    let mut help = false;
+    let mut it = rest.iter();
+    let mut only_positional = false;
+    while let Some(a) = it.next() {
+        if only_positional {
+            pos.push(a.clone());
+            continue;
+        }
+        match a.as_str() {
+            "--" => only_positional = true,
+            "-h" | "--help" => help = true,
+            "--out" | "-o" => {
+                let Some(v) = it.next() else {
+                    return Err(format!("{verb}: --out needs a directory"));
+                };
+                if out.replace(v.clone()).is_some() {
+                    return Err(format!("{verb}: --out given twice"));
+                }
+            }
+            s if s.starts_with("--out=") => {
+                let v = &s["--out=".len()..];
+                if v.is_empty() {
+                    return Err(format!("{verb}: --out needs a directory"));
+                }
+                if out.replace(v.to_string()).is_some() {
+                    return Err(format!("{verb}: --out given twice"));
+                }
+            }
+            s if s.starts_with('-') && s.len() > 1 => {
+                return Err(format!("{verb}: unknown option `{s}` (try `sil --help`)"));
+            }
+            s => pos.push(s.to_string()),
+        }
+    }
+    Ok((pos, out, help))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p(args: &[&str]) -> Result<Command, String> {
+        parse(&args.iter().map(|s| s.to_string()).collect::<Vec<_>>())
+    }
+
+    #[test]
+    fn run_with_and_without_out() {
+        assert_eq!(
+            p(&["run", "a.toml"]),
+            Ok(Command::Run {
+                scenarios: vec!["a.toml".into()],
+                out: None
+            })
+        );
+        assert_eq!(
+            p(&["run", "a.toml", "--out", "d", "b.toml"]),
+            Ok(Command::Run {
+                scenarios: vec!["a.toml".into(), "b.toml".into()],
+                out: Some("d".into())
+            })
+        );
+        assert_eq!(
+            p(&["run", "--out=d", "a.toml"]),
+            Ok(Command::Run {
+                scenarios: vec!["a.toml".into()],
+                out: Some("d".into())
+            })
+        );
+    }
+
+    #[test]
+    fn errors_are_one_line() {
+        for args in [
+            &["frobnicate"][..],
+            &["--frob"],
+            &["run"],
+            &["run", "a.toml", "--speed", "2"],
+            &["run", "a.toml", "--out"],
+            &["overlay", "r1"],
+            &[],
+        ] {
+            let e = p(args).unwrap_err();
+            assert!(!e.contains('\n'), "{e}");
+        }
+    }
+
+    #[test]
+    fn reserved_verbs() {
+        assert_eq!(p(&["bench"]), Ok(Command::NotYetImplemented("bench")));
+        assert_eq!(
+            p(&["campaign", "x"]),
+            Ok(Command::NotYetImplemented("campaign"))
+        );
+        assert_eq!(p(&["cmd"]), Ok(Command::NotYetImplemented("cmd")));
+    }
+
+    #[test]
+    fn overlay_needs_out() {
+        assert_eq!(
+            p(&["overlay", "r1", "r2", "--out", "o"]),
+            Ok(Command::Overlay {
+                runs: vec!["r1".into(), "r2".into()],
+                out: "o".into()
+            })
+        );
+    }
+}

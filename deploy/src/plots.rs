@@ -1,0 +1,229 @@
+//! `separation.svg` (rho(t), Figs. 5a/6a) and `dipole.svg` (mu_FP(t),
+//! Figs. 5b/6b), for one run or as an overlay of several, through
+//! `fsw::plot` (pure-Rust SVG). Long runs are decimated to
+//! [`MAX_POINTS_PER_CURVE`] points per curve, keeping min and max per bucket.
+
+use crate::telemetry::{decimate, Telemetry};
+use fsw::plot::{draw_svg, LinePlot, Series};
+use std::path::Path;
+
+/// Points per plotted curve at most.
+pub const MAX_POINTS_PER_CURVE: usize = 4000;
+
+/// One run, ready to plot.
+pub struct RunCurves {
+    /// Legend label (the scenario name).
+    pub name: String,
+    /// rho(t), in metres.
+    pub rho: Vec<(f64, f64)>,
+    /// mu_cmd(t), in A m^2.
+    pub mu_cmd: Vec<(f64, f64)>,
+    /// mu_applied(t), in A m^2.
+    pub mu_applied: Vec<(f64, f64)>,
+    /// Target separation rho0, in metres.
+    pub rho0_m: f64,
+    /// Nominal dipole mu_bar, in A m^2.
+    pub mu_bar_am2: f64,
+}
+
+impl RunCurves {
+    /// Takes the curves out of `tel`, decimated.
+    pub fn new(name: &str, tel: &Telemetry, rho0_m: f64, mu_bar_am2: f64) -> Self {
+        let d = |c: &str| decimate(&tel.series(c), MAX_POINTS_PER_CURVE);
+        Self {
+            name: name.to_string(),
+            rho: d("rho_m"),
+            mu_cmd: d("mu_cmd_am2"),
+            mu_applied: d("mu_applied_am2"),
+            rho0_m,
+            mu_bar_am2,
+        }
+    }
+
+    fn t_span(&self) -> (f64, f64) {
+        let t = || {
+            self.rho
+                .iter()
+                .chain(&self.mu_applied)
+                .map(|p| p.0)
+                .filter(|t| t.is_finite())
+        };
+        (
+            t().fold(f64::INFINITY, f64::min),
+            t().fold(f64::NEG_INFINITY, f64::max),
+        )
+    }
+}
+
+fn span(runs: &[RunCurves]) -> (f64, f64) {
+    let (lo, hi) = runs
+        .iter()
+        .map(RunCurves::t_span)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |a, b| {
+            (a.0.min(b.0), a.1.max(b.1))
+        });
+    if lo.is_finite() && hi.is_finite() {
+        (lo, hi)
+    } else {
+        (0.0, 1.0)
+    }
+}
+
+/// Distinct finite reference values, in order of first appearance.
+fn distinct(values: impl Iterator<Item = f64>) -> Vec<f64> {
+    let mut out: Vec<f64> = Vec::new();
+    for v in values.filter(|v| v.is_finite()) {
+        if !out
+            .iter()
+            .any(|o| (o - v).abs() <= 1e-12 * o.abs().max(1e-300))
+        {
+            out.push(v);
+        }
+    }
+    out
+}
+
+fn hline(v: f64, (t0, t1): (f64, f64)) -> Vec<(f64, f64)> {
+    vec![(t0, v), (t1, v)]
+}
+
+/// Draws `dir/separation.svg` and `dir/dipole.svg` of one run.
+pub fn draw_run(dir: &Path, run: &RunCurves) -> Result<(), String> {
+    let t = span(std::slice::from_ref(run));
+    let rho0 = hline(run.rho0_m, t);
+    let rho0_label = format!("rho0 = {:.6} m", run.rho0_m);
+    let mut sep = vec![Series {
+        label: "rho",
+        points: &run.rho,
+        dashed: false,
+    }];
+    if run.rho0_m.is_finite() {
+        sep.push(Series {
+            label: &rho0_label,
+            points: &rho0,
+            dashed: true,
+        });
+    }
+    draw_svg(
+        &dir.join("separation.svg"),
+        &LinePlot {
+            title: &format!("Separation rho(t): {}", run.name),
+            x_label: "t [s]",
+            y_label: "rho [m]",
+            series: &sep,
+            markers: &[],
+            y_range: None,
+        },
+    )?;
+    let mu_bar = hline(run.mu_bar_am2, t);
+    let mu_bar_label = format!("mu_bar = {:.6} A m^2", run.mu_bar_am2);
+    let dip = [
+        Series {
+            label: "mu_cmd",
+            points: &run.mu_cmd,
+            dashed: false,
+        },
+        Series {
+            label: "mu_applied (mu_FP)",
+            points: &run.mu_applied,
+            dashed: false,
+        },
+        Series {
+            label: &mu_bar_label,
+            points: &mu_bar,
+            dashed: true,
+        },
+    ];
+    draw_svg(
+        &dir.join("dipole.svg"),
+        &LinePlot {
+            title: &format!("Dipole mu_FP(t): {}", run.name),
+            x_label: "t [s]",
+            y_label: "mu_FP [A m^2]",
+            series: &dip,
+            markers: &[],
+            y_range: None,
+        },
+    )
+}
+
+/// Draws `dir/separation.svg` and `dir/dipole.svg` with one curve per run.
+pub fn draw_overlay(dir: &Path, runs: &[RunCurves]) -> Result<(), String> {
+    let t = span(runs);
+    let labels = unique_labels(runs);
+    let title_names = labels.join(" vs ");
+
+    let rho0s: Vec<(String, Vec<(f64, f64)>)> = distinct(runs.iter().map(|r| r.rho0_m))
+        .into_iter()
+        .map(|v| (format!("rho0 = {v:.6} m"), hline(v, t)))
+        .collect();
+    let mut sep: Vec<Series<'_>> = runs
+        .iter()
+        .zip(&labels)
+        .map(|(r, l)| Series {
+            label: l,
+            points: &r.rho,
+            dashed: false,
+        })
+        .collect();
+    sep.extend(rho0s.iter().map(|(l, p)| Series {
+        label: l,
+        points: p,
+        dashed: true,
+    }));
+    draw_svg(
+        &dir.join("separation.svg"),
+        &LinePlot {
+            title: &format!("Separation rho(t): {title_names}"),
+            x_label: "t [s]",
+            y_label: "rho [m]",
+            series: &sep,
+            markers: &[],
+            y_range: None,
+        },
+    )?;
+
+    let mu_bars: Vec<(String, Vec<(f64, f64)>)> = distinct(runs.iter().map(|r| r.mu_bar_am2))
+        .into_iter()
+        .map(|v| (format!("mu_bar = {v:.6} A m^2"), hline(v, t)))
+        .collect();
+    let mut dip: Vec<Series<'_>> = runs
+        .iter()
+        .zip(&labels)
+        .map(|(r, l)| Series {
+            label: l,
+            points: &r.mu_applied,
+            dashed: false,
+        })
+        .collect();
+    dip.extend(mu_bars.iter().map(|(l, p)| Series {
+        label: l,
+        points: p,
+        dashed: true,
+    }));
+    draw_svg(
+        &dir.join("dipole.svg"),
+        &LinePlot {
+            title: &format!("Dipole mu_FP(t): {title_names}"),
+            x_label: "t [s]",
+            y_label: "mu_FP (applied) [A m^2]",
+            series: &dip,
+            markers: &[],
+            y_range: None,
+        },
+    )
+}
+
+/// Run names as legend labels; a repeated name gets ` #2`, ` #3`, ...
+fn unique_labels(runs: &[RunCurves]) -> Vec<String> {
+    let mut out = Vec::with_capacity(runs.len());
+    for (i, r) in runs.iter().enumerate() {
+        let seen = runs[..i].iter().filter(|o| o.name == r.name).count();
+        out.push(if seen == 0 {
+            r.name.clone()
+        } else {
+            format!("{} #{}", r.name, seen + 1)
+        });
+    }
+    out
+}

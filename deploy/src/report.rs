@@ -1,0 +1,275 @@
+//! `summary.json`, `timing.csv` and the stdout summary of one run.
+//!
+//! `summary.json` (schema version [`crate::SCHEMA_VERSION`]) holds the keys
+//! of the launcher contract plus a few more: `telemetry_rows`,
+//! `reference_source` (`"housekeeping"` when rho0 and mu_bar came from fsw's
+//! `housekeeping.json`, `"design"` when sil computed them from the scenario),
+//! `max_abs_mu_cmd_minus_mu_bar_am2`, `final_mode`, `outcome`,
+//! `fsw_step_ns` (fsw's step-time figures from its housekeeping) and
+//! `launcher` (sil's own wall-clock figures). `max_abs_mu_minus_mu_bar_am2`
+//! is about the applied dipole mu_FP (`mu_applied_am2`). Figures that are
+//! not known are `null` (for example `overruns` without a housekeeping file).
+//! Exit codes in `exit` are the children's codes, negative for "killed by
+//! that signal".
+//!
+//! `timing.csv`: fsw writes it into the run directory (today one row per
+//! cycle: `cycle,seq,wait_or_late_ns,step_ns,cycle_ns`). sil's launcher
+//! figures (`startup_to_first_progress_s`, `wall_total_s`, ...) always go to
+//! `summary.json` under `launcher`; they are also appended as rows when
+//! `timing.csv` is in the long format `source,metric,value,unit`, and sil
+//! writes that format itself when fsw left no `timing.csv`. A `timing.csv`
+//! of any other format is left exactly as fsw wrote it.
+
+use crate::supervise::{Outcome, Record};
+use crate::telemetry::{unit_of, Stats, Telemetry};
+use fsw::design::{target_equilibrium, TargetRoot};
+use interfaces::scenario::{Scenario, Target};
+use serde_json::{json, Map, Value};
+use std::io::Write;
+use std::path::Path;
+
+/// Header of the long-format timing file.
+pub const TIMING_HEADER: &str = "source,metric,value,unit";
+
+/// rho0 and mu_bar, and where they came from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reference {
+    /// Target separation rho0, in metres (NaN if unknown).
+    pub rho0_m: f64,
+    /// Nominal dipole mu_bar, in A m^2.
+    pub mu_bar_am2: f64,
+    /// `"housekeeping"` or `"design"`.
+    pub source: &'static str,
+}
+
+/// Reads `housekeeping.json` of fsw, if there is one that parses.
+pub fn read_housekeeping(dir: &Path) -> Option<Value> {
+    let text = std::fs::read_to_string(dir.join("housekeeping.json")).ok()?;
+    serde_json::from_str::<Value>(&text)
+        .ok()
+        .filter(Value::is_object)
+}
+
+fn hk_f64(hk: Option<&Value>, key: &str) -> Option<f64> {
+    hk?.get(key)?.as_f64()
+}
+
+fn hk_u64(hk: Option<&Value>, key: &str) -> Option<u64> {
+    hk?.get(key)?.as_u64()
+}
+
+/// rho0 and mu_bar: from housekeeping, else from the design model.
+pub fn reference(hk: Option<&Value>, scenario: &Scenario) -> Reference {
+    let rho = hk_f64(hk, "rho_target_m");
+    let mu = hk_f64(hk, "mu_bar_am2");
+    let rho0_m = rho.unwrap_or_else(|| {
+        let root = match scenario.control.target {
+            Target::Near => TargetRoot::Near,
+            Target::Far => TargetRoot::Far,
+        };
+        target_equilibrium(&scenario.formation, root).map_or(f64::NAN, |e| e.rho_m)
+    });
+    Reference {
+        rho0_m,
+        mu_bar_am2: mu.unwrap_or(scenario.formation.mu_bar_am2),
+        source: if rho.is_some() && mu.is_some() {
+            "housekeeping"
+        } else {
+            "design"
+        },
+    }
+}
+
+/// Everything `summary.json` is made of.
+pub struct SummaryInput<'a> {
+    /// The scenario path as given.
+    pub scenario_path: &'a Path,
+    /// Its name (file stem).
+    pub scenario_name: &'a str,
+    /// The parsed scenario.
+    pub scenario: &'a Scenario,
+    /// The instance id of the run.
+    pub instance: &'a str,
+    /// The telemetry.
+    pub telemetry: &'a Telemetry,
+    /// fsw's housekeeping, if any.
+    pub housekeeping: Option<&'a Value>,
+    /// The supervisor's record.
+    pub record: &'a Record,
+}
+
+fn num(v: f64) -> Value {
+    serde_json::Number::from_f64(v).map_or(Value::Null, Value::Number)
+}
+
+fn opt_num(v: Option<f64>) -> Value {
+    v.map_or(Value::Null, num)
+}
+
+/// The summary document.
+pub fn summary(inp: &SummaryInput<'_>) -> Value {
+    let hk = inp.housekeeping;
+    let r = reference(hk, inp.scenario);
+    let st: Stats = inp.telemetry.stats(r.mu_bar_am2);
+    let columns: Map<String, Value> = inp
+        .telemetry
+        .header
+        .iter()
+        .map(|c| (c.clone(), Value::String(unit_of(c).to_string())))
+        .collect();
+    let f = &inp.scenario.formation;
+    let duration_s = st.t_last_s;
+    let rec = inp.record;
+    let outcome = match &rec.outcome {
+        Outcome::Completed => "completed".to_string(),
+        Outcome::Died { who, how } => format!("{} {how}", who.name()),
+        Outcome::SpawnFailed { who, error } => format!("cannot start {}: {error}", who.name()),
+        Outcome::Interrupted { signal } => format!("interrupted by signal {signal}"),
+    };
+    let rejects = hk
+        .and_then(|h| h.get("rejects"))
+        .filter(|v| v.is_object())
+        .cloned()
+        .unwrap_or_else(|| json!({}));
+    let final_mode = hk
+        .and_then(|h| h.get("final_mode"))
+        .and_then(Value::as_str)
+        .map(str::to_string)
+        .or_else(|| inp.telemetry.mode.last().cloned());
+    json!({
+        "schema_version": crate::SCHEMA_VERSION,
+        "scenario": inp.scenario_path.display().to_string(),
+        "scenario_name": inp.scenario_name,
+        "instance": inp.instance,
+        "columns": columns,
+        "cycles": hk_u64(hk, "cycles").unwrap_or(st.rows as u64),
+        "telemetry_rows": st.rows,
+        "duration_s": num(duration_s),
+        "rho0_m": num(r.rho0_m),
+        "mu_bar_am2": num(r.mu_bar_am2),
+        "reference_source": r.source,
+        "final_rho_m": num(st.final_rho_m),
+        "final_abs_rho_err_m": num((st.final_rho_m - r.rho0_m).abs()),
+        "max_abs_mu_minus_mu_bar_am2": num(st.max_abs_mu_applied_dev_am2),
+        "max_abs_mu_cmd_minus_mu_bar_am2": num(st.max_abs_mu_cmd_dev_am2),
+        "min_surface_separation_m": num(st.min_rho_m - f.delta1_m - f.delta2_m),
+        "overruns": hk_u64(hk, "overruns"),
+        "mode_changes": hk_u64(hk, "mode_changes").unwrap_or(st.mode_changes),
+        "rejects": rejects,
+        "final_mode": final_mode,
+        "wall_s": num(rec.wall_s),
+        "sim_speed_x": num(if rec.wall_s > 0.0 { duration_s / rec.wall_s } else { f64::NAN }),
+        "fsw_step_ns": fsw_step(hk),
+        "exit": { "plant_sim": rec.plant_exit, "fsw": rec.fsw_exit },
+        "outcome": outcome,
+        "launcher": launcher(rec),
+    })
+}
+
+/// fsw's step-time figures from its housekeeping (`null` where absent).
+fn fsw_step(hk: Option<&Value>) -> Value {
+    json!({
+        "worst": hk_u64(hk, "worst_step_ns"),
+        "p50": hk_u64(hk, "step_ns_p50"),
+        "p99": hk_u64(hk, "step_ns_p99"),
+        "max": hk_u64(hk, "step_ns_max"),
+    })
+}
+
+fn launcher(rec: &Record) -> Value {
+    json!({
+        "startup_to_first_progress_s": opt_num(rec.startup_s),
+        "wall_total_s": num(rec.wall_s),
+        "progress_lines": rec.progress_lines,
+        "fsw_stopped_by_sil": rec.fsw_stopped_by_sil,
+    })
+}
+
+/// sil's rows of `timing.csv` (long format).
+fn timing_rows(rec: &Record) -> Vec<String> {
+    let mut rows = Vec::new();
+    if let Some(s) = rec.startup_s {
+        rows.push(format!("sil,startup_to_first_progress_s,{s:.6},s"));
+    }
+    rows.push(format!("sil,wall_total_s,{:.6},s", rec.wall_s));
+    rows.push(format!("sil,progress_lines,{},1", rec.progress_lines));
+    rows
+}
+
+/// Completes `dir/timing.csv` as described in the module doc.
+pub fn write_timing(dir: &Path, rec: &Record) -> Result<(), String> {
+    let path = dir.join("timing.csv");
+    let err = |e: std::io::Error| format!("cannot write {}: {e}", path.display());
+    match std::fs::read_to_string(&path) {
+        Ok(text) => {
+            if text.lines().next().map(str::trim) != Some(TIMING_HEADER) {
+                return Ok(());
+            }
+            let mut f = std::fs::OpenOptions::new()
+                .append(true)
+                .open(&path)
+                .map_err(err)?;
+            if !text.ends_with('\n') && !text.is_empty() {
+                writeln!(f).map_err(err)?;
+            }
+            for r in timing_rows(rec) {
+                writeln!(f, "{r}").map_err(err)?;
+            }
+            Ok(())
+        }
+        Err(_) => {
+            let mut text = format!("{TIMING_HEADER}\n");
+            for r in timing_rows(rec) {
+                text.push_str(&r);
+                text.push('\n');
+            }
+            std::fs::write(&path, text).map_err(err)
+        }
+    }
+}
+
+/// The short stdout summary: a few aligned lines.
+pub fn stdout_text(s: &Value, out_dir: &Path) -> String {
+    let g = |k: &str| s.get(k).cloned().unwrap_or(Value::Null);
+    let e = |k: &str| {
+        g(k).as_f64()
+            .map_or("n/a".to_string(), |v| format!("{v:.4e}"))
+    };
+    let n = |k: &str| match g(k) {
+        Value::Null => "n/a".to_string(),
+        v => v.to_string(),
+    };
+    let name = g("scenario_name").as_str().unwrap_or("?").to_string();
+    let rows = [
+        (
+            "final |rho - rho0|",
+            format!("{} m  (rho0 = {} m)", e("final_abs_rho_err_m"), e("rho0_m")),
+        ),
+        (
+            "max |mu - mu_bar|",
+            format!(
+                "{} A m^2  (mu_bar = {} A m^2)",
+                e("max_abs_mu_minus_mu_bar_am2"),
+                e("mu_bar_am2")
+            ),
+        ),
+        ("cycles", n("cycles")),
+        ("overruns", n("overruns")),
+        ("mode changes", n("mode_changes")),
+        (
+            "sim / wall time",
+            format!(
+                "{:.1} s / {:.2} s  ({:.1}x)",
+                g("duration_s").as_f64().unwrap_or(f64::NAN),
+                g("wall_s").as_f64().unwrap_or(f64::NAN),
+                g("sim_speed_x").as_f64().unwrap_or(f64::NAN)
+            ),
+        ),
+        ("output", out_dir.display().to_string()),
+    ];
+    let mut text = format!("{name}: {}\n", g("outcome").as_str().unwrap_or("?"));
+    for (k, v) in rows {
+        text.push_str(&format!("  {k:<20} {v}\n"));
+    }
+    text
+}

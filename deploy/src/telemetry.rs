@@ -1,0 +1,289 @@
+//! `telemetry.csv`: read by header name (never by position), column units,
+//! the figures the summary needs, and decimation for plotting.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// Columns every telemetry file must have (more may follow, in any order).
+pub const REQUIRED: [&str; 10] = [
+    "t_s",
+    "theta1_rad",
+    "theta2_rad",
+    "rho_m",
+    "u1_m_s",
+    "u2_m_s",
+    "u3_m_s",
+    "mu_cmd_am2",
+    "mu_applied_am2",
+    "mode",
+];
+
+/// The unit of a telemetry column, from its name.
+///
+/// Known names first, then the unit suffix of STYLE.md (`_s`, `_rad`, `_m`,
+/// `_m_s`, `_am2`, `_a`, ...). `"1"` is a dimensionless number or count,
+/// `"text"` a string column, `"unknown"` a name without a unit suffix.
+pub fn unit_of(column: &str) -> &'static str {
+    match column {
+        "mode" | "final_mode" => return "text",
+        "seq" | "cycle" | "k" | "watchdog" | "rejects" | "overruns" => return "1",
+        _ => {}
+    }
+    const SUFFIXES: [(&str, &str); 17] = [
+        ("_rad_s2", "rad/s^2"),
+        ("_rad_s", "rad/s"),
+        ("_m_s2", "m/s^2"),
+        ("_m_s", "m/s"),
+        ("_am2", "A m^2"),
+        ("_rad", "rad"),
+        ("_ns", "ns"),
+        ("_us", "us"),
+        ("_ms", "ms"),
+        ("_hz", "Hz"),
+        ("_ohm", "ohm"),
+        ("_kg", "kg"),
+        ("_m", "m"),
+        ("_s", "s"),
+        ("_a", "A"),
+        ("_v", "V"),
+        ("_n", "N"),
+    ];
+    SUFFIXES
+        .iter()
+        .find(|(suf, _)| column.ends_with(suf))
+        .map_or("unknown", |(_, u)| u)
+}
+
+/// A telemetry file in memory.
+#[derive(Debug, Clone, Default)]
+pub struct Telemetry {
+    /// Column names in file order.
+    pub header: Vec<String>,
+    /// Every column parsed as a number (NaN where a cell is not a number).
+    pub numeric: BTreeMap<String, Vec<f64>>,
+    /// The `mode` column as text.
+    pub mode: Vec<String>,
+}
+
+impl Telemetry {
+    /// Reads `path`; the error names the file and what was wrong.
+    pub fn read(path: &Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+        Self::parse(&text).map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    /// Parses CSV text: one header row, one row per control cycle.
+    ///
+    /// A last row with the wrong number of cells (a writer stopped mid-line)
+    /// is dropped; anywhere else it is an error.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty())
+            .peekable();
+        let Some((_, head)) = lines.next() else {
+            return Err("empty file (no header row)".into());
+        };
+        let header: Vec<String> = head.split(',').map(|s| s.trim().to_string()).collect();
+        for r in REQUIRED {
+            if !header.iter().any(|h| h == r) {
+                return Err(format!("missing column `{r}` (header: {head})"));
+            }
+        }
+        let mode_idx = header.iter().position(|h| h == "mode").unwrap_or(0);
+        let mut numeric: Vec<Vec<f64>> = vec![Vec::new(); header.len()];
+        let mut mode = Vec::new();
+        while let Some((i, line)) = lines.next() {
+            let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+            if cells.len() != header.len() {
+                if lines.peek().is_none() {
+                    break;
+                }
+                return Err(format!(
+                    "line {}: {} cells, header has {}",
+                    i + 1,
+                    cells.len(),
+                    header.len()
+                ));
+            }
+            for (col, cell) in numeric.iter_mut().zip(&cells) {
+                col.push(cell.parse::<f64>().unwrap_or(f64::NAN));
+            }
+            mode.push(cells[mode_idx].to_string());
+        }
+        Ok(Self {
+            numeric: header.iter().cloned().zip(numeric).collect(),
+            header,
+            mode,
+        })
+    }
+
+    /// Number of data rows.
+    pub fn rows(&self) -> usize {
+        self.mode.len()
+    }
+
+    /// A numeric column (empty if absent).
+    pub fn col(&self, name: &str) -> &[f64] {
+        self.numeric.get(name).map_or(&[], Vec::as_slice)
+    }
+
+    /// (t_s, column) pairs for plotting.
+    pub fn series(&self, name: &str) -> Vec<(f64, f64)> {
+        self.col("t_s")
+            .iter()
+            .copied()
+            .zip(self.col(name).iter().copied())
+            .collect()
+    }
+
+    /// The figures of the summary, against the nominal dipole `mu_bar_am2`.
+    pub fn stats(&self, mu_bar_am2: f64) -> Stats {
+        let t = self.col("t_s");
+        let rho = self.col("rho_m");
+        let dev = |name: &str| max_finite(self.col(name).iter().map(|m| (m - mu_bar_am2).abs()));
+        Stats {
+            rows: self.rows(),
+            t_first_s: t.first().copied().unwrap_or(f64::NAN),
+            t_last_s: t.last().copied().unwrap_or(f64::NAN),
+            final_rho_m: rho.last().copied().unwrap_or(f64::NAN),
+            min_rho_m: -max_finite(rho.iter().map(|r| -r)),
+            max_abs_mu_applied_dev_am2: dev("mu_applied_am2"),
+            max_abs_mu_cmd_dev_am2: dev("mu_cmd_am2"),
+            mode_changes: self.mode.windows(2).filter(|w| w[0] != w[1]).count() as u64,
+        }
+    }
+}
+
+/// Largest finite value; NaN when there is none.
+fn max_finite(values: impl Iterator<Item = f64>) -> f64 {
+    values.filter(|v| v.is_finite()).fold(f64::NAN, f64::max)
+}
+
+/// Figures of one telemetry file.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stats {
+    /// Data rows (control cycles logged).
+    pub rows: usize,
+    /// First t_s, in seconds.
+    pub t_first_s: f64,
+    /// Last t_s, in seconds.
+    pub t_last_s: f64,
+    /// rho_m of the last row, in metres.
+    pub final_rho_m: f64,
+    /// Smallest finite rho_m, in metres.
+    pub min_rho_m: f64,
+    /// max |mu_applied - mu_bar|, in A m^2.
+    pub max_abs_mu_applied_dev_am2: f64,
+    /// max |mu_cmd - mu_bar|, in A m^2.
+    pub max_abs_mu_cmd_dev_am2: f64,
+    /// Changes of the `mode` column from one row to the next.
+    pub mode_changes: u64,
+}
+
+/// Thins `points` to at most about `max_points`, keeping the minimum and the
+/// maximum (in y) of every bucket, in time order, so spikes survive; the
+/// first and last points are always kept.
+pub fn decimate(points: &[(f64, f64)], max_points: usize) -> Vec<(f64, f64)> {
+    let max_points = max_points.max(4);
+    if points.len() <= max_points {
+        return points.to_vec();
+    }
+    let buckets = (max_points - 2) / 2;
+    let n = points.len();
+    let mut out = Vec::with_capacity(max_points);
+    out.push(points[0]);
+    for b in 0..buckets {
+        let lo = 1 + b * (n - 2) / buckets;
+        let hi = 1 + (b + 1) * (n - 2) / buckets;
+        if lo >= hi {
+            continue;
+        }
+        let slice = &points[lo..hi];
+        let key = |p: &(f64, f64)| if p.1.is_finite() { p.1 } else { f64::NAN };
+        let (mut imin, mut imax) = (0, 0);
+        for (i, p) in slice.iter().enumerate() {
+            let y = key(p);
+            if y < key(&slice[imin]) || key(&slice[imin]).is_nan() {
+                imin = i;
+            }
+            if y > key(&slice[imax]) || key(&slice[imax]).is_nan() {
+                imax = i;
+            }
+        }
+        let (a, b2) = (imin.min(imax), imin.max(imax));
+        out.push(slice[a]);
+        if b2 != a {
+            out.push(slice[b2]);
+        }
+    }
+    out.push(points[n - 1]);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const CSV: &str = "\
+seq,t_s,theta1_rad,theta2_rad,rho_m,u1_m_s,u2_m_s,u3_m_s,mu_cmd_am2,mu_applied_am2,mode,coil_current_a
+0,0.0,0,0,0.650,0,0,0,0.20,0.21,standby,1
+1,0.1,0,0,0.640,0,0,0,0.30,0.25,regulate,1
+2,0.2,0,0,0.630,0,0,0,0.10,0.12,regulate,1
+3,0.3,0,0,0.631,0,0,0,0.22,0.22,safehold,1
+";
+
+    #[test]
+    fn parses_by_name_and_computes_stats() {
+        let t = Telemetry::parse(CSV).unwrap();
+        assert_eq!(t.rows(), 4);
+        assert_eq!(t.col("rho_m"), &[0.65, 0.64, 0.63, 0.631]);
+        let s = t.stats(0.2);
+        assert_eq!(s.final_rho_m, 0.631);
+        assert_eq!(s.min_rho_m, 0.63);
+        assert!((s.max_abs_mu_applied_dev_am2 - 0.08).abs() < 1e-12);
+        assert!((s.max_abs_mu_cmd_dev_am2 - 0.1).abs() < 1e-12);
+        assert_eq!(s.mode_changes, 2);
+        assert_eq!(s.t_last_s, 0.3);
+    }
+
+    #[test]
+    fn missing_column_is_named() {
+        let e = Telemetry::parse("t_s,rho_m\n0,1\n").unwrap_err();
+        assert!(e.contains("theta1_rad"), "{e}");
+    }
+
+    #[test]
+    fn truncated_last_row_is_dropped() {
+        let text = format!("{CSV}4,0.4,0,0");
+        assert_eq!(Telemetry::parse(&text).unwrap().rows(), 4);
+    }
+
+    #[test]
+    fn units() {
+        assert_eq!(unit_of("t_s"), "s");
+        assert_eq!(unit_of("u1_m_s"), "m/s");
+        assert_eq!(unit_of("mu_cmd_am2"), "A m^2");
+        assert_eq!(unit_of("rho_m"), "m");
+        assert_eq!(unit_of("theta2_rad"), "rad");
+        assert_eq!(unit_of("coil_current_a"), "A");
+        assert_eq!(unit_of("mode"), "text");
+        assert_eq!(unit_of("seq"), "1");
+    }
+
+    #[test]
+    fn decimation_keeps_spikes_and_ends() {
+        let mut pts: Vec<(f64, f64)> = (0..100_000).map(|i| (i as f64, 0.0)).collect();
+        pts[54_321].1 = 9.0;
+        pts[77_777].1 = -3.0;
+        let d = decimate(&pts, 2000);
+        assert!(d.len() <= 2000, "{}", d.len());
+        assert_eq!(d.first(), pts.first());
+        assert_eq!(d.last(), pts.last());
+        assert!(d.contains(&(54_321.0, 9.0)));
+        assert!(d.contains(&(77_777.0, -3.0)));
+        assert!(d.windows(2).all(|w| w[0].0 < w[1].0));
+    }
+}

@@ -1,0 +1,302 @@
+//! The Linux runner: the fsw core on iceoryx2, in lockstep or in real time.
+//!
+//! This module owns the I/O around [`Controller`]: receiving states, judging
+//! their time, sending commands, publishing housekeeping, measuring step time
+//! and period jitter, and writing `housekeeping.json` and `timing.csv` at the
+//! end. The per-cycle path does not allocate: timing rows go into a buffer
+//! reserved at start (a test with a counting allocator holds it to that).
+
+use crate::control::Controller;
+use iceoryx2::port::publisher::Publisher;
+use interfaces::ipc::{FswLink, IpcError, IpcService};
+use interfaces::{DipoleCommand, FswMode, Housekeeping, PlantState, RejectReason};
+use std::io::Write;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// One row of timing.csv: wall-clock figures of one cycle, never part of telemetry.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct TimingRow {
+    /// Cycle index.
+    pub cycle: u64,
+    /// Sequence number of the state answered (or last seen).
+    pub seq: u64,
+    /// Wall time spent waiting for the state (lockstep) or wake-up lateness (real time), in ns.
+    pub wait_or_late_ns: u64,
+    /// Execution time of `step`, in ns.
+    pub step_ns: u64,
+    /// Execution time of the whole cycle (step + send + housekeeping), in ns.
+    pub cycle_ns: u64,
+}
+
+/// What a lockstep cycle saw.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CycleOutcome {
+    /// A state was answered.
+    Answered,
+    /// The plant said this was the last state.
+    EndOfRun,
+    /// No state within the timeout.
+    Timeout,
+}
+
+/// The fsw process's loop state.
+pub struct Runner {
+    /// The controller.
+    pub controller: Controller,
+    link: FswLink<IpcService>,
+    hk_pub: Option<Publisher<IpcService, Housekeeping, ()>>,
+    timing: Vec<TimingRow>,
+    timing_dropped: u64,
+    epoch: Option<u64>,
+    peer_silent_logged: bool,
+    period_ns: u64,
+    last_seq: u64,
+    /// Set when the plant announced a different parameter set.
+    pub param_mismatch: Option<u64>,
+}
+
+impl Runner {
+    /// A runner around `controller` and an open link; `max_cycles` sizes the timing buffer.
+    pub fn new(
+        controller: Controller,
+        link: FswLink<IpcService>,
+        hk_pub: Option<Publisher<IpcService, Housekeeping, ()>>,
+        max_cycles: usize,
+    ) -> Self {
+        let period_ns = controller.config().period_ns;
+        Self {
+            controller,
+            link,
+            hk_pub,
+            timing: Vec::with_capacity(max_cycles),
+            timing_dropped: 0,
+            epoch: None,
+            peer_silent_logged: false,
+            period_ns,
+            last_seq: 0,
+            param_mismatch: None,
+        }
+    }
+
+    fn note_state(&mut self, s: &PlantState) {
+        if self.epoch != Some(s.epoch) {
+            if self.epoch.is_some() {
+                tracing::warn!(
+                    "plant restarted (epoch {:#x} -> {:#x}): resynchronising on its sequence",
+                    self.epoch.unwrap_or(0),
+                    s.epoch
+                );
+            }
+            self.controller.resync();
+            self.epoch = Some(s.epoch);
+        }
+        if s.param_hash != self.controller.housekeeping().param_hash
+            && self.param_mismatch.is_none()
+        {
+            tracing::error!(
+                "plant flies parameter set {:#018x}, fsw was designed for {:#018x}: refusing its states",
+                s.param_hash,
+                self.controller.housekeeping().param_hash
+            );
+            self.param_mismatch = Some(s.param_hash);
+        }
+        if self.peer_silent_logged {
+            tracing::info!("plant states arrive again (seq {})", s.seq);
+            self.peer_silent_logged = false;
+        }
+    }
+
+    fn finish_cycle(
+        &mut self,
+        cmd: &DipoleCommand,
+        t0: Instant,
+        step_ns: u64,
+        wait_ns: u64,
+    ) -> Result<(), IpcError> {
+        self.link.send(cmd)?;
+        if let Some(hk) = &self.hk_pub {
+            let _ = hk.send_copy(*self.controller.housekeeping());
+        }
+        let cycle_ns = t0.elapsed().as_nanos() as u64;
+        self.controller.record_step_time(step_ns);
+        let row = TimingRow {
+            cycle: self.controller.housekeeping().cycles,
+            seq: cmd.seq,
+            wait_or_late_ns: wait_ns,
+            step_ns,
+            cycle_ns,
+        };
+        if self.timing.len() < self.timing.capacity() {
+            self.timing.push(row);
+        } else {
+            self.timing_dropped += 1;
+        }
+        Ok(())
+    }
+
+    /// One lockstep cycle: wait up to `timeout` for a state, answer it at its simulated time.
+    pub fn lockstep_cycle(&mut self, timeout: Duration) -> Result<CycleOutcome, IpcError> {
+        let t_wait = Instant::now();
+        let got = self.link.recv_timeout(timeout)?;
+        let wait_ns = t_wait.elapsed().as_nanos() as u64;
+        let t0 = Instant::now();
+        let mode_before = self.controller.mode();
+        let (cmd, outcome) = match got {
+            Some(s) => {
+                self.note_state(&s);
+                self.last_seq = s.seq;
+                let now_ns = s.seq.saturating_mul(self.period_ns);
+                let cmd = self.controller.step(Some(&s), now_ns);
+                let end = s.flags & PlantState::FLAG_END_OF_RUN != 0;
+                (
+                    cmd,
+                    if end {
+                        CycleOutcome::EndOfRun
+                    } else {
+                        CycleOutcome::Answered
+                    },
+                )
+            }
+            None => {
+                if !self.peer_silent_logged {
+                    tracing::warn!(
+                        "no plant state within {:.3} s: plant dead or slow; counting stale cycles",
+                        timeout.as_secs_f64()
+                    );
+                    self.peer_silent_logged = true;
+                }
+                let now_ns = self.last_seq.saturating_mul(self.period_ns);
+                (self.controller.step(None, now_ns), CycleOutcome::Timeout)
+            }
+        };
+        let step_ns = t0.elapsed().as_nanos() as u64;
+        self.log_mode_change(mode_before);
+        self.finish_cycle(&cmd, t0, step_ns, wait_ns)?;
+        Ok(outcome)
+    }
+
+    /// One real-time cycle at `now_ns` (CLOCK_MONOTONIC): the newest state, if a new one came.
+    pub fn realtime_cycle(&mut self, now_ns: u64, late_ns: u64) -> Result<CycleOutcome, IpcError> {
+        let t0 = Instant::now();
+        let got = self.link.try_recv_latest()?;
+        let mode_before = self.controller.mode();
+        let mut end = false;
+        let cmd = match got {
+            Some(s) => {
+                self.note_state(&s);
+                end = s.flags & PlantState::FLAG_END_OF_RUN != 0;
+                self.controller.step(Some(&s), now_ns)
+            }
+            None => self.controller.step(None, now_ns),
+        };
+        let step_ns = t0.elapsed().as_nanos() as u64;
+        self.log_mode_change(mode_before);
+        self.finish_cycle(&cmd, t0, step_ns, late_ns)?;
+        Ok(if end {
+            CycleOutcome::EndOfRun
+        } else {
+            CycleOutcome::Answered
+        })
+    }
+
+    fn log_mode_change(&self, before: FswMode) {
+        let now = self.controller.mode();
+        if now != before {
+            let hk = self.controller.housekeeping();
+            if now == FswMode::SafeHold {
+                tracing::warn!(
+                    "mode {} -> {} after {} cycles without a good state: commanding mu_bar = {} A m^2",
+                    before.as_str(),
+                    now.as_str(),
+                    hk.consecutive_bad,
+                    self.controller.gains().mu_bar_am2
+                );
+            } else {
+                tracing::info!("mode {} -> {}", before.as_str(), now.as_str());
+            }
+        }
+    }
+
+    /// Writes housekeeping.json and timing.csv into `dir`.
+    pub fn write_reports(&self, dir: &Path, wall_s: f64) -> Result<(), String> {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+        let hk = self.controller.housekeeping();
+        let mut rejects = serde_json::Map::new();
+        for r in RejectReason::ALL {
+            rejects.insert(r.as_str().into(), hk.rejects.get(r).into());
+        }
+        let (p50, p99, max) = percentiles(self.timing.iter().map(|r| r.step_ns));
+        let doc = serde_json::json!({
+            "cycles": hk.cycles,
+            "commands_sent": hk.commands_sent,
+            "rejects": rejects,
+            "rejects_total": hk.rejects.total(),
+            "mode_changes": hk.mode_changes,
+            "overruns": hk.overruns,
+            "worst_step_ns": hk.worst_step_ns,
+            "step_ns_p50": p50,
+            "step_ns_p99": p99,
+            "step_ns_max": max,
+            "rho_target_m": hk.rho_target_m,
+            "mu_bar_am2": self.controller.gains().mu_bar_am2,
+            "k": self.controller.gains().k,
+            "final_mode": self.controller.mode().as_str(),
+            "param_hash": format!("{:#018x}", hk.param_hash),
+            "timing_rows_dropped": self.timing_dropped,
+            "wall_s": wall_s,
+        });
+        let path = dir.join("housekeeping.json");
+        std::fs::write(
+            &path,
+            serde_json::to_string_pretty(&doc).unwrap_or_default() + "\n",
+        )
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        let path = dir.join("timing.csv");
+        let f = std::fs::File::create(&path)
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        let mut w = std::io::BufWriter::new(f);
+        let mut res = writeln!(w, "cycle,seq,wait_or_late_ns,step_ns,cycle_ns");
+        for r in &self.timing {
+            res = res.and_then(|_| {
+                writeln!(
+                    w,
+                    "{},{},{},{},{}",
+                    r.cycle, r.seq, r.wait_or_late_ns, r.step_ns, r.cycle_ns
+                )
+            });
+        }
+        res.and_then(|_| w.flush())
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))
+    }
+
+    /// The timing rows so far.
+    pub fn timing(&self) -> &[TimingRow] {
+        &self.timing
+    }
+}
+
+/// Median, 99th percentile and maximum of a sample, in its own units (0 when empty).
+pub fn percentiles(values: impl Iterator<Item = u64>) -> (u64, u64, u64) {
+    let mut v: Vec<u64> = values.collect();
+    if v.is_empty() {
+        return (0, 0, 0);
+    }
+    v.sort_unstable();
+    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+    (at(0.5), at(0.99), v[v.len() - 1])
+}
+
+/// CLOCK_MONOTONIC in nanoseconds: the clock both processes stamp real-time states with.
+pub fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes into the timespec we own; CLOCK_MONOTONIC always exists on Linux.
+    unsafe {
+        libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts);
+    }
+    (ts.tv_sec as u64).saturating_mul(1_000_000_000) + ts.tv_nsec as u64
+}

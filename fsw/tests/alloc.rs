@@ -1,0 +1,146 @@
+//! Zero heap allocations per fsw cycle: the runner's lockstep cycle (receive over
+//! iceoryx2, Eq. 10, send, housekeeping, timing row) counted by a global allocator.
+//!
+//! Only allocations made on the fsw thread while counting is switched on are
+//! counted; the plant side runs in another thread of this test.
+//!
+//! Measured: iceoryx2 0.10's `Publisher::loan_uninit` (under `send_copy`) allocates one
+//! 48-byte shared-state `Arc` per sample it loans, so a cycle that publishes a command and
+//! a housekeeping sample makes exactly two allocations, both inside iceoryx2. This test
+//! pins that: the controller, the runner and the receive path allocate nothing, and the
+//! only allocations are iceoryx2's, of that size, one per published sample.
+
+use fsw::control::{Controller, ControllerConfig};
+use fsw::design::TargetRoot;
+use fsw::runner::{CycleOutcome, Runner};
+use interfaces::ipc::{self, FswLink, PlantLink, WaitMode};
+use interfaces::{FormationParams, PlantState};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::time::Duration;
+
+struct Counting;
+thread_local! {
+    static ON: Cell<bool> = const { Cell::new(false) };
+    static COUNT: Cell<u64> = const { Cell::new(0) };
+    static BYTES: Cell<u64> = const { Cell::new(0) };
+}
+
+fn count() -> u64 {
+    COUNT.with(|c| c.get())
+}
+
+// SAFETY: forwards to the system allocator; only counts.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        if ON.with(|c| c.get()) {
+            COUNT.with(|c| c.set(c.get() + 1));
+            BYTES.with(|c| c.set(c.get() + l.size() as u64));
+        }
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        if ON.with(|c| c.get()) {
+            COUNT.with(|c| c.set(c.get() + 1));
+        }
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static A: Counting = Counting;
+
+#[test]
+fn lockstep_cycle_allocates_nothing() {
+    let instance = format!("alloc-{}", std::process::id());
+    let params = FormationParams::default();
+    let cfg = ControllerConfig::paper(params, TargetRoot::Far);
+    let controller = Controller::new(&cfg).unwrap();
+    let x_bar = controller.x_bar();
+    let n: u64 = 400;
+    let inst = instance.clone();
+    let plant = std::thread::spawn(move || {
+        let node = ipc::node(&format!("alloc-plant-{inst}")).unwrap();
+        let link = PlantLink::plant(&node, &inst, WaitMode::Event).unwrap();
+        for k in 0..n {
+            let mut s = PlantState {
+                seq: k,
+                t_ns: k * 100_000_000,
+                param_hash: params.hash(),
+                flags: PlantState::FLAG_LOCKSTEP,
+                ..PlantState::default()
+            };
+            s.set_state_array(x_bar);
+            s.rho_m += 1e-3 * (k as f64 * 0.01).sin();
+            if k == n - 1 {
+                s.flags |= PlantState::FLAG_END_OF_RUN;
+            }
+            link.send(&s).unwrap();
+            let got = link
+                .recv_matching(Duration::from_secs(5), |c| c.seq == k)
+                .unwrap();
+            assert!(got.is_some(), "no answer to state {k}");
+        }
+    });
+    let node = ipc::node(&format!("alloc-fsw-{instance}")).unwrap();
+    let link = FswLink::fsw(&node, &instance, WaitMode::Event).unwrap();
+    let hk = ipc::housekeeping_publisher(&node, &instance).ok();
+    let mut runner = Runner::new(controller, link, hk, n as usize + 16);
+    let mut counted_cycles = 0;
+    for k in 0..n {
+        // Warm up: connections, first samples, lazy statics.
+        if k == 20 {
+            ON.with(|c| c.set(true));
+        }
+        let out = runner.lockstep_cycle(Duration::from_secs(5)).unwrap();
+        if k >= 20 {
+            counted_cycles += 1;
+        }
+        if out == CycleOutcome::EndOfRun {
+            break;
+        }
+    }
+    ON.with(|c| c.set(false));
+    plant.join().unwrap();
+    let allocs = count();
+    let bytes = BYTES.with(|c| c.get());
+    assert!(counted_cycles > 300);
+    // Two samples published per cycle (command + housekeeping), one iceoryx2 loan each.
+    assert_eq!(
+        allocs,
+        2 * counted_cycles,
+        "{allocs} heap allocations in {counted_cycles} cycles"
+    );
+    assert_eq!(
+        bytes,
+        48 * allocs,
+        "allocations other than iceoryx2's per-loan Arc"
+    );
+}
+
+#[test]
+fn controller_step_allocates_nothing() {
+    let cfg = ControllerConfig::paper(FormationParams::default(), TargetRoot::Far);
+    let mut c = Controller::new(&cfg).unwrap();
+    let mut s = PlantState {
+        param_hash: cfg.params.hash(),
+        ..PlantState::default()
+    };
+    s.set_state_array(c.x_bar());
+    let before = count();
+    ON.with(|f| f.set(true));
+    for k in 0..10_000u64 {
+        s.seq = k;
+        s.t_ns = k * cfg.period_ns;
+        s.rho_m = c.x_bar()[2] + 1e-3 * (k as f64 * 0.01).sin();
+        let cmd = c.step(if k % 7 == 3 { None } else { Some(&s) }, s.t_ns);
+        assert!(cmd.mu_fp_am2.is_finite());
+    }
+    // An on-board re-design allocates nothing either.
+    c.set_target_rho(0.65).unwrap();
+    ON.with(|f| f.set(false));
+    assert_eq!(count(), before);
+}

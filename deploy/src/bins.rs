@@ -35,7 +35,56 @@ impl Child {
 }
 
 /// Finds the executable of `child`; the error names every place looked at.
+///
+/// Under `cargo run` (which sets `CARGO` and `CARGO_MANIFEST_DIR`), a child that is
+/// not built yet is built first with the same profile as `sil`, so that the README's
+/// one command works on a fresh clone.
 pub fn find(child: Child) -> Result<PathBuf, String> {
+    match find_built(child) {
+        Ok(p) => Ok(p),
+        Err(e) => match build_with_cargo() {
+            Some(Ok(())) => find_built(child),
+            Some(Err(b)) => Err(format!("{e}; building it failed: {b}")),
+            None => Err(e),
+        },
+    }
+}
+
+/// Builds plant-sim and fsw with the cargo that ran us, into the directory `sil` lives in.
+fn build_with_cargo() -> Option<Result<(), String>> {
+    let cargo = std::env::var_os("CARGO")?;
+    let manifest = PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR")?);
+    let exe = std::env::current_exe().ok()?;
+    let profile_dir = exe.parent()?;
+    let release = profile_dir.file_name().is_some_and(|n| n == "release");
+    let target_dir = profile_dir.parent()?;
+    eprintln!("sil: building plant-sim and fsw (first run) ...");
+    let mut cmd = std::process::Command::new(cargo);
+    cmd.current_dir(&manifest)
+        .args([
+            "build",
+            "--bin",
+            "plant-sim",
+            "--bin",
+            "fsw",
+            "-p",
+            "fluxpin-plant-sim",
+            "-p",
+            "fluxpin-fsw",
+        ])
+        .arg("--target-dir")
+        .arg(target_dir);
+    if release {
+        cmd.arg("--release");
+    }
+    Some(match cmd.status() {
+        Ok(s) if s.success() => Ok(()),
+        Ok(s) => Err(format!("cargo build exited with {s}")),
+        Err(e) => Err(format!("cannot run cargo: {e}")),
+    })
+}
+
+fn find_built(child: Child) -> Result<PathBuf, String> {
     if let Some(v) = std::env::var_os(child.env_var()) {
         let p = PathBuf::from(v);
         return if is_executable(&p) {

@@ -143,20 +143,15 @@ impl Runner {
         let t0 = Instant::now();
         let mode_before = self.controller.mode();
         let (cmd, outcome) = match got {
+            // The plant's end-of-run state needs no answer (it is not a control cycle).
+            Some(s) if s.flags & PlantState::FLAG_END_OF_RUN != 0 => {
+                return Ok(CycleOutcome::EndOfRun);
+            }
             Some(s) => {
                 self.note_state(&s);
                 self.last_seq = s.seq;
                 let now_ns = s.seq.saturating_mul(self.period_ns);
-                let cmd = self.controller.step(Some(&s), now_ns);
-                let end = s.flags & PlantState::FLAG_END_OF_RUN != 0;
-                (
-                    cmd,
-                    if end {
-                        CycleOutcome::EndOfRun
-                    } else {
-                        CycleOutcome::Answered
-                    },
-                )
+                (self.controller.step(Some(&s), now_ns), CycleOutcome::Answered)
             }
             None => {
                 if !self.peer_silent_logged {

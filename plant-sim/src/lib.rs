@@ -10,18 +10,23 @@
 //! - [`sensor`]: what the FSW reads, with optional seeded noise;
 //! - [`plant`]: all of the above on an integer nanosecond clock, one control period at a time;
 //! - [`rng`]: the seeded generator behind every noise source;
-//! - [`error`]: [`PlantError`], returned by everything fallible (nothing panics).
-//!
-//! The IPC process (`src/main.rs`) wraps [`plant::Plant`]; it is not part of the library.
+//! - [`error`]: [`PlantError`], returned by everything fallible (nothing panics);
+//! - [`equilibria`]: the Fig. 4 roots of the truth model and the run's initial state;
+//! - [`telemetry`]: the `telemetry.csv` writer;
+//! - [`process`]: the `plant-sim` process (CLI, lockstep and real-time loops on
+//!   iceoryx2, exit codes); `src/main.rs` only calls [`process::main_with_args`].
 #![deny(missing_docs)]
 
 pub mod coil;
+pub mod equilibria;
 pub mod error;
 pub mod inertial;
 pub mod integrator;
 pub mod plant;
+pub mod process;
 pub mod rng;
 pub mod sensor;
+pub mod telemetry;
 pub mod truth;
 #[cfg(test)]
 mod validation;

@@ -1,1 +1,7 @@
-fn main() {}
+//! `plant-sim`: the plant simulator process. See [`plant_sim::process`] for the
+//! command line, the lockstep and real-time protocols, telemetry and exit codes.
+
+fn main() {
+    let code = plant_sim::process::main_with_args(std::env::args_os().skip(1));
+    std::process::exit(code);
+}

@@ -1,1 +1,133 @@
-//! SIL test helpers: locate and start the real binaries.
+//! SIL test helpers: find the real binaries, run scenarios through `sil`, read telemetry.
+//!
+//! Binaries are looked up beside the running test executable (its `deps/`
+//! parent is the cargo profile directory, wherever `CARGO_TARGET_DIR` put it),
+//! with `FLUXPIN_BIN_DIR` as an override; never a hard-coded `./target`.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::atomic::{AtomicU32, Ordering};
+
+/// The directory holding `sil`, `plant-sim` and `fsw`.
+pub fn bin_dir() -> PathBuf {
+    if let Ok(d) = std::env::var("FLUXPIN_BIN_DIR") {
+        return PathBuf::from(d);
+    }
+    let exe = std::env::current_exe().expect("the test executable has a path");
+    let mut dir = exe.parent().expect("executable directory").to_path_buf();
+    if dir.ends_with("deps") {
+        dir.pop();
+    }
+    dir
+}
+
+/// Path of a project binary, with a clear message when it was not built.
+pub fn bin(name: &str) -> PathBuf {
+    let p = bin_dir().join(name);
+    assert!(
+        p.exists(),
+        "{} not found: build the workspace first (`cargo build --release --workspace`, or run the tests with `cargo test --workspace --release`)",
+        p.display()
+    );
+    p
+}
+
+/// The repository root.
+pub fn repo_root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+static N: AtomicU32 = AtomicU32::new(0);
+
+/// A fresh, empty output directory for one test.
+pub fn out_dir(test: &str) -> PathBuf {
+    let n = N.fetch_add(1, Ordering::Relaxed);
+    let d = std::env::temp_dir().join(format!("fluxpin-sil-{}-{test}-{n}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}
+
+/// Writes `text` as a scenario file in `dir` and returns its path.
+pub fn write_scenario(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(format!("{name}.toml"));
+    std::fs::write(&p, text).expect("scenario written");
+    p
+}
+
+/// Runs `sil run SCENARIO --out DIR` with the real binaries.
+pub fn sil_run(scenario: &Path, out: &Path) -> Output {
+    let o = Command::new(bin("sil"))
+        .arg("run")
+        .arg(scenario)
+        .arg("--out")
+        .arg(out)
+        .env("FLUXPIN_PLANT_SIM_BIN", bin("plant-sim"))
+        .env("FLUXPIN_FSW_BIN", bin("fsw"))
+        .output()
+        .expect("sil starts");
+    if !o.status.success() {
+        panic!(
+            "sil run {} failed ({}):\nstdout:\n{}\nstderr:\n{}",
+            scenario.display(),
+            o.status,
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    o
+}
+
+/// A telemetry file: columns by header name.
+pub struct Telemetry {
+    /// Column name -> values (numeric columns only; `mode` kept apart).
+    pub cols: HashMap<String, Vec<f64>>,
+    /// The `mode` column.
+    pub mode: Vec<String>,
+    /// Number of rows.
+    pub rows: usize,
+}
+
+impl Telemetry {
+    /// Reads DIR/telemetry.csv.
+    pub fn read(dir: &Path) -> Telemetry {
+        let text = std::fs::read_to_string(dir.join("telemetry.csv")).expect("telemetry.csv");
+        let mut lines = text.lines();
+        let header: Vec<String> = lines
+            .next()
+            .expect("header")
+            .split(',')
+            .map(|s| s.trim().to_string())
+            .collect();
+        let mut cols: HashMap<String, Vec<f64>> = HashMap::new();
+        let mut mode = Vec::new();
+        let mut rows = 0;
+        for line in lines {
+            rows += 1;
+            for (h, v) in header.iter().zip(line.split(',')) {
+                if h == "mode" {
+                    mode.push(v.to_string());
+                } else if let Ok(x) = v.parse::<f64>() {
+                    cols.entry(h.clone()).or_default().push(x);
+                }
+            }
+        }
+        Telemetry { cols, mode, rows }
+    }
+
+    /// One numeric column.
+    pub fn col(&self, name: &str) -> &[f64] {
+        self.cols
+            .get(name)
+            .map(|v| v.as_slice())
+            .unwrap_or_else(|| panic!("no column {name}"))
+    }
+}
+
+/// Scenario text for the paper's case at `target`, controlled or not, `d_rho_m` offset.
+pub fn paper_scenario(target: &str, enabled: bool, d_rho_m: f64, duration_s: f64) -> String {
+    format!(
+        "[control]\nenabled = {enabled}\ntarget = \"{target}\"\nrate_hz = 10.0\n\n[initial]\nd_rho_m = {d_rho_m}\n\n[coil]\nmodel = \"ideal\"\n\n[run]\nduration_s = {duration_s}\nmode = \"lockstep\"\n"
+    )
+}

@@ -239,6 +239,45 @@ impl Default for RunConfig {
     }
 }
 
+/// `[truth]`: the formation as the plant simulates it, where it differs from the
+/// nominal `[formation]` the FSW designs for (Monte Carlo dispersions). Every key is
+/// optional and defaults to the `[formation]` value; the plant still announces the
+/// nominal parameter hash, since that is the set the pair agreed to fly.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TruthOverrides {
+    /// Truth mass of spacecraft 1, in kilograms.
+    pub m1_kg: Option<f64>,
+    /// Truth mass of spacecraft 2, in kilograms.
+    pub m2_kg: Option<f64>,
+    /// Truth radius of spacecraft 1, in metres.
+    pub delta1_m: Option<f64>,
+    /// Truth radius of spacecraft 2, in metres.
+    pub delta2_m: Option<f64>,
+    /// Truth field-cooled separation, in metres.
+    pub d0_m: Option<f64>,
+    /// Truth damping coefficient, in N s/m.
+    pub damping_n_s_m: Option<f64>,
+    /// Truth orbit altitude, in metres.
+    pub altitude_m: Option<f64>,
+}
+
+impl TruthOverrides {
+    /// `nominal` with every given override applied.
+    pub fn apply(&self, nominal: &FormationParams) -> FormationParams {
+        FormationParams {
+            m1_kg: self.m1_kg.unwrap_or(nominal.m1_kg),
+            m2_kg: self.m2_kg.unwrap_or(nominal.m2_kg),
+            delta1_m: self.delta1_m.unwrap_or(nominal.delta1_m),
+            delta2_m: self.delta2_m.unwrap_or(nominal.delta2_m),
+            d0_m: self.d0_m.unwrap_or(nominal.d0_m),
+            damping_n_s_m: self.damping_n_s_m.unwrap_or(nominal.damping_n_s_m),
+            altitude_m: self.altitude_m.unwrap_or(nominal.altitude_m),
+            ..*nominal
+        }
+    }
+}
+
 /// A whole scenario file.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -247,6 +286,8 @@ pub struct Scenario {
     pub formation: FormationParams,
     /// `[control]`.
     pub control: ControlConfig,
+    /// `[truth]`: plant-only overrides of `[formation]`.
+    pub truth: TruthOverrides,
     /// `[initial]`.
     pub initial: InitialOffsets,
     /// `[coil]`.
@@ -302,10 +343,18 @@ impl Scenario {
         Ok(s)
     }
 
+    /// The formation the plant simulates: `[formation]` with `[truth]` applied.
+    pub fn truth_params(&self) -> FormationParams {
+        self.truth.apply(&self.formation)
+    }
+
     /// Checks every value against its allowed range; the message names the key.
     pub fn validate(&self) -> Result<(), String> {
         let p = |e: ParamError| e.to_string();
         self.formation.validate().map_err(p)?;
+        self.truth_params()
+            .validate()
+            .map_err(|e| e.to_string().replacen("formation.", "truth.", 1))?;
         let c = &self.control;
         check_range("control.rate_hz", c.rate_hz, 1e-3, 10_000.0).map_err(p)?;
         if c.rate_hz <= 0.0 {

@@ -202,8 +202,10 @@ pub fn main_with_args(args: impl IntoIterator<Item = OsString>) -> i32 {
             return EXIT_CONFIG;
         }
     };
+    // The plant flies the truth (dispersed) parameters; the initial state is the
+    // nominal target plus the scenario's offsets, as the FSW believes it.
     let plant = match Plant::new(
-        scenario.formation,
+        scenario.truth_params(),
         &scenario.coil,
         &scenario.sensor,
         &scenario.plant,

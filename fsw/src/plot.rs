@@ -58,6 +58,18 @@ fn fit(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// A tick label with as many decimals as the axis span needs, scientific only for
+/// very small or very large magnitudes.
+pub fn tick_label(v: f64, span: f64) -> String {
+    let mag = v.abs().max(span.abs());
+    if mag != 0.0 && !(1e-3..1e6).contains(&mag) {
+        return format!("{v:.3e}");
+    }
+    let step = (span.abs() / 10.0).max(f64::MIN_POSITIVE);
+    let decimals = (-step.log10().floor()).clamp(0.0, 9.0) as usize;
+    format!("{v:.decimals$}")
+}
+
 /// Draws `plot` to an SVG file at `path`.
 pub fn draw_svg(path: &Path, plot: &LinePlot<'_>) -> Result<(), String> {
     let err = |e: &dyn std::fmt::Display| format!("cannot draw {}: {e}", path.display());
@@ -85,8 +97,8 @@ pub fn draw_svg(path: &Path, plot: &LinePlot<'_>) -> Result<(), String> {
         .configure_mesh()
         .x_desc(plot.x_label)
         .y_desc(plot.y_label)
-        .y_label_formatter(&|v| format!("{v:.4e}"))
-        .x_label_formatter(&|v| format!("{v:.4}"))
+        .y_label_formatter(&|v| tick_label(*v, y1 - y0))
+        .x_label_formatter(&|v| tick_label(*v, x1 - x0))
         .draw()
         .map_err(|e| err(&e))?;
     for (i, s) in plot.series.iter().enumerate() {

@@ -64,12 +64,6 @@ fn run() -> Result<(), String> {
         None => Scenario::default(),
     };
     let p = scenario.formation;
-    if p.beyond_validated_range() {
-        eprintln!(
-            "warning: formation.s_max_m = {} m reaches past the 0.10 m the force model was validated at",
-            p.s_max_m
-        );
-    }
     let user_w = match scenario.control.q_diag {
         Some(q) => Some(LqrWeights {
             q_diag: q,
@@ -120,6 +114,7 @@ fn run() -> Result<(), String> {
             "k": d.at_root.gain.k,
             "eig_a_bk": eig_json(&d.eig_a_bk),
             "care_residual_rel": d.at_root.gain.care.residual_rel,
+            "beyond_validated_range": eq.s_m > interfaces::S_VALIDATED_M,
             "closed_loop_stable": fsw::lqr::is_stable(&d.eig_a_bk),
             "paper_point": {
                 "rho_m": pp.rho_m,
@@ -137,6 +132,13 @@ fn run() -> Result<(), String> {
             eq.u2_m_s,
             eq.mu_bar_am2
         );
+        if eq.s_m > interfaces::S_VALIDATED_M {
+            report += &format!(
+                "  warning: s = {:.7} m is beyond the {} m up to which the force model (Eq. 1) was validated\n",
+                eq.s_m,
+                interfaces::S_VALIDATED_M
+            );
+        }
         report += "  A =\n";
         for row in &a {
             report += &format!(

@@ -61,6 +61,8 @@ fn fit(values: impl Iterator<Item = f64>) -> (f64, f64) {
 /// A tick label with as many decimals as the axis span needs, scientific only for
 /// very small or very large magnitudes.
 pub fn tick_label(v: f64, span: f64) -> String {
+    // A tick meant to be 0 arrives as round-off (e.g. -6.8e-21 on a 1e-5 axis).
+    let v = if v.abs() < 1e-9 * span.abs() { 0.0 } else { v };
     let mag = v.abs().max(span.abs());
     if mag != 0.0 && !(1e-3..1e6).contains(&mag) {
         return format!("{v:.3e}");

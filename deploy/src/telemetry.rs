@@ -26,7 +26,9 @@ pub const REQUIRED: [&str; 10] = [
 pub fn unit_of(column: &str) -> &'static str {
     match column {
         "mode" | "final_mode" => return "text",
-        "seq" | "cycle" | "k" | "watchdog" | "watchdog_tripped" | "rejects" | "overruns" => return "1",
+        "seq" | "cycle" | "k" | "watchdog" | "watchdog_tripped" | "rejects" | "overruns" => {
+            return "1"
+        }
         "fsw_flags" | "flags" => return "bit field",
         _ => {}
     }

@@ -5,6 +5,9 @@
 //! - [`linear`]: the linearization A, B (Eq. 9 / A33) and the paper's errata;
 //! - [`lqr`]: the CARE and the gain K (Eqs. 12, 14).
 //! - [`design`]: equilibrium -> linearization -> CARE -> K, with the paper's weights.
+//! - [`ports`]: the I/O seams (state source, dipole sink, clock, housekeeping sink) and
+//!   the fixed-rate cycle a runner or a board flies; [`ports_sim`]: an in-memory plant.
+//! - [`scalar`]: Eq. 10, clamp and state checks in f32 or f64, from f64-designed gains.
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 #![deny(missing_docs)]
 
@@ -17,5 +20,10 @@ pub mod lqr;
 pub mod model;
 #[cfg(feature = "std")]
 pub mod plot;
+pub mod ports;
+#[cfg(feature = "std")]
+pub mod ports_ipc;
+pub mod ports_sim;
 #[cfg(feature = "std")]
 pub mod runner;
+pub mod scalar;

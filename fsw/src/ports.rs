@@ -1,0 +1,290 @@
+//! The fsw core's I/O seams: what a runner, or a board, plugs the controller into.
+//!
+//! This module owns the shape of one fixed-rate control cycle and the four
+//! small traits it is written against; it owns no I/O. The Linux runner's
+//! iceoryx2 link implements them in `ports_ipc` (std), the in-memory
+//! design-model plant of [`crate::ports_sim`] implements them for host tests
+//! and the `#![no_std]` example in `fsw/nostd-check`, and a board implements
+//! them with its peripherals (see `deploy/embedded/README.md`):
+//!
+//! - [`StateSource`]: the newest [`PlantState`] (sensor fusion output), or none;
+//! - [`DipoleSink`]: applies a [`DipoleCommand`] (coil current loop / PWM);
+//! - [`Clock`]: the time the cycle is judged at, an integer count of ns;
+//! - [`HousekeepingSink`]: where the counters go (telemetry downlink, log).
+//!
+//! [`run_cycle`] is the cycle itself: clock, state, [`FlightCore::step`],
+//! command out, housekeeping out. It never panics and never allocates; a port
+//! that fails is reported in the [`Cycle`] it returns, and the cycle still
+//! commands (a failed state read is a stale cycle: the core holds or goes to
+//! SafeHold, as it would without a sample).
+//!
+//! ```
+//! use fsw::control::{Controller, ControllerConfig};
+//! use fsw::ports::{run_cycle, NoHousekeeping, TickClock};
+//! use fsw::ports_sim::ModelPlant;
+//! use interfaces::FormationParams;
+//! let cfg = ControllerConfig::paper(FormationParams::default(), fsw::design::TargetRoot::Far);
+//! let mut ctl = Controller::new(&cfg)?;
+//! let mut x0 = ctl.x_bar();
+//! x0[2] += 0.005;
+//! let mut plant = ModelPlant::new(cfg.params, x0, cfg.period_ns, 10);
+//! let mut clock = TickClock::new(cfg.period_ns);
+//! for k in 0..10 {
+//!     clock.set_tick(k);
+//!     let c = run_cycle(&mut ctl, &mut clock, &mut &plant, &mut &plant, &mut NoHousekeeping);
+//!     assert!(c.fault.is_none() && c.had_state);
+//!     plant.advance();
+//! }
+//! # Ok::<(), fsw::control::ConfigError>(())
+//! ```
+
+use crate::control::Controller;
+use crate::scalar::{Scalar, ScalarController};
+use core::convert::Infallible;
+use core::fmt;
+use interfaces::{DipoleCommand, Housekeeping, PlantState};
+
+/// Where the cycle's state comes from (a sensor pipeline, a link to a simulator).
+pub trait StateSource {
+    /// Why a read failed.
+    type Error;
+    /// The newest state, if a new one arrived since the last call (`None`: a stale cycle).
+    fn latest_state(&mut self) -> Result<Option<PlantState>, Self::Error>;
+}
+
+/// Where the cycle's command goes (a coil driver, a link to a simulator).
+pub trait DipoleSink {
+    /// Why applying failed.
+    type Error;
+    /// Applies (or publishes) one command.
+    fn apply(&mut self, cmd: &DipoleCommand) -> Result<(), Self::Error>;
+}
+
+/// The time a cycle is judged at, in ns (simulated k x period in lockstep, a
+/// hardware timer's count on a board, CLOCK_MONOTONIC in the real-time runner).
+pub trait Clock {
+    /// Now, in nanoseconds.
+    fn now_ns(&mut self) -> u64;
+}
+
+/// Where housekeeping goes after each cycle.
+pub trait HousekeepingSink {
+    /// Why publishing failed.
+    type Error;
+    /// Publishes the counters after a cycle.
+    fn publish(&mut self, hk: &Housekeeping) -> Result<(), Self::Error>;
+}
+
+/// What a cycle runs: [`Controller`] (f64) or [`ScalarController`] (f32 or f64).
+pub trait FlightCore {
+    /// One control cycle; see [`Controller::step`].
+    fn step(&mut self, state: Option<&PlantState>, now_ns: u64) -> DipoleCommand;
+    /// Housekeeping counters so far.
+    fn housekeeping(&self) -> &Housekeeping;
+}
+
+impl FlightCore for Controller {
+    #[inline]
+    fn step(&mut self, state: Option<&PlantState>, now_ns: u64) -> DipoleCommand {
+        Controller::step(self, state, now_ns)
+    }
+    fn housekeeping(&self) -> &Housekeeping {
+        Controller::housekeeping(self)
+    }
+}
+
+impl<S: Scalar> FlightCore for ScalarController<S> {
+    #[inline]
+    fn step(&mut self, state: Option<&PlantState>, now_ns: u64) -> DipoleCommand {
+        ScalarController::step(self, state, now_ns)
+    }
+    fn housekeeping(&self) -> &Housekeeping {
+        ScalarController::housekeeping(self)
+    }
+}
+
+/// A port that failed during a cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PortFault<ES, ED, EH> {
+    /// The state read failed; the cycle ran as a stale one.
+    State(ES),
+    /// The command could not be applied.
+    Dipole(ED),
+    /// Housekeeping could not be published.
+    Housekeeping(EH),
+}
+
+impl<ES: fmt::Display, ED: fmt::Display, EH: fmt::Display> fmt::Display for PortFault<ES, ED, EH> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            PortFault::State(e) => write!(f, "state source: {e}"),
+            PortFault::Dipole(e) => write!(f, "dipole sink: {e}"),
+            PortFault::Housekeeping(e) => write!(f, "housekeeping sink: {e}"),
+        }
+    }
+}
+
+impl<ES, ED, EH> core::error::Error for PortFault<ES, ED, EH>
+where
+    ES: fmt::Debug + fmt::Display,
+    ED: fmt::Debug + fmt::Display,
+    EH: fmt::Debug + fmt::Display,
+{
+}
+
+/// What one cycle did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cycle<ES, ED, EH> {
+    /// The command computed (and, unless `fault` says otherwise, applied).
+    pub command: DipoleCommand,
+    /// The time the cycle was judged at, in ns.
+    pub now_ns: u64,
+    /// A new state was read this cycle.
+    pub had_state: bool,
+    /// The first port that failed, if any.
+    pub fault: Option<PortFault<ES, ED, EH>>,
+}
+
+/// One fixed-rate control cycle: now from `clock`, the newest state from
+/// `state`, `core.step`, the command to `dipole`, the counters to `hk`.
+///
+/// Call it once per timer tick (from the tick's interrupt or from the loop the
+/// interrupt wakes). Never panics, never allocates.
+pub fn run_cycle<C, Clk, Src, Snk, Hk>(
+    core: &mut C,
+    clock: &mut Clk,
+    state: &mut Src,
+    dipole: &mut Snk,
+    hk: &mut Hk,
+) -> Cycle<Src::Error, Snk::Error, Hk::Error>
+where
+    C: FlightCore + ?Sized,
+    Clk: Clock + ?Sized,
+    Src: StateSource + ?Sized,
+    Snk: DipoleSink + ?Sized,
+    Hk: HousekeepingSink + ?Sized,
+{
+    let now_ns = clock.now_ns();
+    let mut fault = None;
+    let got = match state.latest_state() {
+        Ok(s) => s,
+        Err(e) => {
+            fault = Some(PortFault::State(e));
+            None
+        }
+    };
+    let command = core.step(got.as_ref(), now_ns);
+    if let Err(e) = dipole.apply(&command) {
+        fault.get_or_insert(PortFault::Dipole(e));
+    }
+    if let Err(e) = hk.publish(core.housekeeping()) {
+        fault.get_or_insert(PortFault::Housekeeping(e));
+    }
+    Cycle {
+        command,
+        now_ns,
+        had_state: got.is_some(),
+        fault,
+    }
+}
+
+/// A fixed-rate clock driven by a tick counter: now = tick x period.
+///
+/// The timer interrupt (or the lockstep loop) sets the tick; nothing is summed in
+/// floating point, so time never drifts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TickClock {
+    /// The control period, in ns.
+    pub period_ns: u64,
+    /// Ticks since start.
+    pub tick: u64,
+}
+
+impl TickClock {
+    /// Tick 0 of a clock with period `period_ns`.
+    pub const fn new(period_ns: u64) -> Self {
+        Self { period_ns, tick: 0 }
+    }
+    /// Sets the tick count (from the timer's counter).
+    pub fn set_tick(&mut self, tick: u64) {
+        self.tick = tick;
+    }
+}
+
+impl Clock for TickClock {
+    #[inline]
+    fn now_ns(&mut self) -> u64 {
+        self.tick.saturating_mul(self.period_ns)
+    }
+}
+
+/// A housekeeping sink that drops everything (a port without telemetry yet).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct NoHousekeeping;
+
+impl HousekeepingSink for NoHousekeeping {
+    type Error = Infallible;
+    fn publish(&mut self, _: &Housekeeping) -> Result<(), Infallible> {
+        Ok(())
+    }
+}
+
+/// Keeps the last housekeeping record (for a background task to downlink).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LastHousekeeping(pub Housekeeping);
+
+impl HousekeepingSink for LastHousekeeping {
+    type Error = Infallible;
+    fn publish(&mut self, hk: &Housekeeping) -> Result<(), Infallible> {
+        self.0 = *hk;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::ControllerConfig;
+    use crate::design::TargetRoot;
+    use interfaces::{FormationParams, FswMode};
+
+    struct Failing;
+    impl StateSource for Failing {
+        type Error = &'static str;
+        fn latest_state(&mut self) -> Result<Option<PlantState>, &'static str> {
+            Err("bus error")
+        }
+    }
+    impl DipoleSink for Failing {
+        type Error = &'static str;
+        fn apply(&mut self, _: &DipoleCommand) -> Result<(), &'static str> {
+            Err("driver fault")
+        }
+    }
+
+    #[test]
+    fn a_failed_read_is_a_stale_cycle_that_still_commands() {
+        let cfg = ControllerConfig::paper(FormationParams::default(), TargetRoot::Far);
+        let mut ctl = Controller::new(&cfg).unwrap();
+        let mut clock = TickClock::new(cfg.period_ns);
+        clock.set_tick(3);
+        let c = run_cycle(
+            &mut ctl,
+            &mut clock,
+            &mut Failing,
+            &mut Failing,
+            &mut NoHousekeeping,
+        );
+        assert_eq!(c.now_ns, 300_000_000);
+        assert!(!c.had_state);
+        assert_eq!(c.fault, Some(PortFault::State("bus error")));
+        assert_eq!(c.command.mode(), Ok(FswMode::Standby));
+        assert_eq!(c.command.mu_fp_am2, ctl.gains().mu_bar_am2);
+        assert_eq!(
+            ctl.housekeeping()
+                .rejects
+                .get(interfaces::RejectReason::Stale),
+            1
+        );
+    }
+}

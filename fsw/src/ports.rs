@@ -241,6 +241,27 @@ impl HousekeepingSink for LastHousekeeping {
     }
 }
 
+/// One command as a text line, the same on every build: `seq=.. t_ns=.. mode=.. flags=..
+/// mu_bits=<f64 bits, hex> mu=<A m^2>`. The bits make a comparison of two runs exact.
+#[derive(Debug, Clone, Copy)]
+pub struct CommandLine<'a>(pub &'a DipoleCommand);
+
+impl fmt::Display for CommandLine<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let c = self.0;
+        write!(
+            f,
+            "seq={} t_ns={} mode={} flags={:#x} mu_bits={:016x} mu={:.12e}",
+            c.seq,
+            c.t_ns,
+            c.mode,
+            c.flags,
+            c.mu_fp_am2.to_bits(),
+            c.mu_fp_am2
+        )
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

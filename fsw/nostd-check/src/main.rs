@@ -45,7 +45,11 @@ pub extern "C" fn main(_argc: i32, _argv: *const *const u8) -> i32 {
     };
     for e in &eqs {
         line.clear();
-        let _ = writeln!(line, "equilibrium rho0_m={:.10} u2_m_s={:.7e}", e.rho_m, e.u2_m_s);
+        let _ = writeln!(
+            line,
+            "equilibrium rho0_m={:.10} u2_m_s={:.7e}",
+            e.rho_m, e.u2_m_s
+        );
         out(&line);
     }
     for root in [TargetRoot::Near, TargetRoot::Far] {

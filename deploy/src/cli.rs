@@ -21,7 +21,16 @@ Usage:
   sil overlay RUN_DIR... --out DIR
         Overlay finished runs: one curve per run, labelled by the scenario
         name in each run's summary.json.
-  sil bench | campaign | cmd
+  sil campaign CAMPAIGN.toml [--out DIR] [--shard K/N] [--only INDEX] [--jobs N]
+        Monte Carlo campaign: N dispersed lockstep runs on all cores (or
+        --jobs). Writes DIR/runs.csv, summary.json, campaign.json, SVG plots
+        (default DIR: out/<campaign-name>). --shard K/N runs the indices i
+        with i % N == K; --only INDEX re-runs one run bit for bit and keeps
+        its files. See deploy/campaigns/README.md.
+  sil campaign-merge SHARD_DIR... --out DIR
+        Merge shard outputs into the runs.csv and summary.json of the whole
+        campaign (deploy/slurm/ runs the shards as a Slurm job array).
+  sil bench | cmd
         Reserved (not yet implemented).
   sil --help | -h | help [VERB]
   sil --version
@@ -54,12 +63,21 @@ pub enum Command {
         /// Where the overlay plots go.
         out: PathBuf,
     },
+    /// `sil campaign CAMPAIGN.toml [OPTIONS]`.
+    Campaign(crate::campaign::CampaignArgs),
+    /// `sil campaign-merge SHARD_DIR... --out DIR`.
+    CampaignMerge {
+        /// Shard output directories.
+        dirs: Vec<PathBuf>,
+        /// Where the merged results go.
+        out: PathBuf,
+    },
     /// A verb that is reserved but not built yet.
     NotYetImplemented(&'static str),
 }
 
 /// Verbs that are reserved for later.
-const RESERVED: [&str; 3] = ["bench", "campaign", "cmd"];
+const RESERVED: [&str; 2] = ["bench", "cmd"];
 
 /// Parses the arguments after the program name; the error is one line.
 pub fn parse(args: &[String]) -> Result<Command, String> {
@@ -69,6 +87,12 @@ pub fn parse(args: &[String]) -> Result<Command, String> {
     match verb.as_str() {
         "-h" | "--help" | "help" => Ok(Command::Help),
         "-V" | "--version" => Ok(Command::Version),
+        "campaign" | "campaign-merge" if rest.iter().any(|a| a == "-h" || a == "--help") => {
+            Ok(Command::Help)
+        }
+        "campaign" => crate::campaign::parse_campaign_args(rest).map(Command::Campaign),
+        "campaign-merge" => crate::campaign::parse_merge_args(rest)
+            .map(|(dirs, out)| Command::CampaignMerge { dirs, out }),
         "run" => {
             let (pos, out, help) = positional_and_out(rest, "run")?;
             if help {
@@ -110,7 +134,7 @@ pub fn parse(args: &[String]) -> Result<Command, String> {
         )),
         v if v.starts_with('-') => Err(format!("unknown option `{v}` (try `sil --help`)")),
         v => Err(format!(
-            "unknown verb `{v}` (verbs: run, overlay; try `sil --help`)"
+            "unknown verb `{v}` (verbs: run, overlay, campaign, campaign-merge; try `sil --help`)"
         )),
     }
 }
@@ -211,10 +235,11 @@ mod tests {
     #[test]
     fn reserved_verbs() {
         assert_eq!(p(&["bench"]), Ok(Command::NotYetImplemented("bench")));
-        assert_eq!(
-            p(&["campaign", "x"]),
-            Ok(Command::NotYetImplemented("campaign"))
-        );
+        assert!(matches!(p(&["campaign", "x"]), Ok(Command::Campaign(_))));
+        assert!(matches!(
+            p(&["campaign-merge", "a", "--out", "m"]),
+            Ok(Command::CampaignMerge { .. })
+        ));
         assert_eq!(p(&["cmd"]), Ok(Command::NotYetImplemented("cmd")));
     }
 

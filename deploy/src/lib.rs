@@ -2,9 +2,11 @@
 //! instance id, supervises both, and turns the run into files a person reads.
 //!
 //! Modules:
-//! - [`cli`]: the argument parser (verbs `run`, `overlay`; `bench`, `campaign`,
-//!   `cmd` reserved).
+//! - [`cli`]: the argument parser (verbs `run`, `overlay`, `campaign`,
+//!   `campaign-merge`; `bench`, `cmd` reserved).
 //! - [`bins`]: where the child executables are found.
+//! - [`campaign`], [`campaign_exec`], [`campaign_results`], [`campaign_plots`]:
+//!   `sil campaign` and `sil campaign-merge` (Monte Carlo campaigns).
 //! - [`supervise`]: spawning, watching and stopping the two children.
 //! - [`progress`]: the one-line progress display on stderr.
 //! - [`telemetry`]: reading `telemetry.csv` by header name, column units,
@@ -19,6 +21,10 @@
 //! children's logs `plant-sim.log` and `fsw.log`.
 
 pub mod bins;
+pub mod campaign;
+pub mod campaign_exec;
+pub mod campaign_plots;
+pub mod campaign_results;
 pub mod cli;
 pub mod plots;
 pub mod progress;

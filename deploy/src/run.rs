@@ -45,6 +45,8 @@ pub fn main_with_args(args: &[String]) -> i32 {
             println!("sil {}", env!("CARGO_PKG_VERSION"));
             0
         }
+        Command::Campaign(a) => crate::campaign::campaign_verb(&a),
+        Command::CampaignMerge { dirs, out } => crate::campaign::merge_verb(&dirs, &out),
         Command::NotYetImplemented(v) => {
             eprintln!("sil: `{v}` is not yet implemented");
             EXIT_USAGE

@@ -42,6 +42,9 @@ impl Child {
 pub fn find(child: Child) -> Result<PathBuf, String> {
     match find_built(child) {
         Ok(p) => Ok(p),
+        // An explicit path is never second-guessed (and tests, which run under cargo
+        // holding its build lock, always give one: a nested build would wait forever).
+        Err(e) if std::env::var_os(child.env_var()).is_some() => Err(e),
         Err(e) => match build_with_cargo() {
             Some(Ok(())) => find_built(child),
             Some(Err(b)) => Err(format!("{e}; building it failed: {b}")),
@@ -77,7 +80,27 @@ fn build_with_cargo() -> Option<Result<(), String>> {
     if release {
         cmd.arg("--release");
     }
-    Some(match cmd.status() {
+    cmd.stderr(std::process::Stdio::piped());
+    let mut child = match cmd.spawn() {
+        Ok(c) => c,
+        Err(e) => return Some(Err(format!("cannot run cargo: {e}"))),
+    };
+    // Forward cargo's progress, but give up if another cargo holds the build lock (we
+    // may be running under `cargo test`, which holds it until we finish: a deadlock).
+    if let Some(err) = child.stderr.take() {
+        use std::io::BufRead;
+        for line in std::io::BufReader::new(err).lines().map_while(Result::ok) {
+            if line.contains("Blocking waiting for file lock") {
+                let _ = child.kill();
+                let _ = child.wait();
+                return Some(Err(
+                    "another cargo holds the build lock; run `cargo build --release --workspace` first".into(),
+                ));
+            }
+            eprintln!("{line}");
+        }
+    }
+    Some(match child.wait() {
         Ok(s) if s.success() => Ok(()),
         Ok(s) => Err(format!("cargo build exited with {s}")),
         Err(e) => Err(format!("cannot run cargo: {e}")),

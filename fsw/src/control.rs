@@ -12,6 +12,14 @@
 //! - **SafeHold**: after `safehold_after_bad_cycles` consecutive cycles without a
 //!   good state: commands mu_bar (the near equilibrium is passively stable with it).
 //!   Back to Regulate after `regulate_after_good_cycles` consecutive good states.
+//!   The runner also forces it at once with [`Controller::enter_safehold`] when
+//!   it declares the plant lost (lockstep: no state within `lockstep_timeout_s`;
+//!   real time: no new state for 3 control periods), whatever the count.
+//!
+//! Waiting for a plant that has not published yet is not a fault: cycles
+//! without any state before the first one ever seen are counted as stale but
+//! keep Standby (so the start order of the two processes changes nothing).
+//! Once any state has been seen, Standby goes to SafeHold like Regulate does.
 //!
 //! A state is rejected, and counted by reason, when it is non-finite, built for
 //! another parameter set, stamped in the future or the far past, a duplicate,
@@ -283,6 +291,12 @@ pub struct Controller {
     last_seq: Option<u64>,
     good_streak: u32,
     last_mu_am2: f64,
+    /// The manoeuvre reference rho_ref(t) (at rest on the design target unless commanded).
+    reference: crate::manoeuvre::Reference,
+    /// Designs that failed while scheduling K along a manoeuvre (the last good K is kept).
+    schedule_failures: u64,
+    /// Some state (good or bad) has been presented since start.
+    seen_state: bool,
 }
 
 impl Controller {
@@ -305,11 +319,14 @@ impl Controller {
         Ok(Self {
             cfg: *cfg,
             last_mu_am2: gains.mu_bar_am2,
+            reference: crate::manoeuvre::Reference::at_rest(gains.rho_ref_m),
+            schedule_failures: 0,
             gains,
             mode: FswMode::Standby,
             hk,
             last_seq: None,
             good_streak: 0,
+            seen_state: false,
         })
     }
 
@@ -354,6 +371,26 @@ impl Controller {
         self.last_seq = None;
     }
 
+    /// The runner declared the plant lost: SafeHold from the next command on,
+    /// whatever the bad-cycle count; Regulate again after
+    /// `regulate_after_good_cycles` good states. Returns true when the mode
+    /// changed. Uncontrolled runs stay in Standby (they command mu_bar anyway).
+    pub fn enter_safehold(&mut self) -> bool {
+        if !self.cfg.enabled || self.mode == FswMode::SafeHold {
+            return false;
+        }
+        self.mode = FswMode::SafeHold;
+        self.good_streak = 0;
+        self.hk.mode_changes += 1;
+        self.hk.set_mode(self.mode);
+        true
+    }
+
+    /// True once a state (good or bad) has been presented to [`Controller::step`].
+    pub fn has_seen_state(&self) -> bool {
+        self.seen_state
+    }
+
     /// Re-designs the gains about a new reference separation, on board, without allocating.
     /// On error nothing changes.
     pub fn set_target_rho(&mut self, rho_m: f64) -> Result<(), ConfigError> {
@@ -367,7 +404,86 @@ impl Controller {
         g.validate_for(p)?;
         self.gains = g;
         self.hk.rho_target_m = rho_m;
+        let schedule = self.reference.schedule_gains;
+        self.reference = crate::manoeuvre::Reference::at_rest(rho_m);
+        self.reference.schedule_gains = schedule;
         Ok(())
+    }
+
+    /// Commands a new target separation, reached along the equilibrium family at
+    /// `rate_m_s` (see [`crate::manoeuvre`]). Checked first; on error nothing changes.
+    pub fn command_target(
+        &mut self,
+        rho_m: f64,
+        rate_m_s: f64,
+    ) -> Result<(), crate::manoeuvre::TargetError> {
+        crate::manoeuvre::check_rate(&self.cfg.params, rate_m_s)?;
+        crate::manoeuvre::check_target(&self.cfg.params, rho_m, self.cfg.mu_max_am2)?;
+        // The target must also admit a gain (checked now so that a bad target is refused,
+        // not discovered halfway).
+        let p = self.cfg.params;
+        let mu = crate::model::mu_bar_am2(&p, rho_m)
+            .map_err(|e| crate::manoeuvre::TargetError::Design(DesignError::Model(e)))?;
+        GainSet::design_at(&p, rho_m, mu, &self.weights())
+            .map_err(crate::manoeuvre::TargetError::Design)?;
+        self.reference.target_rho_m = rho_m;
+        self.reference.rate_m_s = rate_m_s;
+        self.hk.rho_target_m = rho_m;
+        Ok(())
+    }
+
+    /// Schedules K along manoeuvres (default) or holds the gain in use (an ablation).
+    pub fn set_gain_scheduling(&mut self, on: bool) {
+        self.reference.schedule_gains = on;
+    }
+
+    /// The manoeuvre reference.
+    pub fn reference(&self) -> &crate::manoeuvre::Reference {
+        &self.reference
+    }
+
+    /// Scheduled designs that failed (the previous K was kept each time).
+    pub fn schedule_failures(&self) -> u64 {
+        self.schedule_failures
+    }
+
+    fn weights(&self) -> LqrWeights {
+        self.cfg
+            .weights
+            .unwrap_or(crate::design::paper_weights(self.cfg.target))
+    }
+
+    /// Moves rho_ref one period toward the target: x_bar and the feedforward mu_bar(rho_ref)
+    /// follow it every cycle, K whenever it has moved by SCHEDULE_STEP_M (if scheduling).
+    fn advance_reference(&mut self) {
+        if !self.reference.moving() && !self.reference.needs_design() {
+            return;
+        }
+        let p = self.cfg.params;
+        let rho = self.reference.advance(self.cfg.period_ns as f64 * 1e-9);
+        // Feedforward from the reference (never the measured rho), damping included.
+        let mu = crate::model::holding_dipole_am2(&p, rho, self.reference.speed_m_s).unwrap_or(0.0);
+        let Ok(mu_design) = crate::model::mu_bar_am2(&p, rho) else {
+            self.schedule_failures += 1;
+            return;
+        };
+        let u2 = crate::model::omega_rad_s(&p) * rho;
+        // While moving, the reference state carries the ramp's own rate as u1 = rho_dot:
+        // without it the large u1 gain (K[3] ~ -400 .. -1300) brakes the formation and it
+        // lags the reference by millimetres.
+        let u1 = self.reference.speed_m_s;
+        self.gains.rho_ref_m = rho;
+        self.gains.x_bar = [0.0, 0.0, rho, u1, u2, 0.0];
+        self.gains.mu_bar_am2 = mu;
+        if self.reference.needs_design() {
+            match crate::design::design_point(&p, rho, u2, mu_design, &self.weights()) {
+                Ok(d) => {
+                    self.gains.k = d.gain.k;
+                    self.reference.designed_at_m = rho;
+                }
+                Err(_) => self.schedule_failures += 1,
+            }
+        }
     }
 
     /// Why `state` is unusable at `now_ns`, or `None` if it is good.
@@ -411,6 +527,7 @@ impl Controller {
     pub fn step(&mut self, state: Option<&PlantState>, now_ns: u64) -> DipoleCommand {
         self.hk.cycles += 1;
         self.hk.t_ns = now_ns;
+        self.seen_state |= state.is_some();
         let verdict = match state {
             None => Err(RejectReason::Stale),
             Some(s) => match self.check(s, now_ns) {
@@ -446,7 +563,12 @@ impl Controller {
             self.mode = next_mode;
             self.hk.mode_changes += 1;
         }
-        let mu_bar = self.gains.mu_bar_am2;
+        if self.mode == FswMode::Regulate && good.is_some() {
+            self.advance_reference();
+        }
+        // Standby and SafeHold command the nominal mu_bar, whatever a manoeuvre was doing:
+        // the near equilibrium is passively stable with it.
+        let mu_bar = self.cfg.params.mu_bar_am2;
         let mu = match (self.mode, good) {
             (FswMode::Regulate, Some(s)) => self.law(&s.state_array()),
             (FswMode::Regulate, None) => self.last_mu_am2,
@@ -483,7 +605,9 @@ impl Controller {
         match self.mode {
             FswMode::Standby if good => FswMode::Regulate,
             FswMode::Standby => {
-                if self.hk.consecutive_bad >= u64::from(self.cfg.safehold_after_bad_cycles) {
+                if self.seen_state
+                    && self.hk.consecutive_bad >= u64::from(self.cfg.safehold_after_bad_cycles)
+                {
                     FswMode::SafeHold
                 } else {
                     FswMode::Standby

@@ -17,6 +17,7 @@ pub mod design;
 pub mod gainfile;
 pub mod linear;
 pub mod lqr;
+pub mod manoeuvre;
 pub mod model;
 #[cfg(feature = "std")]
 pub mod plot;

@@ -246,15 +246,29 @@ pub fn u1_dot_at_rest_m_s2(p: &FormationParams, rho_m: f64, mu_fp_am2: f64) -> f
 /// It exists only where the flux-pinning bracket and the tide have the same sign,
 /// i.e. for s > d0 (the bracket has a zero, and mu_bar a pole, at s = d0).
 pub fn mu_bar_am2(p: &FormationParams, rho_m: f64) -> Result<f64, ModelError> {
+    holding_dipole_am2(p, rho_m, 0.0)
+}
+
+/// The dipole that keeps u1_dot = 0 at separation rho while it changes at `rho_dot_m_s`
+/// (q1 = q2 = 0, u2 = Omega rho), in A m^2: mu_bar of Fig. 3 when rho_dot = 0. Moving
+/// outward the damping C rho_dot takes over part of the tide's work, so less dipole is
+/// needed; none at all once C rho_dot reaches the tidal force (then an error).
+pub fn holding_dipole_am2(
+    p: &FormationParams,
+    rho_m: f64,
+    rho_dot_m_s: f64,
+) -> Result<f64, ModelError> {
     let s = rho_m - p.contact_rho_m();
-    if !(rho_m.is_finite()) {
+    if !(rho_m.is_finite() && rho_dot_m_s.is_finite()) {
         return Err(ModelError::NotFinite);
     }
     if s <= 0.0 {
         return Err(ModelError::Contact { rho_m, s_m: s });
     }
     let k = 3.0 * MU0_H_M / (2.0 * core::f64::consts::PI) * fp_bracket_per_m4(s, p.d0_m);
-    let mu2 = tidal_accel_m_s2(p, rho_m) / (inv_reduced_mass_per_kg(p) * k);
+    let force_n =
+        tidal_accel_m_s2(p, rho_m) / inv_reduced_mass_per_kg(p) - p.damping_n_s_m * rho_dot_m_s;
+    let mu2 = force_n / k;
     if mu2.is_nan() || mu2 <= 0.0 || !mu2.is_finite() {
         return Err(ModelError::NoHoldingDipole {
             rho_m,

@@ -79,6 +79,9 @@ fn lockstep_cycle_allocates_nothing() {
                 s.flags |= PlantState::FLAG_END_OF_RUN;
             }
             link.send(&s).unwrap();
+            if k == n - 1 {
+                break; // the end-of-run state needs no answer
+            }
             let got = link
                 .recv_matching(Duration::from_secs(5), |c| c.seq == k)
                 .unwrap();
@@ -96,7 +99,8 @@ fn lockstep_cycle_allocates_nothing() {
             ON.with(|c| c.set(true));
         }
         let out = runner.lockstep_cycle(Duration::from_secs(5)).unwrap();
-        if k >= 20 {
+        // Answered cycles publish two samples; the end-of-run state is not answered.
+        if k >= 20 && out == CycleOutcome::Answered {
             counted_cycles += 1;
         }
         if out == CycleOutcome::EndOfRun {

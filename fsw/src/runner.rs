@@ -5,9 +5,29 @@
 //! and period jitter, and writing `housekeeping.json` and `timing.csv` at the
 //! end. The per-cycle path does not allocate: timing rows go into a buffer
 //! reserved at start (a test with a counting allocator holds it to that).
+//!
+//! # Peer loss and restart
+//!
+//! - **Plant lost.** Lockstep: no state within the cycle timeout
+//!   (`run.lockstep_timeout_s`). Real time: [`PEER_LOST_CYCLES`] consecutive
+//!   cycles without a new state. Only after a first state was seen (a plant
+//!   that has not started yet is waited for, in Standby). The runner logs
+//!   **one** warning per loss, forces SafeHold
+//!   ([`Controller::enter_safehold`]) and keeps cycling: every cycle without a
+//!   state is a stale cycle, counted in `rejects.stale`, commanding mu_bar.
+//! - **Lockstep stale commands answer no state**: they carry
+//!   [`NO_STATE_SEQ`], so a lockstep plant (restarted or late) never takes one
+//!   for the answer to its state `k`. They are published for observers.
+//! - **Plant restarted.** A new `PlantState::epoch` resynchronises the
+//!   sequence check ([`Controller::resync`]) and is logged once; Regulate
+//!   resumes after `regulate_after_good_cycles` good states.
+//! - The runner never removes iceoryx2 resources itself: a restarted peer's
+//!   node creation reclaims the dead one through iceoryx2's dead-node cleanup
+//!   (`interfaces::ipc::cleanup_dead_nodes`).
 
 use crate::control::Controller;
 use iceoryx2::port::publisher::Publisher;
+use iceoryx2::service::Service;
 use interfaces::ipc::{FswLink, IpcError, IpcService};
 use interfaces::{DipoleCommand, FswMode, Housekeeping, PlantState, RejectReason};
 use std::io::Write;
@@ -40,27 +60,73 @@ pub enum CycleOutcome {
     Timeout,
 }
 
+/// Real time: consecutive cycles without a new state after which the plant is declared lost.
+pub const PEER_LOST_CYCLES: u32 = 3;
+
+/// `seq` of a lockstep command sent on a stale cycle: it answers no state.
+pub const NO_STATE_SEQ: u64 = u64::MAX;
+
+/// The fsw's end of the transport, as the runner uses it: iceoryx2's
+/// [`FswLink`] in the process, a fault-injecting queue in the soak test.
+pub trait FswTransport {
+    /// The next state in arrival order, waiting at most `timeout`.
+    fn recv_timeout(&mut self, timeout: Duration) -> Result<Option<PlantState>, IpcError>;
+    /// The newest state, if any arrived since the last call (older ones are discarded).
+    fn try_recv_latest(&mut self) -> Result<Option<PlantState>, IpcError>;
+    /// Publishes a command.
+    fn send(&mut self, cmd: &DipoleCommand) -> Result<(), IpcError>;
+}
+
+impl<S: Service> FswTransport for FswLink<S> {
+    fn recv_timeout(&mut self, timeout: Duration) -> Result<Option<PlantState>, IpcError> {
+        FswLink::recv_timeout(self, timeout)
+    }
+    fn try_recv_latest(&mut self) -> Result<Option<PlantState>, IpcError> {
+        FswLink::try_recv_latest(self)
+    }
+    fn send(&mut self, cmd: &DipoleCommand) -> Result<(), IpcError> {
+        FswLink::send(self, cmd).map(|_| ())
+    }
+}
+
+/// Fault counters of the runner (written to housekeeping.json).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RunnerCounters {
+    /// States received from the transport and judged by the controller (good or rejected).
+    pub states_received: u64,
+    /// Times the plant was declared lost.
+    pub peer_losses: u64,
+    /// Plant restarts seen (a new epoch after a first one).
+    pub plant_restarts: u64,
+    /// Lockstep cycles that timed out, and real-time cycles with no new state.
+    pub silent_cycles: u64,
+}
+
 /// The fsw process's loop state.
-pub struct Runner {
+pub struct Runner<L: FswTransport = FswLink<IpcService>> {
     /// The controller.
     pub controller: Controller,
-    link: FswLink<IpcService>,
+    link: L,
     hk_pub: Option<Publisher<IpcService, Housekeeping, ()>>,
     timing: Vec<TimingRow>,
     timing_dropped: u64,
     epoch: Option<u64>,
+    /// The plant is declared lost (or was never seen) and this was logged.
     peer_silent_logged: bool,
+    /// Consecutive cycles without a state.
+    silent_streak: u32,
     period_ns: u64,
     last_seq: u64,
+    counters: RunnerCounters,
     /// Set when the plant announced a different parameter set.
     pub param_mismatch: Option<u64>,
 }
 
-impl Runner {
+impl<L: FswTransport> Runner<L> {
     /// A runner around `controller` and an open link; `max_cycles` sizes the timing buffer.
     pub fn new(
         controller: Controller,
-        link: FswLink<IpcService>,
+        link: L,
         hk_pub: Option<Publisher<IpcService, Housekeeping, ()>>,
         max_cycles: usize,
     ) -> Self {
@@ -73,19 +139,33 @@ impl Runner {
             timing_dropped: 0,
             epoch: None,
             peer_silent_logged: false,
+            silent_streak: 0,
             period_ns,
             last_seq: 0,
+            counters: RunnerCounters::default(),
             param_mismatch: None,
         }
     }
 
+    /// Fault counters so far.
+    pub fn counters(&self) -> &RunnerCounters {
+        &self.counters
+    }
+
+    /// The transport.
+    pub fn link_mut(&mut self) -> &mut L {
+        &mut self.link
+    }
+
     fn note_state(&mut self, s: &PlantState) {
+        self.counters.states_received += 1;
         if self.epoch != Some(s.epoch) {
-            if self.epoch.is_some() {
+            if let Some(old) = self.epoch {
+                self.counters.plant_restarts += 1;
                 tracing::warn!(
-                    "plant restarted (epoch {:#x} -> {:#x}): resynchronising on its sequence",
-                    self.epoch.unwrap_or(0),
-                    s.epoch
+                    "plant restarted (epoch {old:#x} -> {:#x}, first seq {}): resynchronising on its sequence",
+                    s.epoch,
+                    s.seq
                 );
             }
             self.controller.resync();
@@ -102,11 +182,46 @@ impl Runner {
             self.param_mismatch = Some(s.param_hash);
         }
         if self.peer_silent_logged {
-            tracing::info!("plant states arrive again (seq {})", s.seq);
+            tracing::info!(
+                "plant states arrive again (seq {}) after {} silent cycles; mode {}",
+                s.seq,
+                self.silent_streak,
+                self.controller.mode().as_str()
+            );
             self.peer_silent_logged = false;
         }
+        self.silent_streak = 0;
     }
 
+    /// A cycle without a state: declares the plant lost (once) when `lost`.
+    /// Returns true when this call logged the loss (the mode change is part of that event).
+    fn note_silence(&mut self, lost: bool, silent_s: f64) -> bool {
+        self.counters.silent_cycles += 1;
+        self.silent_streak = self.silent_streak.saturating_add(1);
+        if !lost || self.peer_silent_logged {
+            return false;
+        }
+        self.peer_silent_logged = true;
+        if !self.controller.has_seen_state() {
+            tracing::info!(
+                "waiting for the plant: no state within {:.3} s; Standby, counting stale cycles",
+                silent_s
+            );
+            return false;
+        }
+        self.counters.peer_losses += 1;
+        let before = self.controller.mode();
+        self.controller.enter_safehold();
+        tracing::warn!(
+            "plant lost: no state for {:.3} s ({} silent cycles): mode {} -> {}, commanding mu_bar = {} A m^2, counting stale cycles until it returns",
+            silent_s,
+            self.silent_streak,
+            before.as_str(),
+            self.controller.mode().as_str(),
+            self.controller.gains().mu_bar_am2
+        );
+        true
+    }
     fn finish_cycle(
         &mut self,
         cmd: &DipoleCommand,
@@ -136,57 +251,70 @@ impl Runner {
     }
 
     /// One lockstep cycle: wait up to `timeout` for a state, answer it at its simulated time.
+    /// No state within `timeout`: the plant is lost (SafeHold, one log event), a stale cycle.
     pub fn lockstep_cycle(&mut self, timeout: Duration) -> Result<CycleOutcome, IpcError> {
         let t_wait = Instant::now();
         let got = self.link.recv_timeout(timeout)?;
         let wait_ns = t_wait.elapsed().as_nanos() as u64;
         let t0 = Instant::now();
         let mode_before = self.controller.mode();
+        let mut logged = false;
         let (cmd, outcome) = match got {
             // The plant's end-of-run state needs no answer (it is not a control cycle).
             Some(s) if s.flags & PlantState::FLAG_END_OF_RUN != 0 => {
+                self.counters.states_received += 1;
                 return Ok(CycleOutcome::EndOfRun);
             }
             Some(s) => {
                 self.note_state(&s);
                 self.last_seq = s.seq;
                 let now_ns = s.seq.saturating_mul(self.period_ns);
-                (self.controller.step(Some(&s), now_ns), CycleOutcome::Answered)
+                (
+                    self.controller.step(Some(&s), now_ns),
+                    CycleOutcome::Answered,
+                )
             }
             None => {
-                if !self.peer_silent_logged {
-                    tracing::warn!(
-                        "no plant state within {:.3} s: plant dead or slow; counting stale cycles",
-                        timeout.as_secs_f64()
-                    );
-                    self.peer_silent_logged = true;
-                }
+                logged = self.note_silence(true, timeout.as_secs_f64());
                 let now_ns = self.last_seq.saturating_mul(self.period_ns);
-                (self.controller.step(None, now_ns), CycleOutcome::Timeout)
+                let mut cmd = self.controller.step(None, now_ns);
+                cmd.seq = NO_STATE_SEQ;
+                (cmd, CycleOutcome::Timeout)
             }
         };
         let step_ns = t0.elapsed().as_nanos() as u64;
-        self.log_mode_change(mode_before);
+        if !logged {
+            self.log_mode_change(mode_before);
+        }
         self.finish_cycle(&cmd, t0, step_ns, wait_ns)?;
         Ok(outcome)
     }
 
     /// One real-time cycle at `now_ns` (CLOCK_MONOTONIC): the newest state, if a new one came.
+    /// [`PEER_LOST_CYCLES`] cycles in a row without one: the plant is lost (SafeHold, one log event).
     pub fn realtime_cycle(&mut self, now_ns: u64, late_ns: u64) -> Result<CycleOutcome, IpcError> {
         let t0 = Instant::now();
         let got = self.link.try_recv_latest()?;
         let mode_before = self.controller.mode();
         let mut end = false;
+        let mut logged = false;
         let cmd = match got {
             Some(s) => {
                 self.note_state(&s);
                 end = s.flags & PlantState::FLAG_END_OF_RUN != 0;
                 self.controller.step(Some(&s), now_ns)
             }
-            None => self.controller.step(None, now_ns),
+            None => {
+                let lost = self.silent_streak + 1 >= PEER_LOST_CYCLES;
+                let period_s = self.period_ns as f64 * 1e-9;
+                logged = self.note_silence(lost, f64::from(self.silent_streak + 1) * period_s);
+                self.controller.step(None, now_ns)
+            }
         };
         let step_ns = t0.elapsed().as_nanos() as u64;
-        self.log_mode_change(mode_before);
+        if !logged {
+            self.log_mode_change(mode_before);
+        }
         self.finish_cycle(&cmd, t0, step_ns, late_ns)?;
         Ok(if end {
             CycleOutcome::EndOfRun
@@ -240,6 +368,10 @@ impl Runner {
             "final_mode": self.controller.mode().as_str(),
             "param_hash": format!("{:#018x}", hk.param_hash),
             "timing_rows_dropped": self.timing_dropped,
+            "states_received": self.counters.states_received,
+            "silent_cycles": self.counters.silent_cycles,
+            "peer_losses": self.counters.peer_losses,
+            "plant_restarts": self.counters.plant_restarts,
             "wall_s": wall_s,
         });
         let path = dir.join("housekeeping.json");

@@ -295,6 +295,21 @@ impl Coil {
         self.saturated
     }
 
+    /// When the last fresh command arrived, in ns (0 before the first).
+    pub fn last_command_ns(&self) -> u64 {
+        self.last_command_ns
+    }
+
+    /// The exact time of the last watchdog trip (last command + timeout), in ns.
+    pub fn watchdog_trip_ns(&self) -> u64 {
+        self.trip_ns
+    }
+
+    /// True when the watchdog has taken over and its ramp has reached the safe dipole.
+    pub fn at_safe_dipole(&self) -> bool {
+        self.tripped && self.effective_am2 == self.safe_dipole_am2
+    }
+
     /// How many times the watchdog has tripped since start.
     pub fn watchdog_trips(&self) -> u32 {
         self.trips

@@ -358,6 +358,7 @@ struct Run {
     bad_commands: u64,
     stale_or_unanswered: u64,
     watchdog_was_tripped: bool,
+    watchdog_at_safe_logged: bool,
     na_m2: f64,
 }
 
@@ -395,6 +396,7 @@ impl Run {
             bad_commands: 0,
             stale_or_unanswered: 0,
             watchdog_was_tripped: false,
+            watchdog_at_safe_logged: false,
             na_m2,
         }
     }
@@ -674,19 +676,32 @@ impl Run {
     }
 
     fn log_watchdog(&mut self) {
-        let tripped = self.plant.coil().watchdog_tripped();
+        let coil = self.plant.coil();
+        let tripped = coil.watchdog_tripped();
+        let t_s = self.plant.t_ns() as f64 / 1e9;
         if tripped != self.watchdog_was_tripped {
-            let t_s = self.plant.t_ns() as f64 / 1e9;
             if tripped {
                 warn!(
-                    "coil watchdog tripped at t = {t_s} s: no command for {} s, ramping to the safe dipole {} A m^2",
+                    "coil watchdog tripped at t = {t_s} s (exact trip {} s): no command since t = {} s, timeout {} s; ramping from {} to the safe dipole {} A m^2 at {} A m^2/s",
+                    coil.watchdog_trip_ns() as f64 / 1e9,
+                    coil.last_command_ns() as f64 / 1e9,
                     self.sc.coil.watchdog_timeout_s,
-                    self.plant.coil().safe_dipole_am2()
+                    coil.commanded_am2(),
+                    coil.safe_dipole_am2(),
+                    self.sc.coil.watchdog_ramp_am2_s
                 );
             } else {
                 info!("coil watchdog cleared at t = {t_s} s: commands again");
             }
             self.watchdog_was_tripped = tripped;
+            self.watchdog_at_safe_logged = false;
+        }
+        if tripped && !self.watchdog_at_safe_logged && coil.at_safe_dipole() {
+            info!(
+                "coil at the safe dipole {} A m^2 at t = {t_s} s",
+                coil.safe_dipole_am2()
+            );
+            self.watchdog_at_safe_logged = true;
         }
     }
 

@@ -4,6 +4,8 @@
 //! parent is the cargo profile directory, wherever `CARGO_TARGET_DIR` put it),
 //! with `FLUXPIN_BIN_DIR` as an override; never a hard-coded `./target`.
 
+pub mod procs;
+
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

@@ -1,0 +1,307 @@
+//! Real child processes for fault tests: `fsw` and `plant-sim` started directly
+//! (`--scenario FILE --instance ID --out DIR`), their stderr collected live, a
+//! hard timeout on every wait, and a Drop guard that kills what is still running.
+//! Plus an observer that listens to an instance's commands and housekeeping
+//! without taking part in the loop.
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use interfaces::ipc::iceoryx2::node::Node;
+use interfaces::ipc::iceoryx2::port::subscriber::Subscriber;
+use interfaces::ipc::{self, IpcService};
+use interfaces::{DipoleCommand, Housekeeping};
+
+/// An instance id unique to this test process and test name.
+pub fn instance(test: &str) -> String {
+    format!("ft-{}-{test}", std::process::id())
+}
+
+/// A running `fsw` or `plant-sim`; SIGKILLed and reaped on drop if still running.
+pub struct Proc {
+    /// The program name, for messages.
+    pub name: String,
+    child: Option<Child>,
+    stderr: Arc<Mutex<String>>,
+    reader: Option<JoinHandle<()>>,
+}
+
+impl Proc {
+    /// Starts `bin(name) --scenario SC --instance ID --out OUT` plus `extra` args, with `env`.
+    pub fn spawn(
+        name: &str,
+        scenario: &Path,
+        instance: &str,
+        out: &Path,
+        extra: &[&str],
+        env: &[(&str, &str)],
+    ) -> Proc {
+        let mut cmd = Command::new(crate::bin(name));
+        cmd.arg("--scenario")
+            .arg(scenario)
+            .arg("--instance")
+            .arg(instance)
+            .arg("--out")
+            .arg(out)
+            .args(extra)
+            .env("RUST_LOG", "info")
+            .env_remove("RUST_BACKTRACE")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped());
+        for (k, v) in env {
+            cmd.env(k, v);
+        }
+        let mut child = cmd
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot start {name}: {e}"));
+        let stderr = Arc::new(Mutex::new(String::new()));
+        let pipe = child.stderr.take().expect("stderr piped");
+        let sink = Arc::clone(&stderr);
+        let reader = std::thread::spawn(move || {
+            for line in BufReader::new(pipe).lines() {
+                let Ok(line) = line else { break };
+                let mut s = sink.lock().unwrap_or_else(|e| e.into_inner());
+                s.push_str(&line);
+                s.push('\n');
+            }
+        });
+        Proc {
+            name: name.to_owned(),
+            child: Some(child),
+            stderr,
+            reader: Some(reader),
+        }
+    }
+
+    /// The process id.
+    pub fn pid(&self) -> i32 {
+        self.child.as_ref().map_or(0, |c| c.id() as i32)
+    }
+
+    /// stderr so far.
+    pub fn stderr(&self) -> String {
+        self.stderr
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
+    }
+
+    /// How often `needle` occurs in stderr so far.
+    pub fn count(&self, needle: &str) -> usize {
+        self.stderr().matches(needle).count()
+    }
+
+    /// Waits until stderr contains `needle`; panics with the log after `timeout`.
+    pub fn wait_for_log(&self, needle: &str, timeout: Duration) {
+        let start = Instant::now();
+        while !self.stderr().contains(needle) {
+            if start.elapsed() > timeout {
+                panic!(
+                    "{} did not log {needle:?} within {timeout:?}; stderr:\n{}",
+                    self.name,
+                    self.stderr()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    /// True while the process runs.
+    pub fn alive(&mut self) -> bool {
+        match self.child.as_mut() {
+            Some(c) => matches!(c.try_wait(), Ok(None)),
+            None => false,
+        }
+    }
+
+    /// kill -9, then reap.
+    pub fn kill9(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+        self.join_reader();
+    }
+
+    /// Sends `sig` (e.g. `libc::SIGTERM`).
+    pub fn signal(&self, sig: i32) {
+        if let Some(c) = &self.child {
+            // SAFETY: kill(2) on our own child, not yet reaped (so the pid is still ours).
+            unsafe { libc::kill(c.id() as i32, sig) };
+        }
+    }
+
+    /// Waits for exit at most `timeout` (else kills it and panics): the status and stderr.
+    pub fn wait(&mut self, timeout: Duration) -> (ExitStatus, String) {
+        let start = Instant::now();
+        let status = loop {
+            let c = self.child.as_mut().expect("process not yet reaped");
+            if let Some(s) = c.try_wait().expect("try_wait") {
+                break s;
+            }
+            if start.elapsed() > timeout {
+                self.kill9();
+                panic!(
+                    "{} still running after {timeout:?}; stderr:\n{}",
+                    self.name,
+                    self.stderr()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        };
+        self.child = None;
+        self.join_reader();
+        (status, self.stderr())
+    }
+
+    fn join_reader(&mut self) {
+        if let Some(r) = self.reader.take() {
+            let _ = r.join();
+        }
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        self.kill9();
+    }
+}
+
+/// Runs `bin(name)` with `args` to completion (hard timeout 20 s): status, stdout, stderr.
+pub fn run_to_end(name: &str, args: &[&std::ffi::OsStr]) -> (ExitStatus, String, String) {
+    let mut child = Command::new(crate::bin(name))
+        .args(args)
+        .env_remove("RUST_BACKTRACE")
+        .env("FLUXPIN_PLANT_SIM_BIN", crate::bin("plant-sim"))
+        .env("FLUXPIN_FSW_BIN", crate::bin("fsw"))
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("cannot start {name}: {e}"));
+    let out = child.stdout.take().expect("stdout");
+    let err = child.stderr.take().expect("stderr");
+    let read = |mut r: Box<dyn std::io::Read + Send>| {
+        std::thread::spawn(move || {
+            let mut s = String::new();
+            let _ = r.read_to_string(&mut s);
+            s
+        })
+    };
+    let (o, e) = (read(Box::new(out)), read(Box::new(err)));
+    let start = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().expect("try_wait") {
+            break s;
+        }
+        if start.elapsed() > Duration::from_secs(20) {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{name} {args:?} still running after 20 s");
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    };
+    (
+        status,
+        o.join().unwrap_or_default(),
+        e.join().unwrap_or_default(),
+    )
+}
+
+/// Listens to an instance's dipole commands and housekeeping (an extra subscriber; it
+/// takes no part in the loop and never blocks the publishers).
+pub struct Observer {
+    _node: Node<IpcService>,
+    cmds: Subscriber<IpcService, DipoleCommand, ()>,
+    hk: Subscriber<IpcService, Housekeeping, ()>,
+    /// Every command received so far, with the wall time it was seen.
+    pub seen: Vec<(Instant, DipoleCommand)>,
+    /// The newest housekeeping sample.
+    pub last_hk: Option<Housekeeping>,
+}
+
+impl Observer {
+    /// Opens (or creates) the instance's command and housekeeping services.
+    pub fn new(instance: &str) -> Observer {
+        let node = ipc::node(&format!("fluxpin-observer-{instance}")).expect("observer node");
+        let cmds = ipc::subscriber(&ipc::open_dipole_cmd(&node, instance).expect("cmd service"))
+            .expect("cmd subscriber");
+        let hk = ipc::housekeeping_subscriber(&node, instance).expect("hk subscriber");
+        Observer {
+            _node: node,
+            cmds,
+            hk,
+            seen: Vec::new(),
+            last_hk: None,
+        }
+    }
+
+    /// Drains both queues.
+    pub fn poll(&mut self) {
+        while let Ok(Some(s)) = self.cmds.receive() {
+            self.seen.push((Instant::now(), *s.payload()));
+        }
+        while let Ok(Some(s)) = self.hk.receive() {
+            self.last_hk = Some(*s.payload());
+        }
+    }
+
+    /// Polls until `pred` holds for a newly seen command; returns its index in `seen`.
+    pub fn wait_cmd(&mut self, timeout: Duration, pred: impl Fn(&DipoleCommand) -> bool) -> usize {
+        let start = Instant::now();
+        let mut from = self.seen.len();
+        loop {
+            self.poll();
+            if let Some(i) = self.seen[from..].iter().position(|(_, c)| pred(c)) {
+                return from + i;
+            }
+            from = self.seen.len();
+            assert!(
+                start.elapsed() < timeout,
+                "no matching command within {timeout:?}; last: {:?}",
+                self.seen.last()
+            );
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    /// Polls until `pred` holds for the newest housekeeping sample.
+    pub fn wait_hk(
+        &mut self,
+        timeout: Duration,
+        pred: impl Fn(&Housekeeping) -> bool,
+    ) -> Housekeeping {
+        let start = Instant::now();
+        loop {
+            self.poll();
+            if let Some(h) = self.last_hk.filter(|h| pred(h)) {
+                return h;
+            }
+            assert!(
+                start.elapsed() < timeout,
+                "no matching housekeeping within {timeout:?}; last: {:?}",
+                self.last_hk
+            );
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+}
+
+/// Reads DIR/housekeeping.json.
+pub fn housekeeping_json(dir: &Path) -> serde_json::Value {
+    let p = dir.join("housekeeping.json");
+    let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// True when stderr shows a panic or a backtrace.
+pub fn panicked(stderr: &str) -> bool {
+    stderr.contains("panicked")
+        || stderr.contains("RUST_BACKTRACE")
+        || stderr.contains("stack backtrace")
+}

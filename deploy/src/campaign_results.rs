@@ -457,7 +457,10 @@ mod tests {
             "{lo} {hi}"
         );
         let (lo, hi) = wilson(10, 10, Z95).unwrap();
-        assert!((lo - 0.7225).abs() < 1e-4 && (hi - 1.0).abs() < 1e-12, "{lo} {hi}");
+        assert!(
+            (lo - 0.7225).abs() < 1e-4 && (hi - 1.0).abs() < 1e-12,
+            "{lo} {hi}"
+        );
         assert_eq!(wilson(0, 0, Z95), None);
     }
 

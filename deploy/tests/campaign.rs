@@ -1,0 +1,297 @@
+//! End-to-end tests of `sil campaign` and `sil campaign-merge` with the real
+//! plant-sim and fsw (found next to `sil`; under `cargo test` they are built
+//! if missing). Every run is its own pair on a fresh iceoryx2 instance; every
+//! `sil` call has a hard timeout and is killed (with its children) past it.
+
+use std::os::unix::fs::PermissionsExt;
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const SIL: &str = env!("CARGO_BIN_EXE_sil");
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("workspace root")
+        .to_path_buf()
+}
+
+/// Runs `sil args` in `dir` with `env`; kills its process group after `limit`.
+fn sil(dir: &Path, args: &[&str], env: &[(&str, &str)], limit: Duration) -> Output {
+    let mut cmd = Command::new(SIL);
+    cmd.args(args)
+        .current_dir(dir)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .process_group(0);
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    let mut child = cmd.spawn().expect("spawn sil");
+    let until = Instant::now() + limit;
+    while child.try_wait().expect("wait").is_none() {
+        if Instant::now() > until {
+            // SAFETY: kill(2) on the group we created; no memory is touched.
+            unsafe {
+                libc::kill(-(child.id() as i32), libc::SIGKILL);
+            }
+            let o = child.wait_with_output().expect("output");
+            panic!(
+                "sil {args:?} still running after {limit:?}; killed. stderr:\n{}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.wait_with_output().expect("output")
+}
+
+fn ok(o: &Output, what: &str) {
+    assert!(
+        o.status.success(),
+        "{what}: {:?}\nstdout:\n{}\nstderr:\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+fn read(p: &Path) -> Vec<u8> {
+    std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+fn campaign_file(dir: &Path, body: &str) -> PathBuf {
+    let base = repo().join("deploy/scenarios/far-controlled.toml");
+    let p = dir.join("c.toml");
+    std::fs::write(
+        &p,
+        format!(
+            "[campaign]\nbase = {:?}\n{body}",
+            base.display().to_string()
+        ),
+    )
+    .unwrap();
+    p
+}
+
+#[test]
+fn two_shards_merge_into_the_unsharded_campaign_and_one_run_reruns_alone() {
+    let t = tempfile::tempdir().unwrap();
+    let d = t.path();
+    // A tight band so that some runs fail (not_settled): failures take the same path as successes.
+    let c = campaign_file(
+        d,
+        r#"runs = 6
+master_seed = 11
+keep = "all"
+[success]
+settle_band_m = 1.0e-4
+settle_window_s = 50.0
+[base.run]
+duration_s = 200.0
+[dispersions]
+initial.d_rho_m = { dist = "uniform", min = -0.003, max = 0.003 }
+formation.d0_m = { dist = "normal", mean = 0.02, sd = 0.001 }
+formation.m2_kg = { dist = "truncated_normal", mean = 100, sd = 2.5, min = 95, max = 105 }
+"#,
+    );
+    let c = c.to_str().unwrap();
+    let lim = Duration::from_secs(60);
+    ok(
+        &sil(
+            d,
+            &["campaign", c, "--out", "full", "--jobs", "2"],
+            &[],
+            lim,
+        ),
+        "full",
+    );
+    ok(
+        &sil(
+            d,
+            &["campaign", c, "--out", "s0", "--shard", "0/2", "-j", "1"],
+            &[],
+            lim,
+        ),
+        "shard 0",
+    );
+    ok(
+        &sil(
+            d,
+            &["campaign", c, "--out", "s1", "--shard", "1/2", "-j", "2"],
+            &[],
+            lim,
+        ),
+        "shard 1",
+    );
+    ok(
+        &sil(
+            d,
+            &["campaign-merge", "s1", "s0", "--out", "merged"],
+            &[],
+            lim,
+        ),
+        "merge",
+    );
+    let full = read(&d.join("full/runs.csv"));
+    assert_eq!(full, read(&d.join("merged/runs.csv")), "runs.csv differs");
+    assert_eq!(
+        read(&d.join("full/summary.json")),
+        read(&d.join("merged/summary.json"))
+    );
+    let text = String::from_utf8(full).unwrap();
+    assert_eq!(text.lines().count(), 7, "{text}");
+    let s0 = String::from_utf8(read(&d.join("s0/runs.csv"))).unwrap();
+    assert!(s0
+        .lines()
+        .skip(1)
+        .all(|l| l.split(',').next().unwrap().parse::<u64>().unwrap() % 2 == 0));
+    for f in [
+        "hist_final_minus_target.svg",
+        "vs_formation_d0_m.svg",
+        "campaign.json",
+    ] {
+        assert!(d.join("full").join(f).is_file(), "{f}");
+    }
+    let summary: serde_json::Value =
+        serde_json::from_slice(&read(&d.join("full/summary.json"))).unwrap();
+    assert_eq!(summary["runs_recorded"], 6);
+    assert!(summary["success"]["wilson_95"]["lo"].as_f64().unwrap() >= 0.0);
+
+    // --only reproduces run 4: its telemetry and its row, bit for bit.
+    ok(
+        &sil(
+            d,
+            &["campaign", c, "--out", "only4", "--only", "4"],
+            &[],
+            lim,
+        ),
+        "only",
+    );
+    assert_eq!(
+        read(&d.join("full/runs/000004/telemetry.csv")),
+        read(&d.join("only4/runs/000004/telemetry.csv"))
+    );
+    let row = |p: &str| {
+        String::from_utf8(read(&d.join(p)))
+            .unwrap()
+            .lines()
+            .find(|l| l.starts_with("4,"))
+            .map(str::to_string)
+    };
+    assert_eq!(row("full/runs.csv"), row("only4/runs.csv"));
+    assert!(row("full/runs.csv").is_some());
+
+    // Merging an incomplete set is refused, naming what is missing.
+    let o = sil(d, &["campaign-merge", "s0", "--out", "m2"], &[], lim);
+    assert!(!o.status.success());
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("missing"),
+        "{o:?}"
+    );
+}
+
+/// A fake fsw: run 0 hangs (sleeps), run 1 dies at once; both write their pid.
+const FAKE_FSW: &str = r#"#!/bin/bash
+while [ $# -gt 0 ]; do
+  case "$1" in --scenario) S="$2"; shift 2;; --out) O="$2"; shift 2;; *) shift;; esac
+done
+echo $$ > "$O/fake-fsw.pid"
+case "$S" in *000000*) exec sleep 600;; *) echo "fake fsw: refusing" >&2; exit 7;; esac
+"#;
+
+#[test]
+fn a_hung_run_times_out_a_dead_one_is_recorded_and_the_campaign_goes_on() {
+    let t = tempfile::tempdir().unwrap();
+    let d = t.path();
+    let fake = d.join("fake-fsw");
+    std::fs::write(&fake, FAKE_FSW).unwrap();
+    std::fs::set_permissions(&fake, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let c = campaign_file(
+        d,
+        "runs = 2\nmaster_seed = 1\nwall_timeout_s = 1.5\nkeep = \"all\"\n[base.run]\nduration_s = 20.0\n",
+    );
+    let started = Instant::now();
+    let o = sil(
+        d,
+        &["campaign", c.to_str().unwrap(), "--out", "out"],
+        &[("FLUXPIN_FSW_BIN", fake.to_str().unwrap())],
+        Duration::from_secs(30),
+    );
+    ok(&o, "campaign with failing runs");
+    assert!(
+        started.elapsed() < Duration::from_secs(20),
+        "{:?}",
+        started.elapsed()
+    );
+    let runs = String::from_utf8(read(&d.join("out/runs.csv"))).unwrap();
+    let rows: Vec<&str> = runs.lines().skip(1).collect();
+    assert_eq!(rows.len(), 2, "{runs}");
+    assert!(
+        rows[0].contains(",timeout,") && rows[0].contains("wall timeout"),
+        "{}",
+        rows[0]
+    );
+    assert!(
+        rows[1].contains(",died,") && rows[1].contains("code 7"),
+        "{}",
+        rows[1]
+    );
+    let s: serde_json::Value = serde_json::from_slice(&read(&d.join("out/summary.json"))).unwrap();
+    assert_eq!(s["success"]["count"], 0);
+    assert_eq!(s["outcomes"]["timeout"], 1);
+    assert_eq!(s["outcomes"]["died"], 1);
+    // Nothing is left running: the hung fake was stopped.
+    let pid: i32 = std::fs::read_to_string(d.join("out/runs/000000/fake-fsw.pid"))
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap();
+    // SAFETY: signal 0 only checks that the pid exists.
+    let alive = unsafe { libc::kill(pid, 0) } == 0;
+    assert!(!alive, "the hung fsw {pid} is still running");
+}
+
+#[test]
+fn every_shipped_campaign_parses_and_draws() {
+    let dir = repo().join("deploy/campaigns");
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "toml") {
+            let c =
+                fluxpin_deploy::campaign::Campaign::from_file(&p).unwrap_or_else(|e| panic!("{e}"));
+            for i in [0, c.runs - 1] {
+                c.draw(i)
+                    .unwrap_or_else(|e| panic!("{}: run {i}: {e}", p.display()));
+            }
+            n += 1;
+        }
+    }
+    assert!(n >= 2, "found {n} campaign files in {}", dir.display());
+}
+
+#[test]
+fn bad_campaign_files_are_refused_in_one_line() {
+    let t = tempfile::tempdir().unwrap();
+    let d = t.path();
+    let c = campaign_file(
+        d,
+        "runs = 2\nmaster_seed = 1\n[dispersions]\ncontrol.r = { dist = \"uniform\", min = 1, max = 2 }\n",
+    );
+    let o = sil(
+        d,
+        &["campaign", c.to_str().unwrap()],
+        &[],
+        Duration::from_secs(10),
+    );
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("dispersions.control.r") && e.trim().lines().count() == 1,
+        "{e}"
+    );
+}

@@ -21,6 +21,9 @@ Usage:
   sil overlay RUN_DIR... --out DIR
         Overlay finished runs: one curve per run, labelled by the scenario
         name in each run's summary.json.
+  sil bench [--quick] [--cycles N] [--rt-seconds S] [--no-python] [--out DIR]
+        Benchmarks (a few minutes; --quick: seconds): see `sil help bench`
+        and BENCHMARKS.md. The last line of output is one JSON object.
   sil campaign CAMPAIGN.toml [--out DIR] [--shard K/N] [--only INDEX] [--jobs N]
         Monte Carlo campaign: N dispersed lockstep runs on all cores (or
         --jobs). Writes DIR/runs.csv, summary.json, campaign.json, SVG plots
@@ -30,7 +33,7 @@ Usage:
   sil campaign-merge SHARD_DIR... --out DIR
         Merge shard outputs into the runs.csv and summary.json of the whole
         campaign (deploy/slurm/ runs the shards as a Slurm job array).
-  sil bench | cmd
+  sil cmd
         Reserved (not yet implemented).
   sil --help | -h | help [VERB]
   sil --version
@@ -63,6 +66,12 @@ pub enum Command {
         /// Where the overlay plots go.
         out: PathBuf,
     },
+    /// `sil bench [OPTIONS]`.
+    Bench(crate::bench::BenchOpts),
+    /// `sil help bench`: the bench usage text.
+    BenchHelp,
+    /// `sil __bench-peer ...` (hidden): the fsw end of one bench pair.
+    BenchPeer(Vec<String>),
     /// `sil campaign CAMPAIGN.toml [OPTIONS]`.
     Campaign(crate::campaign::CampaignArgs),
     /// `sil campaign-merge SHARD_DIR... --out DIR`.
@@ -77,7 +86,7 @@ pub enum Command {
 }
 
 /// Verbs that are reserved for later.
-const RESERVED: [&str; 2] = ["bench", "cmd"];
+const RESERVED: [&str; 1] = ["cmd"];
 
 /// Parses the arguments after the program name; the error is one line.
 pub fn parse(args: &[String]) -> Result<Command, String> {
@@ -85,7 +94,15 @@ pub fn parse(args: &[String]) -> Result<Command, String> {
         return Err("missing verb (try `sil --help`)".into());
     };
     match verb.as_str() {
+        "help" if rest.first().is_some_and(|v| v == "bench") => Ok(Command::BenchHelp),
         "-h" | "--help" | "help" => Ok(Command::Help),
+        "bench" => {
+            if rest.iter().any(|a| a == "-h" || a == "--help") {
+                return Ok(Command::BenchHelp);
+            }
+            crate::bench::parse_opts(rest).map(Command::Bench)
+        }
+        "__bench-peer" => Ok(Command::BenchPeer(rest.to_vec())),
         "-V" | "--version" => Ok(Command::Version),
         "campaign" | "campaign-merge" if rest.iter().any(|a| a == "-h" || a == "--help") => {
             Ok(Command::Help)
@@ -234,13 +251,32 @@ mod tests {
 
     #[test]
     fn reserved_verbs() {
-        assert_eq!(p(&["bench"]), Ok(Command::NotYetImplemented("bench")));
         assert!(matches!(p(&["campaign", "x"]), Ok(Command::Campaign(_))));
         assert!(matches!(
             p(&["campaign-merge", "a", "--out", "m"]),
             Ok(Command::CampaignMerge { .. })
         ));
         assert_eq!(p(&["cmd"]), Ok(Command::NotYetImplemented("cmd")));
+    }
+
+    #[test]
+    fn bench_options() {
+        let Ok(Command::Bench(o)) = p(&["bench", "--quick", "--cycles", "200", "--no-python"])
+        else {
+            panic!("bench parses");
+        };
+        assert!(o.quick && !o.python);
+        assert_eq!(o.cycles, Some(200));
+        assert_eq!(p(&["bench", "--help"]), Ok(Command::BenchHelp));
+        assert_eq!(p(&["help", "bench"]), Ok(Command::BenchHelp));
+        for bad in [
+            &["bench", "--cycles", "x"][..],
+            &["bench", "--frob"],
+            &["bench", "--rt-seconds"],
+        ] {
+            let e = p(bad).unwrap_err();
+            assert!(!e.contains('\n'), "{e}");
+        }
     }
 
     #[test]

@@ -2,8 +2,9 @@
 //! instance id, supervises both, and turns the run into files a person reads.
 //!
 //! Modules:
-//! - [`cli`]: the argument parser (verbs `run`, `overlay`, `campaign`,
-//!   `campaign-merge`; `bench`, `cmd` reserved).
+//! - [`cli`]: the argument parser (verbs `run`, `overlay`, `bench`, `campaign`,
+//!   `campaign-merge`; `cmd` reserved).
+//! - [`bench`], [`bench_wire`]: `sil bench` and the transports it compares.
 //! - [`bins`]: where the child executables are found.
 //! - [`campaign`], [`campaign_exec`], [`campaign_results`], [`campaign_plots`]:
 //!   `sil campaign` and `sil campaign-merge` (Monte Carlo campaigns).
@@ -20,6 +21,8 @@
 //! `timing.csv`, `summary.json`, `separation.svg`, `dipole.svg`, and the
 //! children's logs `plant-sim.log` and `fsw.log`.
 
+pub mod bench;
+pub mod bench_wire;
 pub mod bins;
 pub mod campaign;
 pub mod campaign_exec;

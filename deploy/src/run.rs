@@ -45,6 +45,12 @@ pub fn main_with_args(args: &[String]) -> i32 {
             println!("sil {}", env!("CARGO_PKG_VERSION"));
             0
         }
+        Command::Bench(o) => crate::bench::main_with_opts(&o),
+        Command::BenchHelp => {
+            print!("{}", crate::bench::USAGE);
+            0
+        }
+        Command::BenchPeer(a) => crate::bench_wire::peer_main(&a),
         Command::Campaign(a) => crate::campaign::campaign_verb(&a),
         Command::CampaignMerge { dirs, out } => crate::campaign::merge_verb(&dirs, &out),
         Command::NotYetImplemented(v) => {

@@ -1,0 +1,1003 @@
+//! `sil bench`: the process-level figures, all in one run, against each other.
+//!
+//! Sections, in order (each prints its lines; the LAST line of stdout is one
+//! JSON object with every figure):
+//! 1. In process: `Controller::step`, the gain design, one plant period, and the
+//!    closed loop of the far scenario with no IPC at all.
+//! 2. Lockstep pairs (this process = plant, a child `sil __bench-peer` = fsw,
+//!    see [`bench_wire`](crate::bench_wire)) over every transport, and the bare
+//!    round trip of the same messages over each (the floor).
+//! 3. Contention: two pairs at once, busy-polling against event waits (what a
+//!    parallel campaign on 2 cores sees).
+//! 4. The real `plant-sim` and `fsw` binaries on the far scenario (sim_speed_x),
+//!    busy-polling and with event waits.
+//! 5. Real time: the real binaries at 100 Hz and 1 kHz, fsw wake-up lateness
+//!    and overruns from its timing.csv.
+//! 6. The scipy baseline (`deploy/bench/scipy_baseline.py`), if python3 and scipy are there.
+//!
+//! No figure is checked against a target here: a slow machine prints slow numbers.
+
+use crate::bench_wire::{self, LoopPlant, PeerRole, Rendezvous, TransportKind};
+use crate::bins::{self, Child};
+use fsw::control::{config_from_scenario, Controller, GainSet};
+use fsw::design::{paper_weights, target_equilibrium, TargetRoot};
+use fsw::linear::linearize_equilibrium;
+use fsw::lqr::lqr_in_plane;
+use interfaces::scenario::Scenario;
+use interfaces::PlantState;
+use serde_json::{json, Map, Value};
+use std::hint::black_box;
+use std::io::Write;
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// The far scenario the figures are for (shipped in deploy/scenarios).
+const FAR_SCENARIO: &str = include_str!("../scenarios/far-controlled.toml");
+
+/// Options of `sil bench`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BenchOpts {
+    /// Short real-time runs (a few seconds) and fewer samples: a smoke run.
+    pub quick: bool,
+    /// Lockstep cycles per pair (default: the far scenario's 30 000).
+    pub cycles: Option<u64>,
+    /// Milliseconds per real-time run (default 60 s, 3 s with `--quick`).
+    pub rt_ms: Option<u64>,
+    /// Run the scipy baseline script.
+    pub python: bool,
+    /// Keep the bench's files here (default: a temporary directory, removed).
+    pub out: Option<PathBuf>,
+}
+
+/// Usage of `sil bench`.
+pub const USAGE: &str = "\
+sil bench [--quick] [--cycles N] [--rt-seconds S] [--no-python] [--out DIR]
+        Benchmarks: controller step, gain design, lockstep cycle over iceoryx2
+        (busy-poll and event) against its ping-pong floor and Unix/UDP socket
+        loops, contention, sim speed of the real binaries, real-time jitter at
+        100 Hz and 1 kHz, and the scipy baseline. A few minutes; --quick: seconds.
+        The last line of output is one JSON object with every figure.
+";
+
+/// Parses the options after `bench`.
+pub fn parse_opts(rest: &[String]) -> Result<BenchOpts, String> {
+    let mut o = BenchOpts {
+        quick: false,
+        cycles: None,
+        rt_ms: None,
+        python: true,
+        out: None,
+    };
+    let mut it = rest.iter();
+    while let Some(a) = it.next() {
+        let mut val = |name: &str| {
+            it.next()
+                .cloned()
+                .ok_or(format!("bench: {name} needs a value"))
+        };
+        match a.as_str() {
+            "--quick" => o.quick = true,
+            "--no-python" => o.python = false,
+            "--cycles" => {
+                let v = val("--cycles")?;
+                let n: u64 = v
+                    .parse()
+                    .map_err(|_| format!("bench: --cycles {v}: need a whole number >= 20"))?;
+                if !(20..=10_000_000).contains(&n) {
+                    return Err(format!("bench: --cycles {n}: allowed 20 ..= 10000000"));
+                }
+                o.cycles = Some(n);
+            }
+            "--rt-seconds" => {
+                let v = val("--rt-seconds")?;
+                let s: f64 = v
+                    .parse()
+                    .map_err(|_| format!("bench: --rt-seconds {v}: need a number"))?;
+                if !(0.1..=3600.0).contains(&s) {
+                    return Err(format!("bench: --rt-seconds {s}: allowed 0.1 ..= 3600"));
+                }
+                o.rt_ms = Some((s * 1e3).round() as u64);
+            }
+            "--out" | "-o" => o.out = Some(PathBuf::from(val("--out")?)),
+            s => {
+                return Err(format!(
+                    "bench: unknown option `{s}` (try `sil help bench`)"
+                ))
+            }
+        }
+    }
+    Ok(o)
+}
+
+/// Order statistics of a sample, in its units.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Dist {
+    /// Sample size.
+    pub n: usize,
+    /// Median.
+    pub p50: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// 99.9th percentile.
+    pub p999: f64,
+    /// Maximum.
+    pub max: f64,
+    /// Minimum.
+    pub min: f64,
+    /// Mean.
+    pub mean: f64,
+}
+
+impl Dist {
+    /// The statistics of `v` (nearest-rank percentiles; all 0 when empty).
+    pub fn of(v: &[f64]) -> Self {
+        if v.is_empty() {
+            return Self::default();
+        }
+        let mut s = v.to_vec();
+        s.sort_by(f64::total_cmp);
+        let at = |q: f64| s[((s.len() - 1) as f64 * q).round() as usize];
+        Self {
+            n: s.len(),
+            p50: at(0.5),
+            p99: at(0.99),
+            p999: at(0.999),
+            max: s[s.len() - 1],
+            min: s[0],
+            mean: s.iter().sum::<f64>() / s.len() as f64,
+        }
+    }
+
+    fn json(&self) -> Value {
+        json!({"n": self.n, "p50": self.p50, "p99": self.p99, "p999": self.p999,
+               "max": self.max, "min": self.min, "mean": self.mean})
+    }
+
+    fn line(&self, unit: &str) -> String {
+        format!(
+            "median {:.3} {unit}, p99 {:.3}, p99.9 {:.3}, max {:.3}, mean {:.3} (n = {})",
+            self.p50, self.p99, self.p999, self.max, self.mean, self.n
+        )
+    }
+}
+
+struct Ctx {
+    opts: BenchOpts,
+    dir: PathBuf,
+    keep_dir: bool,
+    far: Scenario,
+    far_path: PathBuf,
+    cycles: u64,
+    json: Map<String, Value>,
+}
+
+impl Ctx {
+    fn put(&mut self, key: &str, v: Value) {
+        self.json.insert(key.to_string(), v);
+    }
+}
+
+/// Runs `sil bench`; returns the exit code.
+pub fn main_with_opts(opts: &BenchOpts) -> i32 {
+    match bench(opts) {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("sil bench: {e}");
+            crate::EXIT_FAILED
+        }
+    }
+}
+
+fn say(s: &str) {
+    let mut out = std::io::stdout().lock();
+    let _ = writeln!(out, "{s}");
+    let _ = out.flush();
+}
+
+fn bench(opts: &BenchOpts) -> Result<(), String> {
+    let (dir, keep_dir) = match &opts.out {
+        Some(d) => (d.clone(), true),
+        None => (
+            std::env::temp_dir().join(crate::run::instance_id().replace("sil-", "sil-bench-")),
+            false,
+        ),
+    };
+    std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    let far_path = dir.join("far-controlled.toml");
+    std::fs::write(&far_path, FAR_SCENARIO)
+        .map_err(|e| format!("cannot write {}: {e}", far_path.display()))?;
+    let far =
+        Scenario::from_toml_str(FAR_SCENARIO, "far-controlled.toml").map_err(|e| e.to_string())?;
+    let full = (far.run.duration_s * far.control.rate_hz).round() as u64;
+    let cycles = opts.cycles.unwrap_or(full);
+    let mut cx = Ctx {
+        opts: opts.clone(),
+        dir: dir.clone(),
+        keep_dir,
+        far,
+        far_path,
+        cycles,
+        json: Map::new(),
+    };
+    machine(&mut cx);
+    let result = (|| {
+        in_process(&mut cx)?;
+        pairs(&mut cx)?;
+        contention(&mut cx)?;
+        binaries(&mut cx);
+        realtime(&mut cx);
+        python(&mut cx);
+        Ok::<(), String>(())
+    })();
+    if !cx.keep_dir {
+        let _ = std::fs::remove_dir_all(&cx.dir);
+    }
+    result?;
+    summary(&mut cx);
+    say(&Value::Object(cx.json.clone()).to_string());
+    Ok(())
+}
+
+fn machine(cx: &mut Ctx) {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown".into());
+    let nproc = std::thread::available_parallelism().map_or(0, |n| n.get());
+    let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease")
+        .map(|s| s.trim().to_string())
+        .unwrap_or_default();
+    let load = std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_default();
+    say(&format!(
+        "sil bench: {nproc} cpus ({cpu}), kernel {kernel}, load average {load}; quick = {}, lockstep cycles per pair = {}",
+        cx.opts.quick, cx.cycles
+    ));
+    say("  (shared machine: figures are medians of one run, every comparison inside this one run)");
+    cx.put(
+        "machine",
+        json!({"nproc": nproc, "cpu": cpu, "kernel": kernel, "loadavg_at_start": load}),
+    );
+    cx.put("quick", json!(cx.opts.quick));
+    cx.put("lockstep_cycles", json!(cx.cycles));
+}
+
+/// Times `f` in `batches` batches of `per` calls; the per-call figure of each batch, in ns.
+fn batched(batches: usize, per: u32, mut f: impl FnMut()) -> Vec<f64> {
+    for _ in 0..per {
+        f();
+    }
+    (0..batches)
+        .map(|_| {
+            let t = Instant::now();
+            for _ in 0..per {
+                f();
+            }
+            t.elapsed().as_nanos() as f64 / f64::from(per)
+        })
+        .collect()
+}
+
+fn in_process(cx: &mut Ctx) -> Result<(), String> {
+    say("\n[1] in process (no IPC)");
+    let cfg = config_from_scenario(&cx.far).map_err(|e| e.to_string())?;
+    let mut ctl = Controller::new(&cfg).map_err(|e| e.to_string())?;
+    let x_bar = ctl.x_bar();
+    let mut s = PlantState {
+        param_hash: cfg.params.hash(),
+        flags: PlantState::FLAG_LOCKSTEP,
+        ..PlantState::default()
+    };
+    s.set_state_array(x_bar);
+    let mut k = 0u64;
+    let batches = if cx.opts.quick { 50 } else { 300 };
+    let step = Dist::of(&batched(batches, 1000, || {
+        k += 1;
+        s.seq = k;
+        s.t_ns = k * cfg.period_ns;
+        s.rho_m = x_bar[2] + if k & 1 == 0 { 1e-3 } else { -1e-3 };
+        black_box(ctl.step(Some(black_box(&s)), s.t_ns));
+    }));
+    say(&format!(
+        "  controller step (Regulate, batches of 1000): {}",
+        step.line("ns")
+    ));
+    let p = cx.far.formation;
+    let design = Dist::of(&batched(if cx.opts.quick { 30 } else { 200 }, 20, || {
+        black_box(GainSet::design(black_box(&p), TargetRoot::Far, None)).ok();
+    }));
+    say(&format!(
+        "  gain design (far equilibrium + linearization + CARE, GainSet::design): {}",
+        scaled(&design, 1e-3).line("us")
+    ));
+    let w = paper_weights(TargetRoot::Far);
+    let eq = target_equilibrium(&p, TargetRoot::Far).map_err(|e| e.to_string())?;
+    let lin = linearize_equilibrium(&p, &eq).map_err(|e| e.to_string())?;
+    let care = Dist::of(&batched(if cx.opts.quick { 30 } else { 200 }, 50, || {
+        black_box(lqr_in_plane(black_box(&lin), black_box(&w))).ok();
+    }));
+    say(&format!(
+        "  CARE + K alone (lqr_in_plane, 4 in-plane states): {}",
+        scaled(&care, 1e-3).line("us")
+    ));
+    // One plant period from the initial state, and the whole loop with no IPC.
+    let base = LoopPlant::new(&cx.far)?;
+    let mut lp = base.clone();
+    let mu_bar = cx.far.formation.mu_bar_am2;
+    let plant_period = Dist::of(
+        &(0..if cx.opts.quick { 100 } else { 1000 })
+            .map(|_| {
+                let mut p = base.clone();
+                let t = Instant::now();
+                let r = p.advance_only(mu_bar);
+                let ns = t.elapsed().as_nanos() as f64;
+                r.map(|_| ns)
+            })
+            .collect::<Result<Vec<_>, _>>()?,
+    );
+    say(&format!(
+        "  plant period (advance_to over 1/rate_hz = 0.1 s, ideal coil, far start): {}",
+        scaled(&plant_period, 1e-3).line("us")
+    ));
+    let mut ctl = Controller::new(&cfg).map_err(|e| e.to_string())?;
+    let t = Instant::now();
+    for k in 0..cx.cycles {
+        lp.in_process_cycle(&mut ctl, k)?;
+    }
+    let loop_s = t.elapsed().as_secs_f64();
+    let sim_s = cx.cycles as f64 / cx.far.control.rate_hz;
+    say(&format!(
+        "  closed loop in one process, {} cycles ({sim_s} s of flight): {loop_s:.4} s, {:.0} x real time; final rho = {:.9} m",
+        cx.cycles,
+        sim_s / loop_s,
+        lp.rho_m()
+    ));
+    cx.put("step_ns", step.json());
+    cx.put("step_ns_median", json!(step.p50));
+    cx.put("design_us", scaled(&design, 1e-3).json());
+    cx.put("design_us_median", json!(design.p50 / 1e3));
+    cx.put("care_us_median", json!(care.p50 / 1e3));
+    cx.put("plant_period_us", scaled(&plant_period, 1e-3).json());
+    cx.put("in_process_loop_s", json!(loop_s));
+    cx.put("in_process_rho_final_m", json!(lp.rho_m()));
+    Ok(())
+}
+
+fn scaled(d: &Dist, f: f64) -> Dist {
+    Dist {
+        n: d.n,
+        p50: d.p50 * f,
+        p99: d.p99 * f,
+        p999: d.p999 * f,
+        max: d.max * f,
+        min: d.min * f,
+        mean: d.mean * f,
+    }
+}
+
+/// The result of one pair run.
+struct PairRun {
+    /// Per-cycle wall time after warm-up, in ns.
+    cycle_ns: Dist,
+    /// Wall time of every cycle, in seconds.
+    total_s: f64,
+}
+
+/// Runs one pair: this process as plant, a `sil __bench-peer` as fsw.
+fn run_pair(
+    dir: &Path,
+    far: &Scenario,
+    far_path: &Path,
+    kind: TransportKind,
+    role: PeerRole,
+    cycles: u64,
+) -> Result<PairRun, String> {
+    let (binding, rv) = bench_wire::bind_plant(kind, dir)?;
+    let exe = std::env::current_exe().map_err(|e| format!("cannot find sil itself: {e}"))?;
+    let mut child = Command::new(exe)
+        .arg("__bench-peer")
+        .args(["--transport", kind.name(), "--role", role.name()])
+        .arg("--addr")
+        .arg(rv.arg())
+        .arg("--scenario")
+        .arg(far_path)
+        .env("RUST_LOG", "warn")
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .spawn()
+        .map_err(|e| format!("cannot start the bench peer: {e}"))?;
+    let r: Result<PairRun, String> = (|| {
+        let mut end = bench_wire::accept_plant(binding)?;
+        let mut lp = LoopPlant::new(far)?;
+        let mut times = Vec::with_capacity(cycles as usize);
+        let t_all = Instant::now();
+        match role {
+            PeerRole::Loop => {
+                for k in 0..cycles {
+                    let t = Instant::now();
+                    lp.cycle(&mut end, k)?;
+                    times.push(t.elapsed().as_nanos() as f64);
+                }
+            }
+            PeerRole::Ping => {
+                let mut s = lp.ping_state();
+                for k in 0..cycles {
+                    let t = Instant::now();
+                    lp.ping(&mut end, k, &mut s)?;
+                    times.push(t.elapsed().as_nanos() as f64);
+                }
+            }
+        }
+        let total_s = t_all.elapsed().as_secs_f64();
+        lp.finish(&mut end, cycles);
+        let warm = (cycles as usize / 100).clamp(1, 100);
+        Ok(PairRun {
+            cycle_ns: Dist::of(&times[warm.min(times.len())..]),
+            total_s,
+        })
+    })();
+    let deadline = Instant::now() + Duration::from_secs(3);
+    loop {
+        match child.try_wait() {
+            Ok(Some(_)) => break,
+            Ok(None) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(2)),
+            _ => {
+                let _ = child.kill();
+                let _ = child.wait();
+                break;
+            }
+        }
+    }
+    if let Rendezvous::Path(p) = &rv {
+        let _ = std::fs::remove_file(p);
+    }
+    r.map_err(|e| format!("{} {}: {e}", kind.name(), role.name()))
+}
+
+fn pairs(cx: &mut Ctx) -> Result<(), String> {
+    say(&format!(
+        "\n[2] two processes, far scenario at {} Hz, {} cycles each (plant = this process, fsw = `sil __bench-peer`)",
+        cx.far.control.rate_hz, cx.cycles
+    ));
+    let mut floors = Map::new();
+    let mut loops = Map::new();
+    let mut res = Vec::new();
+    for kind in TransportKind::ALL {
+        let floor = run_pair(
+            &cx.dir,
+            &cx.far,
+            &cx.far_path,
+            kind,
+            PeerRole::Ping,
+            cx.cycles,
+        )?;
+        let lp = run_pair(
+            &cx.dir,
+            &cx.far,
+            &cx.far_path,
+            kind,
+            PeerRole::Loop,
+            cx.cycles,
+        )?;
+        say(&format!(
+            "  {:<15} floor (bare round trip): {}",
+            kind.name(),
+            scaled(&floor.cycle_ns, 1e-3).line("us")
+        ));
+        say(&format!(
+            "  {:<15} lockstep cycle         : {}; whole loop {:.4} s",
+            kind.name(),
+            scaled(&lp.cycle_ns, 1e-3).line("us"),
+            lp.total_s
+        ));
+        floors.insert(
+            kind.name().into(),
+            json!({"ns": floor.cycle_ns.json(), "total_s": floor.total_s}),
+        );
+        loops.insert(
+            kind.name().into(),
+            json!({"ns": lp.cycle_ns.json(), "loop_s": lp.total_s,
+                   "sim_speed_x": cx.cycles as f64 / cx.far.control.rate_hz / lp.total_s}),
+        );
+        res.push((kind, floor, lp));
+    }
+    let get = |k: TransportKind| res.iter().find(|r| r.0 == k).map(|r| (&r.1, &r.2));
+    let (iox_floor, iox_loop) = get(TransportKind::IoxBusy).ok_or("no iceoryx2 result")?;
+    let (_, uds_loop) = get(TransportKind::UdsBlocking).ok_or("no socket result")?;
+    let (_, ev_loop) = get(TransportKind::IoxEvent).ok_or("no event result")?;
+    let (_, spin_loop) = get(TransportKind::UdsSpin).ok_or("no spin result")?;
+    let cycle = iox_loop.cycle_ns.p50;
+    let floor = iox_floor.cycle_ns.p50;
+    let sock = uds_loop.cycle_ns.p50;
+    say(&format!(
+        "  => cycle/floor = {:.2} (target <= 2); blocking-socket/iceoryx2-busy = {:.2} (target >= 5); iceoryx2-event/busy = {:.2}; socket-busy-poll/iceoryx2-busy = {:.2}",
+        cycle / floor,
+        sock / cycle,
+        ev_loop.cycle_ns.p50 / cycle,
+        spin_loop.cycle_ns.p50 / cycle
+    ));
+    say(&format!(
+        "  => far scenario loop over iceoryx2 busy-poll: {:.4} s of loop time for {} s of flight (target < 0.2 s for 3000 s)",
+        iox_loop.total_s,
+        cx.cycles as f64 / cx.far.control.rate_hz
+    ));
+    cx.put("floor", Value::Object(floors));
+    cx.put("lockstep", Value::Object(loops));
+    cx.put("cycle_ns_median", json!(cycle));
+    cx.put("cycle_ns_p99", json!(iox_loop.cycle_ns.p99));
+    cx.put("floor_ns_median", json!(floor));
+    cx.put("floor_ns_p99", json!(iox_floor.cycle_ns.p99));
+    cx.put("socket_cycle_ns_median", json!(sock));
+    cx.put("socket_cycle_ns_p99", json!(uds_loop.cycle_ns.p99));
+    cx.put("event_cycle_ns_median", json!(ev_loop.cycle_ns.p50));
+    cx.put("cycle_over_floor", json!(cycle / floor));
+    cx.put("socket_over_cycle", json!(sock / cycle));
+    cx.put("bench_loop_s_iceoryx2_busy", json!(iox_loop.total_s));
+    Ok(())
+}
+
+/// Two pairs at once (4 processes on this machine's cores): total wall time.
+fn contention(cx: &mut Ctx) -> Result<(), String> {
+    let n = (cx.cycles / 3).max(20);
+    say(&format!(
+        "\n[3] contention: two lockstep pairs at once ({n} cycles each), as a parallel campaign runs them"
+    ));
+    let mut out = Map::new();
+    for kind in [TransportKind::IoxBusy, TransportKind::IoxEvent] {
+        let t = Instant::now();
+        let results: Vec<Result<PairRun, String>> = std::thread::scope(|s| {
+            let hs: Vec<_> = (0..2)
+                .map(|_| {
+                    s.spawn(|| run_pair(&cx.dir, &cx.far, &cx.far_path, kind, PeerRole::Loop, n))
+                })
+                .collect();
+            hs.into_iter()
+                .map(|h| {
+                    h.join()
+                        .unwrap_or_else(|_| Err("pair thread panicked".into()))
+                })
+                .collect()
+        });
+        let wall = t.elapsed().as_secs_f64();
+        let mut medians = Vec::new();
+        for r in results {
+            medians.push(r?.cycle_ns.p50);
+        }
+        say(&format!(
+            "  {:<15} both pairs done in {wall:.3} s; median cycles {:.1} us and {:.1} us",
+            kind.name(),
+            medians[0] / 1e3,
+            medians[1] / 1e3
+        ));
+        out.insert(
+            kind.name().into(),
+            json!({"wall_s": wall, "cycle_ns_median": medians}),
+        );
+    }
+    cx.put("contention_two_pairs", Value::Object(out));
+    Ok(())
+}
+
+/// A scenario derived from the far one, as TOML text.
+fn variant(edit: impl FnOnce(&mut toml::Table)) -> Result<String, String> {
+    let mut t: toml::Table = FAR_SCENARIO.parse().map_err(|e| format!("{e}"))?;
+    edit(&mut t);
+    toml::to_string(&t).map_err(|e| e.to_string())
+}
+
+fn section<'a>(t: &'a mut toml::Table, name: &str) -> &'a mut toml::Table {
+    t.entry(name.to_string())
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+        .as_table_mut()
+        .expect("scenario sections are tables")
+}
+
+/// What one run of the real binaries left.
+struct BinRun {
+    wall_s: f64,
+    /// (wait_or_late_ns, cycle_ns) per fsw cycle.
+    rows: Vec<(f64, f64)>,
+    hk: Value,
+}
+
+/// What the bench changes in the fsw child's scheduling before it starts (real-time variants).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum FswTuning {
+    /// As the launcher starts it.
+    AsLaunched,
+    /// `prctl(PR_SET_TIMERSLACK, 1)`: no 50 us default timer slack on its clock_nanosleep.
+    TimerSlack1ns,
+    /// SCHED_FIFO priority 10 (implies no timer slack), if the machine allows it.
+    Fifo,
+}
+
+impl FswTuning {
+    fn name(self) -> &'static str {
+        match self {
+            FswTuning::AsLaunched => "as launched",
+            FswTuning::TimerSlack1ns => "timer slack 1 ns",
+            FswTuning::Fifo => "SCHED_FIFO 10",
+        }
+    }
+}
+
+fn run_binaries(cx: &Ctx, name: &str, toml_text: &str, wait: &str) -> Result<BinRun, String> {
+    run_binaries_tuned(cx, name, toml_text, wait, FswTuning::AsLaunched)
+}
+
+fn run_binaries_tuned(
+    cx: &Ctx,
+    name: &str,
+    toml_text: &str,
+    wait: &str,
+    tuning: FswTuning,
+) -> Result<BinRun, String> {
+    let plant_exe = bins::find(Child::PlantSim)?;
+    let fsw_exe = bins::find(Child::Fsw)?;
+    let dir = cx.dir.join(name);
+    std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
+    let sc = dir.join("scenario.toml");
+    std::fs::write(&sc, toml_text).map_err(|e| e.to_string())?;
+    let parsed = Scenario::from_toml_str(toml_text, name).map_err(|e| e.to_string())?;
+    let instance = crate::run::instance_id().replace("sil-", "bench-");
+    let spawn = |exe: &Path, log: &str, tuning: FswTuning| {
+        let log = std::fs::File::create(dir.join(log)).map_err(|e| e.to_string())?;
+        let mut cmd = Command::new(exe);
+        match tuning {
+            FswTuning::AsLaunched => {}
+            FswTuning::TimerSlack1ns => {
+                // SAFETY: prctl is async-signal-safe and touches no memory of ours;
+                // the timer slack is inherited across execve.
+                unsafe {
+                    cmd.pre_exec(|| {
+                        libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong);
+                        Ok(())
+                    });
+                }
+            }
+            FswTuning::Fifo => {
+                // SAFETY: sched_setscheduler is async-signal-safe; `param` lives on
+                // the child's stack for the call; the policy survives execve.
+                unsafe {
+                    cmd.pre_exec(|| {
+                        let param = libc::sched_param { sched_priority: 10 };
+                        if libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) != 0 {
+                            return Err(std::io::Error::last_os_error());
+                        }
+                        Ok(())
+                    });
+                }
+            }
+        }
+        cmd.arg("--scenario")
+            .arg(&sc)
+            .arg("--instance")
+            .arg(&instance)
+            .arg("--out")
+            .arg(&dir)
+            .env("FLUXPIN_WAIT", wait)
+            .env("RUST_LOG", "warn")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(log)
+            .spawn()
+            .map_err(|e| format!("cannot start {}: {e}", exe.display()))
+    };
+    let t = Instant::now();
+    let mut plant = spawn(&plant_exe, "plant-sim.log", FswTuning::AsLaunched)?;
+    let mut fsw = match spawn(&fsw_exe, "fsw.log", tuning) {
+        Ok(f) => f,
+        Err(e) => {
+            let _ = plant.kill();
+            let _ = plant.wait();
+            return Err(e);
+        }
+    };
+    let limit = Duration::from_secs_f64(parsed.run.duration_s.min(600.0) + 60.0);
+    let mut codes = [None, None];
+    while codes.iter().any(Option::is_none) {
+        for (i, c) in [&mut plant, &mut fsw].into_iter().enumerate() {
+            if codes[i].is_none() {
+                if let Ok(Some(st)) = c.try_wait() {
+                    codes[i] = Some(st);
+                }
+            }
+        }
+        if t.elapsed() > limit {
+            for c in [&mut plant, &mut fsw] {
+                let _ = c.kill();
+                let _ = c.wait();
+            }
+            return Err(format!(
+                "{name}: the binaries did not finish within {limit:?}"
+            ));
+        }
+        std::thread::sleep(Duration::from_micros(500));
+    }
+    let wall_s = t.elapsed().as_secs_f64();
+    for (who, c) in [("plant-sim", codes[0]), ("fsw", codes[1])] {
+        if !c.is_some_and(|s| s.success()) {
+            return Err(format!(
+                "{name}: {who} ended with {c:?}; see {}",
+                dir.join(format!("{who}.log")).display()
+            ));
+        }
+    }
+    let timing = std::fs::read_to_string(dir.join("timing.csv")).map_err(|e| e.to_string())?;
+    let rows = timing
+        .lines()
+        .skip(1)
+        .filter_map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            Some((f.get(2)?.parse().ok()?, f.get(4)?.parse().ok()?))
+        })
+        .collect();
+    let hk = std::fs::read_to_string(dir.join("housekeeping.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or(Value::Null);
+    Ok(BinRun { wall_s, rows, hk })
+}
+
+fn binaries(cx: &mut Ctx) {
+    let sim_s = cx.cycles as f64 / cx.far.control.rate_hz;
+    say(&format!(
+        "\n[4] the real plant-sim + fsw binaries, far scenario, {sim_s} s of flight at {} Hz (telemetry, housekeeping and all)",
+        cx.far.control.rate_hz
+    ));
+    let text = match variant(|t| {
+        section(t, "run").insert("duration_s".into(), toml::Value::Float(sim_s));
+    }) {
+        Ok(t) => t,
+        Err(e) => {
+            say(&format!("  skipped: {e}"));
+            return;
+        }
+    };
+    let mut out = Map::new();
+    for wait in ["busy", "event"] {
+        match run_binaries(cx, &format!("sim-{wait}"), &text, wait) {
+            Ok(r) => {
+                // Loop time: every fsw cycle (wait + work), less the first wait (start-up).
+                let loop_s = r.rows.iter().map(|(w, c)| w + c).sum::<f64>() * 1e-9
+                    - r.rows.first().map_or(0.0, |(w, _)| w * 1e-9);
+                let per: Vec<f64> = r.rows.iter().skip(1).map(|(w, c)| w + c).collect();
+                let d = Dist::of(&per);
+                say(&format!(
+                    "  FLUXPIN_WAIT={wait:<5}: loop {loop_s:.4} s => sim_speed_x {:.0} (start-up excluded); {:.3} s wall incl. start-up => {:.0} x; cycle {}",
+                    sim_s / loop_s,
+                    r.wall_s,
+                    sim_s / r.wall_s,
+                    scaled(&d, 1e-3).line("us")
+                ));
+                out.insert(
+                    wait.into(),
+                    json!({"loop_s": loop_s, "wall_s": r.wall_s,
+                           "sim_speed_x": sim_s / loop_s,
+                           "sim_speed_incl_startup_x": sim_s / r.wall_s,
+                           "cycle_ns": d.json()}),
+                );
+                if wait == "busy" {
+                    cx.put("sim_speed_x", json!(sim_s / loop_s));
+                    cx.put("sim_speed_incl_startup_x", json!(sim_s / r.wall_s));
+                    cx.put("sil_loop_s", json!(loop_s));
+                }
+            }
+            Err(e) => {
+                say(&format!("  FLUXPIN_WAIT={wait}: skipped: {e}"));
+                out.insert(wait.into(), json!({"error": e}));
+            }
+        }
+    }
+    if !cx.json.contains_key("sim_speed_x") {
+        cx.put("sim_speed_x", Value::Null);
+    }
+    cx.put("sil_binaries", Value::Object(out));
+}
+
+fn realtime(cx: &mut Ctx) {
+    let secs = cx
+        .opts
+        .rt_ms
+        .map_or(if cx.opts.quick { 3.0 } else { 60.0 }, |ms| ms as f64 / 1e3);
+    say(&format!(
+        "\n[5] real time: plant-sim + fsw on the wall clock, {secs} s per rate; fsw wake-up lateness behind its absolute deadline (clock_nanosleep TIMER_ABSTIME)"
+    ));
+    let mut out = Map::new();
+    let variants = [
+        (100.0, FswTuning::AsLaunched, secs),
+        (1000.0, FswTuning::AsLaunched, secs),
+        (1000.0, FswTuning::TimerSlack1ns, (secs / 3.0).max(0.1)),
+        (1000.0, FswTuning::Fifo, (secs / 3.0).max(0.1)),
+    ];
+    for (rate, tuning, secs) in variants {
+        let text = variant(|t| {
+            section(t, "control").insert("rate_hz".into(), toml::Value::Float(rate));
+            section(t, "plant").insert("sensor_rate_hz".into(), toml::Value::Float(rate));
+            let run = section(t, "run");
+            run.insert("duration_s".into(), toml::Value::Float(secs));
+            run.insert("mode".into(), toml::Value::String("realtime".into()));
+        });
+        let r = text.and_then(|text| {
+            run_binaries_tuned(cx, &format!("rt-{rate}-{tuning:?}"), &text, "event", tuning)
+        });
+        let key = format!(
+            "rt{}{}",
+            if rate >= 1000.0 { "1k" } else { "100" },
+            match tuning {
+                FswTuning::AsLaunched => "",
+                FswTuning::TimerSlack1ns => "_timerslack_1ns",
+                FswTuning::Fifo => "_sched_fifo",
+            }
+        );
+        match r {
+            Ok(r) => {
+                let period_ns = 1e9 / rate;
+                let late: Vec<f64> = r.rows.iter().map(|(l, _)| l / 1e3).collect();
+                let d = Dist::of(&late);
+                let dev: Vec<f64> = late.windows(2).map(|w| (w[1] - w[0]).abs()).collect();
+                let dp = Dist::of(&dev);
+                let missed = r.rows.iter().filter(|(l, _)| *l >= period_ns).count();
+                let overruns = r.hk.get("overruns").and_then(Value::as_u64).unwrap_or(0);
+                say(&format!(
+                    "  {rate:>6} Hz, {secs} s, fsw {}: lateness {}; |period - nominal| median {:.1} us, p99 {:.1} us; overruns (fsw hk) {overruns}, wake-ups a whole period late {missed}",
+                    tuning.name(),
+                    d.line("us"),
+                    dp.p50,
+                    dp.p99
+                ));
+                out.insert(
+                    key.clone(),
+                    json!({"rate_hz": rate, "seconds": secs, "lateness_us": d.json(),
+                           "period_dev_us": dp.json(), "overruns": overruns,
+                           "late_by_a_period": missed}),
+                );
+                if rate >= 1000.0 && tuning == FswTuning::AsLaunched {
+                    cx.put("rt1k_jitter_p99_us", json!(d.p99));
+                }
+            }
+            Err(e) => {
+                say(&format!("  {rate} Hz, fsw {}: skipped: {e}", tuning.name()));
+                out.insert(key, json!({"error": e}));
+            }
+        }
+    }
+    if !cx.json.contains_key("rt1k_jitter_p99_us") {
+        cx.put("rt1k_jitter_p99_us", Value::Null);
+    }
+    cx.put("realtime", Value::Object(out));
+}
+
+/// `deploy/bench/scipy_baseline.py`, next to the sources this binary was built from, or under the cwd.
+fn script_path() -> Option<PathBuf> {
+    [
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("bench/scipy_baseline.py"),
+        PathBuf::from("deploy/bench/scipy_baseline.py"),
+    ]
+    .into_iter()
+    .find(|p| p.is_file())
+}
+
+fn python(cx: &mut Ctx) {
+    say("\n[6] outside baseline: scipy (deploy/bench/scipy_baseline.py)");
+    if !cx.opts.python {
+        say("  skipped (--no-python)");
+        cx.put("scipy", json!({"skipped": "--no-python"}));
+        return;
+    }
+    let Some(script) = script_path() else {
+        say("  skipped: deploy/bench/scipy_baseline.py not found");
+        cx.put("scipy", json!({"skipped": "script not found"}));
+        return;
+    };
+    let design_exe = std::env::current_exe()
+        .ok()
+        .and_then(|p| p.parent().map(|d| d.join("fsw-design")))
+        .filter(|p| p.is_file());
+    let mut cmd = Command::new("python3");
+    cmd.arg(&script).arg("--scenario").arg(&cx.far_path);
+    if let Some(d) = &design_exe {
+        cmd.arg("--fsw-design").arg(d);
+    }
+    for (flag, key) in [
+        ("--rust-design-us", "design_us_median"),
+        ("--rust-care-us", "care_us_median"),
+        ("--rust-loop-s", "in_process_loop_s"),
+    ] {
+        if let Some(v) = cx.json.get(key).and_then(Value::as_f64) {
+            cmd.arg(flag).arg(v.to_string());
+        }
+    }
+    cmd.arg("--cycles").arg(cx.cycles.to_string());
+    if cx.opts.quick {
+        cmd.arg("--quick");
+    }
+    match cmd.stdin(Stdio::null()).stderr(Stdio::inherit()).output() {
+        Ok(o) => {
+            let text = String::from_utf8_lossy(&o.stdout);
+            for l in text.lines() {
+                say(&format!("  | {l}"));
+            }
+            let last = text
+                .lines()
+                .last()
+                .and_then(|l| serde_json::from_str::<Value>(l).ok());
+            cx.put(
+                "scipy",
+                last.unwrap_or(json!({"skipped": "no JSON from the script"})),
+            );
+        }
+        Err(e) => {
+            say(&format!("  skipped: cannot run python3: {e}"));
+            cx.put("scipy", json!({"skipped": format!("python3: {e}")}));
+        }
+    }
+}
+
+fn summary(cx: &mut Ctx) {
+    let f = |k: &str| cx.json.get(k).and_then(Value::as_f64);
+    say("\nsummary (targets of issue 6; met or not, as measured in this run):");
+    let line = |what: &str, v: Option<f64>, ok: fn(f64) -> bool, shown: String| {
+        let verdict = match v {
+            Some(v) if ok(v) => "met",
+            Some(_) => "MISSED",
+            None => "not measured",
+        };
+        say(&format!("  {what:<52} {shown:<28} {verdict}"));
+    };
+    let cf = f("cycle_over_floor");
+    line(
+        "lockstep cycle <= 2 x iceoryx2 floor",
+        cf,
+        |v| v <= 2.0,
+        format!("{:.2} x", cf.unwrap_or(f64::NAN)),
+    );
+    let sc = f("socket_over_cycle");
+    line(
+        "blocking-socket loop >= 5 x slower than iceoryx2",
+        sc,
+        |v| v >= 5.0,
+        format!("{:.2} x", sc.unwrap_or(f64::NAN)),
+    );
+    let full = (cx.far.run.duration_s * cx.far.control.rate_hz).round() as u64;
+    let loop_s = f("sil_loop_s").map(|s| s * full as f64 / cx.cycles as f64);
+    line(
+        "3000 s far scenario < 0.2 s loop time (sil binaries)",
+        loop_s,
+        |v| v < 0.2,
+        format!("{:.3} s", loop_s.unwrap_or(f64::NAN)),
+    );
+    let st = f("step_ns_median");
+    line(
+        "controller step <= 100 ns",
+        st,
+        |v| v <= 100.0,
+        format!("{:.1} ns", st.unwrap_or(f64::NAN)),
+    );
+    let ratio = cx
+        .json
+        .get("scipy")
+        .and_then(|s| s.get("care_over_rust_design"))
+        .and_then(Value::as_f64);
+    line(
+        "gain design >= 20 x faster than scipy's CARE",
+        ratio,
+        |v| v >= 20.0,
+        format!("{:.1} x", ratio.unwrap_or(f64::NAN)),
+    );
+    let j = f("rt1k_jitter_p99_us");
+    line(
+        "1 kHz p99 jitter <= 50 us",
+        j,
+        |v| v <= 50.0,
+        format!("{:.1} us", j.unwrap_or(f64::NAN)),
+    );
+}

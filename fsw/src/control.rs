@@ -295,6 +295,12 @@ pub struct Controller {
     reference: crate::manoeuvre::Reference,
     /// Designs that failed while scheduling K along a manoeuvre (the last good K is kept).
     schedule_failures: u64,
+    /// A gain table loaded and validated but not yet flown (the inactive buffer).
+    staged: Option<GainSet>,
+    /// Swap the staged table in at the next cycle boundary.
+    activate_staged: bool,
+    /// A ground-commanded Standby or SafeHold holds until the ground commands Regulate.
+    ground_hold: bool,
     /// Some state (good or bad) has been presented since start.
     seen_state: bool,
 }
@@ -321,6 +327,9 @@ impl Controller {
             last_mu_am2: gains.mu_bar_am2,
             reference: crate::manoeuvre::Reference::at_rest(gains.rho_ref_m),
             schedule_failures: 0,
+            staged: None,
+            activate_staged: false,
+            ground_hold: false,
             gains,
             mode: FswMode::Standby,
             hk,
@@ -486,6 +495,63 @@ impl Controller {
         }
     }
 
+    /// Loads a gain table into the inactive buffer after validating it against this
+    /// formation; it flies only after [`Controller::activate_gains`]. On error nothing changes.
+    pub fn stage_gains(&mut self, g: GainSet) -> Result<(), ConfigError> {
+        g.validate_for(&self.cfg.params)?;
+        let mu = g.mu_bar_am2;
+        if !(self.cfg.mu_min_am2..=self.cfg.mu_max_am2).contains(&mu) {
+            return Err(ConfigError::Field {
+                key: "gains.mu_bar_am2",
+                why: "the table's feedforward dipole is outside mu_min_am2 ..= mu_max_am2",
+            });
+        }
+        self.staged = Some(g);
+        Ok(())
+    }
+
+    /// Activates the staged table at the next cycle boundary; false if none is staged.
+    pub fn activate_gains(&mut self) -> bool {
+        self.activate_staged = self.staged.is_some();
+        self.activate_staged
+    }
+
+    /// The staged (loaded, not yet active) table.
+    pub fn staged_gains(&self) -> Option<&GainSet> {
+        self.staged.as_ref()
+    }
+
+    fn swap_in_staged(&mut self) {
+        self.activate_staged = false;
+        if let Some(g) = self.staged.take() {
+            self.staged = Some(self.gains);
+            self.gains = g;
+            let schedule = self.reference.schedule_gains;
+            self.reference = crate::manoeuvre::Reference::at_rest(g.rho_ref_m);
+            self.reference.schedule_gains = schedule;
+            self.hk.rho_target_m = g.rho_ref_m;
+        }
+    }
+
+    /// Forces a mode by ground command. Regulate needs control enabled; on error nothing
+    /// changes.
+    pub fn force_mode(&mut self, mode: FswMode) -> Result<(), ConfigError> {
+        if mode == FswMode::Regulate && !self.cfg.enabled {
+            return Err(ConfigError::Field {
+                key: "mode",
+                why: "regulate needs control.enabled = true",
+            });
+        }
+        self.ground_hold = mode != FswMode::Regulate;
+        if mode != self.mode {
+            self.mode = mode;
+            self.hk.mode_changes += 1;
+            self.hk.set_mode(mode);
+            self.good_streak = 0;
+        }
+        Ok(())
+    }
+
     /// Why `state` is unusable at `now_ns`, or `None` if it is good.
     pub fn check(&self, s: &PlantState, now_ns: u64) -> Option<RejectReason> {
         let x = s.state_array();
@@ -525,6 +591,9 @@ impl Controller {
     /// One control cycle. `state` is the newest sample (None: nothing new arrived, a stale
     /// cycle); `now_ns` the time it is judged at (simulated k x period in lockstep).
     pub fn step(&mut self, state: Option<&PlantState>, now_ns: u64) -> DipoleCommand {
+        if self.activate_staged {
+            self.swap_in_staged();
+        }
         self.hk.cycles += 1;
         self.hk.t_ns = now_ns;
         self.seen_state |= state.is_some();
@@ -599,6 +668,9 @@ impl Controller {
     }
 
     fn next_mode(&self, good: bool) -> FswMode {
+        if self.ground_hold {
+            return self.mode;
+        }
         if !self.cfg.enabled {
             return FswMode::Standby;
         }

@@ -11,6 +11,7 @@
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 #![deny(missing_docs)]
 
+pub mod commands;
 pub mod control;
 pub mod design;
 #[cfg(feature = "std")]

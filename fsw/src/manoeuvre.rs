@@ -289,7 +289,7 @@ mod tests {
             let before = r.rho_ref_m;
             r.advance(0.1);
             let v = (r.rho_ref_m - before) / 0.1;
-            assert!(v <= 1e-4 * (1.0 + 1e-12) && v >= 0.0, "{v}");
+            assert!((0.0..=1e-4 * (1.0 + 1e-12)).contains(&v), "{v}");
             assert!(
                 (v - v_prev).abs() <= 1e-6 * 0.1 * 1.000001 + 1e-15 || !r.moving(),
                 "{v} {v_prev}"

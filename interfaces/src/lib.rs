@@ -21,7 +21,8 @@ pub use messages::names::{
     validate_instance_id,
 };
 pub use messages::{
-    Channel, DipoleCommand, FswMode, Housekeeping, InstanceIdError, PlantState, RejectCounts,
-    RejectReason, ServiceNameBuf, UnknownModeError, INSTANCE_ID_MAX_LEN,
+    Channel, CommandAck, CommandKind, DipoleCommand, FswMode, GroundCommand, Housekeeping,
+    InstanceIdError, PlantState, RejectCounts, RejectReason, ServiceNameBuf, UnknownModeError,
+    INSTANCE_ID_MAX_LEN,
 };
 pub use params::{check_range, FormationParams, ParamError, MU0_H_M, S_VALIDATED_M};

@@ -11,6 +11,7 @@
 //! - [`DipoleCommand`]: fsw -> plant, the commanded flux-pinning dipole;
 //! - [`Housekeeping`]: fsw -> ground, counters and timing (never part of the
 //!   reproducible telemetry);
+//! - [`GroundCommand`] / [`CommandAck`]: ground -> fsw commands and their answers;
 //! - [`names`]: the service names, built from an instance id so that parallel
 //!   runs never collide.
 //!
@@ -25,12 +26,14 @@
 
 pub mod dipole_command;
 pub mod fsw_mode;
+pub mod ground_command;
 pub mod housekeeping;
 pub mod names;
 pub mod plant_state;
 
 pub use dipole_command::DipoleCommand;
 pub use fsw_mode::{FswMode, UnknownModeError};
+pub use ground_command::{CommandAck, CommandKind, GroundCommand, ACK_REASON_LEN};
 pub use housekeeping::{Housekeeping, RejectCounts, RejectReason};
 pub use names::{
     Channel, InstanceIdError, ServiceNameBuf, INSTANCE_ID_MAX_LEN, SERVICE_NAME_CAPACITY,

@@ -124,16 +124,22 @@ pub enum Channel {
     PlantStateEvent,
     /// Event service the fsw notifies after each published command.
     DipoleCommandEvent,
+    /// Pub/sub of [`GroundCommand`](super::GroundCommand), ground -> fsw.
+    GroundCommand,
+    /// Pub/sub of [`CommandAck`](super::CommandAck), fsw -> ground.
+    CommandAck,
 }
 
 impl Channel {
     /// Every channel.
-    pub const ALL: [Channel; 5] = [
+    pub const ALL: [Channel; 7] = [
         Channel::PlantState,
         Channel::DipoleCommand,
         Channel::Housekeeping,
         Channel::PlantStateEvent,
         Channel::DipoleCommandEvent,
+        Channel::GroundCommand,
+        Channel::CommandAck,
     ];
 
     /// The part of the service name after `fluxpin/<instance>/`.
@@ -144,6 +150,8 @@ impl Channel {
             Channel::Housekeeping => "housekeeping",
             Channel::PlantStateEvent => "events/plant_state",
             Channel::DipoleCommandEvent => "events/dipole_cmd",
+            Channel::GroundCommand => "ground_cmd",
+            Channel::CommandAck => "cmd_ack",
         }
     }
 

@@ -24,6 +24,10 @@ pub struct RunCurves {
     pub rho0_m: f64,
     /// Nominal dipole mu_bar, in A m^2.
     pub mu_bar_am2: f64,
+    /// The fsw's reference rho_ref(t) from reference.csv, when a manoeuvre moved it.
+    pub rho_ref: Vec<(f64, f64)>,
+    /// The feedforward mu_bar(rho_ref(t)) from reference.csv.
+    pub mu_ref: Vec<(f64, f64)>,
 }
 
 impl RunCurves {
@@ -37,7 +41,32 @@ impl RunCurves {
             mu_applied: d("mu_applied_am2"),
             rho0_m,
             mu_bar_am2,
+            rho_ref: Vec::new(),
+            mu_ref: Vec::new(),
         }
+    }
+
+    /// Adds the fsw's reference log (DIR/reference.csv: t_s,rho_ref_m,mu_ref_am2) when it
+    /// shows the reference moving; a constant reference keeps the plain rho0 line.
+    pub fn with_reference(mut self, dir: &Path) -> Self {
+        let Ok(text) = std::fs::read_to_string(dir.join("reference.csv")) else {
+            return self;
+        };
+        let mut rho = Vec::new();
+        let mut mu = Vec::new();
+        for line in text.lines().skip(1) {
+            let v: Vec<f64> = line.split(',').filter_map(|x| x.parse().ok()).collect();
+            if let [t, r, m] = v[..] {
+                rho.push((t, r));
+                mu.push((t, m));
+            }
+        }
+        let moved = rho.windows(2).any(|w| w[0].1 != w[1].1);
+        if moved {
+            self.rho_ref = decimate(&rho, MAX_POINTS_PER_CURVE);
+            self.mu_ref = decimate(&mu, MAX_POINTS_PER_CURVE);
+        }
+        self
     }
 
     fn t_span(&self) -> (f64, f64) {
@@ -97,7 +126,13 @@ pub fn draw_run(dir: &Path, run: &RunCurves) -> Result<(), String> {
         points: &run.rho,
         dashed: false,
     }];
-    if run.rho0_m.is_finite() {
+    if !run.rho_ref.is_empty() {
+        sep.push(Series {
+            label: "rho_ref (manoeuvre reference)",
+            points: &run.rho_ref,
+            dashed: true,
+        });
+    } else if run.rho0_m.is_finite() {
         sep.push(Series {
             label: &rho0_label,
             points: &rho0,
@@ -117,6 +152,7 @@ pub fn draw_run(dir: &Path, run: &RunCurves) -> Result<(), String> {
     )?;
     let mu_bar = hline(run.mu_bar_am2, t);
     let mu_bar_label = format!("mu_bar = {:.6} A m^2", run.mu_bar_am2);
+    let moving = !run.mu_ref.is_empty();
     let dip = [
         Series {
             label: "mu_cmd",
@@ -129,8 +165,12 @@ pub fn draw_run(dir: &Path, run: &RunCurves) -> Result<(), String> {
             dashed: false,
         },
         Series {
-            label: &mu_bar_label,
-            points: &mu_bar,
+            label: if moving {
+                "mu_bar(rho_ref) feedforward"
+            } else {
+                &mu_bar_label
+            },
+            points: if moving { &run.mu_ref } else { &mu_bar },
             dashed: true,
         },
     ];

@@ -88,6 +88,23 @@ fn stem(p: &Path) -> String {
     )
 }
 
+/// Reads and validates the scenario's `control.gain_file` (relative to the scenario
+/// file) against its formation, with the fsw's own checks; Ok when there is none.
+fn check_gain_file(path: &Path, s: &Scenario) -> Result<(), String> {
+    let Some(g) = &s.control.gain_file else {
+        return Ok(());
+    };
+    let file = path
+        .parent()
+        .map_or_else(|| PathBuf::from(g), |d| d.join(g));
+    let cfg =
+        fsw::control::config_from_scenario(s).map_err(|e| format!("{}: {e}", path.display()))?;
+    let gains = fsw::gainfile::read_gain_file(&file, &cfg.params)?;
+    fsw::control::Controller::with_gains(&cfg, gains)
+        .map(|_| ())
+        .map_err(|e| format!("{}: {e}", file.display()))
+}
+
 /// One scenario to run.
 struct Planned {
     path: PathBuf,
@@ -107,6 +124,11 @@ fn run_verb(paths: &[PathBuf], out: Option<&Path>) -> i32 {
                 return EXIT_USAGE;
             }
         };
+        // A gain file is refused here too, before anything is spawned, as fsw would refuse it.
+        if let Err(e) = check_gain_file(p, &scenario) {
+            eprintln!("sil: {e}");
+            return EXIT_USAGE;
+        }
         let name = stem(p);
         if plan.iter().any(|q: &Planned| q.name == name) {
             eprintln!("sil: two scenarios named `{name}` would write to the same directory");
@@ -273,7 +295,7 @@ fn finish(p: &Planned, req: &Request, rec: &Record) -> Result<(RunCurves, String
     std::fs::write(&path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     report::write_timing(&p.out_dir, rec)?;
     let r = report::reference(hk.as_ref(), &p.scenario);
-    let curves = RunCurves::new(&p.name, &tel, r.rho0_m, r.mu_bar_am2);
+    let curves = RunCurves::new(&p.name, &tel, r.rho0_m, r.mu_bar_am2).with_reference(&p.out_dir);
     plots::draw_run(&p.out_dir, &curves)?;
     Ok((curves, report::stdout_text(&summary, &p.out_dir)))
 }

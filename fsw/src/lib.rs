@@ -16,6 +16,8 @@ pub mod control;
 pub mod design;
 #[cfg(feature = "std")]
 pub mod gainfile;
+#[cfg(feature = "std")]
+pub mod ground;
 pub mod linear;
 pub mod lqr;
 pub mod manoeuvre;

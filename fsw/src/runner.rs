@@ -120,6 +120,10 @@ pub struct Runner<L: FswTransport = FswLink<IpcService>> {
     counters: RunnerCounters,
     /// Set when the plant announced a different parameter set.
     pub param_mismatch: Option<u64>,
+    /// The command timeline and ground command service, if any.
+    pub ground: Option<crate::ground::Ground>,
+    /// Real time: the first cycle's clock, the origin of timeline times.
+    rt_start_ns: Option<u64>,
 }
 
 impl<L: FswTransport> Runner<L> {
@@ -144,6 +148,21 @@ impl<L: FswTransport> Runner<L> {
             last_seq: 0,
             counters: RunnerCounters::default(),
             param_mismatch: None,
+            ground: None,
+            rt_start_ns: None,
+        }
+    }
+
+    /// Ground commands due at run time `t_ns` are executed before the step.
+    fn poll_ground(&mut self, t_ns: u64) {
+        if let Some(g) = self.ground.as_mut() {
+            g.poll(&mut self.controller, t_ns);
+        }
+    }
+
+    fn log_reference(&mut self, t_ns: u64) {
+        if let Some(g) = self.ground.as_mut() {
+            g.log_reference(&self.controller, t_ns);
         }
     }
 
@@ -269,10 +288,10 @@ impl<L: FswTransport> Runner<L> {
                 self.note_state(&s);
                 self.last_seq = s.seq;
                 let now_ns = s.seq.saturating_mul(self.period_ns);
-                (
-                    self.controller.step(Some(&s), now_ns),
-                    CycleOutcome::Answered,
-                )
+                self.poll_ground(now_ns);
+                let cmd = self.controller.step(Some(&s), now_ns);
+                self.log_reference(now_ns);
+                (cmd, CycleOutcome::Answered)
             }
             None => {
                 logged = self.note_silence(true, timeout.as_secs_f64());
@@ -295,6 +314,8 @@ impl<L: FswTransport> Runner<L> {
     pub fn realtime_cycle(&mut self, now_ns: u64, late_ns: u64) -> Result<CycleOutcome, IpcError> {
         let t0 = Instant::now();
         let got = self.link.try_recv_latest()?;
+        let run_ns = now_ns - *self.rt_start_ns.get_or_insert(now_ns);
+        self.poll_ground(run_ns);
         let mode_before = self.controller.mode();
         let mut end = false;
         let mut logged = false;
@@ -312,6 +333,7 @@ impl<L: FswTransport> Runner<L> {
             }
         };
         let step_ns = t0.elapsed().as_nanos() as u64;
+        self.log_reference(run_ns);
         if !logged {
             self.log_mode_change(mode_before);
         }
@@ -351,7 +373,16 @@ impl<L: FswTransport> Runner<L> {
             rejects.insert(r.as_str().into(), hk.rejects.get(r).into());
         }
         let (p50, p99, max) = percentiles(self.timing.iter().map(|r| r.step_ns));
+        let (cmd_ok, cmd_bad) = self
+            .ground
+            .as_ref()
+            .map_or((0, 0), |g| (g.counters.accepted, g.counters.rejected));
+        if let Some(g) = &self.ground {
+            g.write_reference(dir)?;
+        }
         let doc = serde_json::json!({
+            "ground_commands_accepted": cmd_ok,
+            "ground_commands_rejected": cmd_bad,
             "cycles": hk.cycles,
             "commands_sent": hk.commands_sent,
             "rejects": rejects,

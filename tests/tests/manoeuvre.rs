@@ -154,3 +154,45 @@ fn the_same_manoeuvre_with_far_gains_held_fixed() {
         assert!(x.max_track_err_m >= 0.99 * s.max_track_err_m, "{x:?}");
     }
 }
+
+/// The shipped manoeuvre scenario through the real processes: the fsw executes the
+/// `[[events]]` timeline at fixed cycles, the plant flies the R-L coil.
+#[test]
+fn manoeuvre_scenario_in_lockstep_sil() {
+    use fluxpin_tests::{out_dir, repo_root, sil_run, Telemetry};
+    let out = out_dir("manoeuvre-sil");
+    sil_run(
+        &repo_root().join("deploy/scenarios/manoeuvre-near-far-near.toml"),
+        &out,
+    );
+    let t = Telemetry::read(&out);
+    let reference = std::fs::read_to_string(out.join("reference.csv")).unwrap();
+    let rho_ref: Vec<f64> = reference
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(1).unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(rho_ref.len(), t.rows);
+    let p = FormationParams::default();
+    let rho = t.col("rho_m");
+    let err = rho
+        .iter()
+        .zip(&rho_ref)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    let max_mu = t.col("mu_applied_am2").iter().cloned().fold(0.0, f64::max);
+    let min_s = rho.iter().cloned().fold(f64::INFINITY, f64::min) - p.contact_rho_m();
+    let max_i = t
+        .col("coil_current_a")
+        .iter()
+        .map(|v| v.abs())
+        .fold(0.0, f64::max);
+    eprintln!("SIL manoeuvre: max |rho - rho_ref| {err:e} m, max mu {max_mu} A m^2, min s {min_s} m, max |I| {max_i} A");
+    assert!(err < 1e-3, "tracking error {err} m");
+    assert!(max_mu <= 10.0 && max_i <= CoilConfig::default().current_max_a);
+    assert!(min_s > p.d0_m - 1e-3);
+    // It went out and came back.
+    let far_reached = rho.iter().any(|r| (r - 0.7).abs() < 2e-4);
+    assert!(far_reached);
+    assert!((rho[rho.len() - 1] - 0.6201).abs() < 1e-4);
+}

@@ -104,7 +104,13 @@ fn run() -> Result<(), Failure> {
     })?;
     let hk_pub = ipc::housekeeping_publisher(&node, &args.instance).ok();
     let cycles = (scenario.run.duration_s * scenario.control.rate_hz).round() as usize;
+    let timeline = fsw::ground::parse_timeline(&scenario.events)
+        .map_err(|e| Failure::Config(format!("{}: {e}", args.scenario.display())))?;
     let mut runner = Runner::new(controller, link, hk_pub, cycles + 16);
+    runner.ground = Some(
+        fsw::ground::Ground::new(timeline, Some((&node, &args.instance)), cycles + 16)
+            .map_err(Failure::Other)?,
+    );
     let start = Instant::now();
     let result = match scenario.run.mode {
         RunMode::Lockstep => lockstep(&mut runner, &scenario),

@@ -1,0 +1,332 @@
+//! The fsw's ground interface: the scenario's command timeline and commands over iceoryx2.
+//!
+//! This module owns how commands reach [`crate::commands::execute`]:
+//!
+//! - a scenario's `[[events]]` timeline, each entry `{ t_s = .., command = "set-target",
+//!   rho_m = .., rate_m_s = .. }`, `{ command = "set-mode", mode = "safehold" }`,
+//!   `{ command = "ping" }` or `{ command = "activate-gains" }`. The fsw executes each
+//!   at the first cycle whose time is at or after `t_s`, before that cycle's step: in
+//!   lockstep that is a fixed cycle boundary of simulated time, so a timeline replays
+//!   bit for bit. (The fsw, not the launcher, delivers it: only the lockstep pair knows
+//!   simulated time, and a message from a third process could not land on a chosen cycle.)
+//! - `fluxpin/<instance>/ground_cmd`, answered on `fluxpin/<instance>/cmd_ack`
+//!   (`sil cmd` is the ground side), polled once per cycle without blocking.
+//!
+//! It also keeps the reference log (t, rho_ref, mu_ref per cycle) the launcher plots
+//! against the telemetry.
+
+use crate::commands::{execute, CommandCounters};
+use crate::control::Controller;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use interfaces::ipc::{open_pubsub, IpcService};
+use interfaces::{Channel, CommandAck, CommandKind, FswMode, GroundCommand};
+use std::io::Write;
+use std::path::Path;
+
+/// One timeline entry, parsed and checked at start.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimedCommand {
+    /// When, in seconds of run time.
+    pub t_s: f64,
+    /// What.
+    pub cmd: GroundCommand,
+}
+
+/// Parses a scenario's `[[events]]` into commands sorted by time; the error names the entry
+/// and the key.
+pub fn parse_timeline(events: &[toml::Table]) -> Result<Vec<TimedCommand>, String> {
+    let mut out = Vec::with_capacity(events.len());
+    for (i, e) in events.iter().enumerate() {
+        let at = |key: &str| format!("events[{i}].{key}");
+        let num = |key: &str, required: bool| -> Result<Option<f64>, String> {
+            match e.get(key) {
+                None if required => Err(format!("{} is required", at(key))),
+                None => Ok(None),
+                Some(toml::Value::Float(v)) => Ok(Some(*v)),
+                Some(toml::Value::Integer(v)) => Ok(Some(*v as f64)),
+                Some(v) => Err(format!("{} = {v} must be a number", at(key))),
+            }
+        };
+        for k in e.keys() {
+            if !matches!(
+                k.as_str(),
+                "t_s" | "command" | "rho_m" | "rate_m_s" | "mode"
+            ) {
+                return Err(format!(
+                    "{}: unknown key (allowed t_s, command, rho_m, rate_m_s, mode)",
+                    at(k)
+                ));
+            }
+        }
+        let t_s = num("t_s", true)?.unwrap_or(0.0);
+        if !(t_s.is_finite() && (0.0..=1e7).contains(&t_s)) {
+            return Err(format!(
+                "{} = {t_s} is out of range: allowed 0 ..= 1e7",
+                at("t_s")
+            ));
+        }
+        let name = match e.get("command") {
+            Some(toml::Value::String(s)) => s.as_str(),
+            Some(v) => return Err(format!("{} = {v} must be a string", at("command"))),
+            None => return Err(format!("{} is required", at("command"))),
+        };
+        let mut cmd = GroundCommand {
+            id: i as u64 + 1,
+            ..GroundCommand::default()
+        };
+        match name {
+            "ping" => cmd.kind = CommandKind::Ping as u32,
+            "activate-gains" => cmd.kind = CommandKind::ActivateGains as u32,
+            "set-target" => {
+                cmd.kind = CommandKind::SetTarget as u32;
+                cmd.target_rho_m = num("rho_m", true)?.unwrap_or(f64::NAN);
+                cmd.rate_m_s = num("rate_m_s", false)?.unwrap_or(0.0);
+            }
+            "set-mode" => {
+                cmd.kind = CommandKind::SetMode as u32;
+                let m = match e.get("mode") {
+                    Some(toml::Value::String(s)) => s.as_str(),
+                    _ => {
+                        return Err(format!(
+                            "{} is required: standby, regulate or safehold",
+                            at("mode")
+                        ))
+                    }
+                };
+                cmd.mode = mode_from_str(m)
+                    .ok_or_else(|| {
+                        format!(
+                            "{} = {m:?}: allowed standby, regulate, safehold",
+                            at("mode")
+                        )
+                    })?
+                    .as_u32();
+            }
+            other => {
+                return Err(format!(
+                    "{} = {other:?}: allowed ping, set-target, set-mode, activate-gains",
+                    at("command")
+                ))
+            }
+        }
+        out.push(TimedCommand { t_s, cmd });
+    }
+    out.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+    Ok(out)
+}
+
+/// The mode of a command-line or timeline name.
+pub fn mode_from_str(s: &str) -> Option<FswMode> {
+    FswMode::ALL.iter().copied().find(|m| m.as_str() == s)
+}
+
+/// One row of the reference log.
+#[derive(Debug, Clone, Copy)]
+struct RefRow {
+    t_ns: u64,
+    rho_ref_m: f64,
+    mu_ref_am2: f64,
+}
+
+/// The fsw's ground side: timeline, command service, acknowledgements, reference log.
+pub struct Ground {
+    timeline: Vec<TimedCommand>,
+    next: usize,
+    sub: Option<Subscriber<IpcService, GroundCommand, ()>>,
+    ack: Option<Publisher<IpcService, CommandAck, ()>>,
+    /// Accepted and rejected counts.
+    pub counters: CommandCounters,
+    log: Vec<RefRow>,
+}
+
+impl Ground {
+    /// A ground interface with `timeline`; `node`/`instance` open the command services
+    /// (None: timeline only). `max_cycles` sizes the reference log.
+    pub fn new(
+        timeline: Vec<TimedCommand>,
+        node: Option<(&iceoryx2::node::Node<IpcService>, &str)>,
+        max_cycles: usize,
+    ) -> Result<Self, String> {
+        let (sub, ack) = match node {
+            None => (None, None),
+            Some((node, instance)) => {
+                let cmd_service = open_pubsub::<IpcService, GroundCommand>(
+                    node,
+                    instance,
+                    Channel::GroundCommand,
+                )
+                .map_err(|e| e.to_string())?;
+                let ack_service =
+                    open_pubsub::<IpcService, CommandAck>(node, instance, Channel::CommandAck)
+                        .map_err(|e| e.to_string())?;
+                let sub = cmd_service
+                    .subscriber_builder()
+                    .create()
+                    .map_err(|e| format!("ground command subscriber: {e}"))?;
+                let ack = ack_service
+                    .publisher_builder()
+                    .create()
+                    .map_err(|e| format!("command acknowledgement publisher: {e}"))?;
+                (Some(sub), Some(ack))
+            }
+        };
+        Ok(Self {
+            timeline,
+            next: 0,
+            sub,
+            ack,
+            counters: CommandCounters::default(),
+            log: Vec::with_capacity(max_cycles),
+        })
+    }
+
+    /// Executes every timeline entry due at `t_ns` and every command that arrived, before
+    /// the cycle's step; then logs the reference the step will fly.
+    pub fn poll(&mut self, c: &mut Controller, t_ns: u64) {
+        let cycle = c.housekeeping().cycles;
+        while let Some(tc) = self.timeline.get(self.next) {
+            if tc.t_s * 1e9 > t_ns as f64 {
+                break;
+            }
+            let a = execute(c, &tc.cmd, cycle, &mut self.counters);
+            report(&tc.cmd, &a, "timeline");
+            self.publish(&a);
+            self.next += 1;
+        }
+        let mut received = [GroundCommand::default(); 8];
+        let mut n = 0;
+        if let Some(sub) = &self.sub {
+            while n < received.len() {
+                match sub.receive() {
+                    Ok(Some(s)) => {
+                        received[n] = *s;
+                        n += 1;
+                    }
+                    _ => break,
+                }
+            }
+        }
+        for cmd in &received[..n] {
+            let a = execute(c, cmd, cycle, &mut self.counters);
+            report(cmd, &a, "ground");
+            self.publish(&a);
+        }
+    }
+
+    /// Records the reference flown at `t_ns` (after the step).
+    pub fn log_reference(&mut self, c: &Controller, t_ns: u64) {
+        if self.log.len() < self.log.capacity() {
+            let g = c.gains();
+            self.log.push(RefRow {
+                t_ns,
+                rho_ref_m: g.rho_ref_m,
+                mu_ref_am2: g.mu_bar_am2,
+            });
+        }
+    }
+
+    fn publish(&self, a: &CommandAck) {
+        if let Some(p) = &self.ack {
+            let _ = p.send_copy(*a);
+        }
+    }
+
+    /// Writes DIR/reference.csv: `t_s,rho_ref_m,mu_ref_am2`, one row per answered cycle.
+    pub fn write_reference(&self, dir: &Path) -> Result<(), String> {
+        let path = dir.join("reference.csv");
+        let f = std::fs::File::create(&path)
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        let mut w = std::io::BufWriter::new(f);
+        let mut r = writeln!(w, "t_s,rho_ref_m,mu_ref_am2");
+        for row in &self.log {
+            r = r.and_then(|_| {
+                writeln!(
+                    w,
+                    "{},{},{}",
+                    row.t_ns as f64 * 1e-9,
+                    row.rho_ref_m,
+                    row.mu_ref_am2
+                )
+            });
+        }
+        r.and_then(|_| w.flush())
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))
+    }
+}
+
+fn report(cmd: &GroundCommand, a: &CommandAck, source: &str) {
+    let kind = CommandKind::from_u32(cmd.kind).map_or("unknown", CommandKind::as_str);
+    if a.is_accepted() {
+        tracing::info!(
+            "{source} command {} ({kind}) accepted: {}",
+            cmd.id,
+            a.reason()
+        );
+    } else {
+        tracing::warn!(
+            "{source} command {} ({kind}) rejected: {}",
+            cmd.id,
+            a.reason()
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn events(text: &str) -> Vec<toml::Table> {
+        let t: toml::Table = toml::from_str(text).unwrap();
+        t["events"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_table().unwrap().clone())
+            .collect()
+    }
+
+    #[test]
+    fn timelines_parse_and_bad_entries_name_the_key() {
+        let tl = parse_timeline(&events(
+            "[[events]]\nt_s = 100\ncommand = \"set-target\"\nrho_m = 0.7\n[[events]]\nt_s = 5\ncommand = \"ping\"\n",
+        ))
+        .unwrap();
+        assert_eq!(tl.len(), 2);
+        assert_eq!(tl[0].t_s, 5.0);
+        assert_eq!(tl[1].cmd.target_rho_m, 0.7);
+        for (bad, want) in [
+            (
+                "[[events]]\ncommand = \"ping\"\n",
+                "events[0].t_s is required",
+            ),
+            (
+                "[[events]]\nt_s = 1\ncommand = \"jump\"\n",
+                "events[0].command",
+            ),
+            (
+                "[[events]]\nt_s = 1\ncommand = \"set-mode\"\nmode = \"dance\"\n",
+                "events[0].mode",
+            ),
+            (
+                "[[events]]\nt_s = -1\ncommand = \"ping\"\n",
+                "events[0].t_s = -1",
+            ),
+            (
+                "[[events]]\nt_s = 1\ncommand = \"ping\"\ncolour = 3\n",
+                "events[0].colour",
+            ),
+            (
+                "[[events]]\nt_s = 1\ncommand = \"set-target\"\n",
+                "events[0].rho_m is required",
+            ),
+            (
+                "[[events]]\nt_s = 1\ncommand = \"set-target\"\nrho_m = \"far\"\n",
+                "must be a number",
+            ),
+        ] {
+            let e = parse_timeline(&events(bad)).unwrap_err();
+            assert!(e.contains(want), "{bad}: {e}");
+        }
+    }
+}

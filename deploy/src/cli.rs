@@ -33,8 +33,11 @@ Usage:
   sil campaign-merge SHARD_DIR... --out DIR
         Merge shard outputs into the runs.csv and summary.json of the whole
         campaign (deploy/slurm/ runs the shards as a Slurm job array).
-  sil cmd
-        Reserved (not yet implemented).
+  sil cmd INSTANCE ping | set-target RHO_M [RATE_M_S] | set-mode MODE
+          | load-gains GAIN_FILE | activate-gains
+        Send one ground command to the fsw running on INSTANCE (its id is in
+        the run's summary.json) and print the acknowledgement: exit 0
+        accepted, 1 rejected with the reason, 3 no answer.
   sil --help | -h | help [VERB]
   sil --version
 
@@ -83,10 +86,12 @@ pub enum Command {
     },
     /// A verb that is reserved but not built yet.
     NotYetImplemented(&'static str),
+    /// `sil cmd INSTANCE COMMAND [ARGS]`.
+    Cmd(Vec<String>),
 }
 
 /// Verbs that are reserved for later.
-const RESERVED: [&str; 1] = ["cmd"];
+const RESERVED: [&str; 0] = [];
 
 /// Parses the arguments after the program name; the error is one line.
 pub fn parse(args: &[String]) -> Result<Command, String> {
@@ -103,6 +108,7 @@ pub fn parse(args: &[String]) -> Result<Command, String> {
             crate::bench::parse_opts(rest).map(Command::Bench)
         }
         "__bench-peer" => Ok(Command::BenchPeer(rest.to_vec())),
+        "cmd" => Ok(Command::Cmd(rest.to_vec())),
         "-V" | "--version" => Ok(Command::Version),
         "campaign" | "campaign-merge" if rest.iter().any(|a| a == "-h" || a == "--help") => {
             Ok(Command::Help)
@@ -256,7 +262,10 @@ mod tests {
             p(&["campaign-merge", "a", "--out", "m"]),
             Ok(Command::CampaignMerge { .. })
         ));
-        assert_eq!(p(&["cmd"]), Ok(Command::NotYetImplemented("cmd")));
+        assert_eq!(
+            p(&["cmd", "x", "ping"]),
+            Ok(Command::Cmd(vec!["x".into(), "ping".into()]))
+        );
     }
 
     #[test]

@@ -3,7 +3,8 @@
 //!
 //! Modules:
 //! - [`cli`]: the argument parser (verbs `run`, `overlay`, `bench`, `campaign`,
-//!   `campaign-merge`; `cmd` reserved).
+//!   `campaign-merge`, `cmd`).
+//! - [`cmd`]: `sil cmd`, one ground command to a running fsw and its acknowledgement.
 //! - [`bench`], [`bench_wire`]: `sil bench` and the transports it compares.
 //! - [`bins`]: where the child executables are found.
 //! - [`campaign`], [`campaign_exec`], [`campaign_results`], [`campaign_plots`]:
@@ -29,6 +30,7 @@ pub mod campaign_exec;
 pub mod campaign_plots;
 pub mod campaign_results;
 pub mod cli;
+pub mod cmd;
 pub mod plots;
 pub mod progress;
 pub mod report;

@@ -51,6 +51,7 @@ pub fn main_with_args(args: &[String]) -> i32 {
             0
         }
         Command::BenchPeer(a) => crate::bench_wire::peer_main(&a),
+        Command::Cmd(a) => crate::cmd::cmd_verb(&a),
         Command::Campaign(a) => crate::campaign::campaign_verb(&a),
         Command::CampaignMerge { dirs, out } => crate::campaign::merge_verb(&dirs, &out),
         Command::NotYetImplemented(v) => {

@@ -1,0 +1,161 @@
+//! `sil cmd INSTANCE COMMAND [ARGS]`: sends one ground command to a running fsw and
+//! prints its acknowledgement.
+//!
+//! Commands: `ping`, `set-target RHO_M [RATE_M_S]`, `set-mode standby|regulate|safehold`,
+//! `load-gains GAIN_FILE` (a file written by `fsw-design --gains`), `activate-gains`.
+//! Exit codes: 0 accepted, 1 rejected (the reason is printed), 2 bad command line,
+//! 3 no acknowledgement within the timeout (no fsw on that instance?).
+
+use interfaces::ipc::iceoryx2::port::update_connections::UpdateConnections;
+use interfaces::ipc::{self, open_pubsub, IpcService};
+use interfaces::{Channel, CommandAck, CommandKind, GroundCommand};
+use std::time::{Duration, Instant};
+
+/// How long to wait for the acknowledgement.
+pub const ACK_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// Usage text.
+pub const USAGE: &str = "usage: sil cmd INSTANCE ping | set-target RHO_M [RATE_M_S] | set-mode standby|regulate|safehold | load-gains GAIN_FILE | activate-gains";
+
+/// Builds the command from the words after the instance id.
+pub fn parse(words: &[String]) -> Result<GroundCommand, String> {
+    let num = |i: usize, what: &str| -> Result<f64, String> {
+        let w = words.get(i).ok_or(format!("{what} is required; {USAGE}"))?;
+        w.parse::<f64>()
+            .map_err(|_| format!("{what} = {w:?} is not a number"))
+    };
+    let mut c = GroundCommand::default();
+    match words.first().map(String::as_str) {
+        Some("ping") => c.kind = CommandKind::Ping as u32,
+        Some("activate-gains") => c.kind = CommandKind::ActivateGains as u32,
+        Some("set-target") => {
+            c.kind = CommandKind::SetTarget as u32;
+            c.target_rho_m = num(1, "RHO_M")?;
+            c.rate_m_s = if words.len() > 2 {
+                num(2, "RATE_M_S")?
+            } else {
+                0.0
+            };
+        }
+        Some("set-mode") => {
+            c.kind = CommandKind::SetMode as u32;
+            let m = words.get(1).ok_or(format!("MODE is required; {USAGE}"))?;
+            c.mode = fsw::ground::mode_from_str(m)
+                .ok_or(format!("mode {m:?}: allowed standby, regulate, safehold"))?
+                .as_u32();
+        }
+        Some("load-gains") => {
+            c.kind = CommandKind::LoadGains as u32;
+            let path = words
+                .get(1)
+                .ok_or(format!("GAIN_FILE is required; {USAGE}"))?;
+            let text = std::fs::read_to_string(path).map_err(|e| format!("{path}: {e}"))?;
+            let t: toml::Table =
+                toml::from_str(&text).map_err(|e| format!("{path}: {}", e.message()))?;
+            let f = |k: &str| -> Result<f64, String> {
+                t.get(k)
+                    .and_then(|v| v.as_float().or(v.as_integer().map(|i| i as f64)))
+                    .ok_or(format!("{path}: {k} is missing or not a number"))
+            };
+            c.rho_ref_m = f("rho_ref_m")?;
+            c.mu_bar_am2 = f("mu_bar_am2")?;
+            let k = t
+                .get("k")
+                .and_then(|v| v.as_array())
+                .filter(|a| a.len() == 6)
+                .ok_or(format!("{path}: k must be an array of 6 numbers"))?;
+            for (i, v) in k.iter().enumerate() {
+                c.k[i] = v
+                    .as_float()
+                    .or(v.as_integer().map(|x| x as f64))
+                    .ok_or(format!("{path}: k[{i}] is not a number"))?;
+            }
+            let h = t
+                .get("param_hash")
+                .and_then(|v| v.as_str())
+                .ok_or(format!("{path}: param_hash is missing"))?;
+            c.param_hash = u64::from_str_radix(h.trim_start_matches("0x"), 16)
+                .map_err(|_| format!("{path}: param_hash = {h:?} is not hexadecimal"))?;
+        }
+        Some(other) => return Err(format!("unknown ground command {other:?}; {USAGE}")),
+        None => return Err(USAGE.into()),
+    }
+    Ok(c)
+}
+
+/// Runs `sil cmd`; returns the exit code.
+pub fn cmd_verb(args: &[String]) -> i32 {
+    let Some((instance, words)) = args.split_first() else {
+        eprintln!("sil cmd: {USAGE}");
+        return 2;
+    };
+    if let Err(e) = interfaces::validate_instance_id(instance) {
+        eprintln!("sil cmd: instance {instance:?}: {e}");
+        return 2;
+    }
+    let mut cmd = match parse(words) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("sil cmd: {e}");
+            return 2;
+        }
+    };
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64);
+    cmd.id = (u64::from(std::process::id()) << 32) ^ nanos;
+    match send_and_wait(instance, &cmd) {
+        Ok(Some(a)) if a.is_accepted() => {
+            println!("accepted: {}", a.reason());
+            0
+        }
+        Ok(Some(a)) => {
+            println!("rejected: {}", a.reason());
+            1
+        }
+        Ok(None) => {
+            eprintln!(
+                "sil cmd: no acknowledgement from instance {instance} within {} s (is an fsw running there?)",
+                ACK_TIMEOUT.as_secs()
+            );
+            3
+        }
+        Err(e) => {
+            eprintln!("sil cmd: {e}");
+            1
+        }
+    }
+}
+
+fn send_and_wait(instance: &str, cmd: &GroundCommand) -> Result<Option<CommandAck>, String> {
+    let node =
+        ipc::node(&format!("fluxpin-ground-{}", std::process::id())).map_err(|e| e.to_string())?;
+    let cmd_service =
+        open_pubsub::<IpcService, GroundCommand>(&node, instance, Channel::GroundCommand)
+            .map_err(|e| e.to_string())?;
+    let ack_service = open_pubsub::<IpcService, CommandAck>(&node, instance, Channel::CommandAck)
+        .map_err(|e| e.to_string())?;
+    let acks = ack_service
+        .subscriber_builder()
+        .create()
+        .map_err(|e| format!("acknowledgement subscriber: {e}"))?;
+    let publisher = cmd_service
+        .publisher_builder()
+        .create()
+        .map_err(|e| format!("another ground tool is commanding instance {instance} ({e})"))?;
+    publisher
+        .send_copy(*cmd)
+        .map_err(|e| format!("send: {e}"))?;
+    let until = Instant::now() + ACK_TIMEOUT;
+    while Instant::now() < until {
+        while let Ok(Some(a)) = acks.receive() {
+            if a.id == cmd.id {
+                return Ok(Some(*a));
+            }
+        }
+        // The fsw polls once per cycle; keep the sample reachable for a late subscriber.
+        let _ = publisher.update_connections();
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    Ok(None)
+}

@@ -81,7 +81,19 @@ pub fn read_gain_file(path: &Path, p: &FormationParams) -> Result<GainSet, Strin
 
 /// Parses and validates gain-file text against the formation `p`.
 pub fn parse_gain_file(text: &str, p: &FormationParams) -> Result<GainSet, String> {
-    let f: GainFile = toml::from_str(text).map_err(|e| e.message().replace('\n', " "))?;
+    let f: GainFile = toml::from_str(text).map_err(|e| describe_toml_error(text, &e))?;
+    // [formation] has serde defaults (for scenarios); in a gain file every key is required.
+    let table: toml::Table = toml::from_str(text).map_err(|e| describe_toml_error(text, &e))?;
+    let keys = toml::Table::try_from(FormationParams::default()).map_err(|e| e.to_string())?;
+    let given = table.get("formation").and_then(|v| v.as_table());
+    if let Some(missing) = keys
+        .keys()
+        .find(|k| !given.is_some_and(|g| g.contains_key(*k)))
+    {
+        return Err(format!(
+            "missing field `{missing}` in [formation]: every key is required"
+        ));
+    }
     if f.version != GAIN_FILE_VERSION {
         return Err(format!(
             "version = {} is not supported: allowed {GAIN_FILE_VERSION}",
@@ -96,9 +108,10 @@ pub fn parse_gain_file(text: &str, p: &FormationParams) -> Result<GainSet, Strin
     })?;
     if hash != f.formation.hash() {
         return Err(format!(
-            "param_hash = {} does not match the [formation] stored in the file ({:#018x}): the file was edited by hand",
+            "param_hash = {} does not match the [formation] stored in the file ({:#018x}): the file was edited by hand{}",
             f.param_hash,
-            f.formation.hash()
+            f.formation.hash(),
+            differing_field(&f.formation, p).replace("in the scenario", "in the scenario (the set it was designed for, by the hash)")
         ));
     }
     if hash != p.hash() {
@@ -130,6 +143,22 @@ pub fn parse_gain_file(text: &str, p: &FormationParams) -> Result<GainSet, Strin
     };
     g.validate_for(p).map_err(|e| e.to_string())?;
     Ok(g)
+}
+
+/// One line naming where the TOML error is: `line N, `key = value`: problem`.
+fn describe_toml_error(text: &str, e: &toml::de::Error) -> String {
+    let msg = e.message().trim().replace('\n', " ");
+    let Some(span) = e.span() else {
+        return msg;
+    };
+    let start = span.start.min(text.len());
+    let line_no = text[..start].matches('\n').count() + 1;
+    let line_start = text[..start].rfind('\n').map_or(0, |i| i + 1);
+    let line_end = text[start..].find('\n').map_or(text.len(), |i| start + i);
+    format!(
+        "line {line_no}, `{}`: {msg}",
+        text[line_start..line_end].trim()
+    )
 }
 
 fn differing_field(a: &FormationParams, b: &FormationParams) -> String {

@@ -41,7 +41,8 @@ const COLORS: [RGBColor; 6] = [
     RGBColor(23, 190, 207),
 ];
 
-fn fit(values: impl Iterator<Item = f64>) -> (f64, f64) {
+/// The range of the finite `values`, padded by 5 % ((0, 1) when there are none).
+pub fn fit(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = values
         .filter(|v| v.is_finite())
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {

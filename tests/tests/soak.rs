@@ -194,18 +194,21 @@ fn soak_lockstep_with_random_faults_loses_nothing() {
             stall = 1 + (rng.next() % 12) as u32; // the fsw misses 1..12 plant timeouts
         }
         // Fsw: cycles until its queue is empty (at least one: a timeout if nothing came).
-        while stall == 0 {
-            let before = runner.counters().states_received;
-            let out = runner
-                .lockstep_cycle(Duration::ZERO)
-                .expect("in-memory link");
-            fsw_cycles += 1;
-            consumed += runner.counters().states_received - before;
-            if out == CycleOutcome::Timeout {
-                silent += 1;
-            }
-            if runner.link_mut().queue.is_empty() {
-                break;
+        // A stalled fsw runs no cycle this time.
+        if stall == 0 {
+            loop {
+                let before = runner.counters().states_received;
+                let out = runner
+                    .lockstep_cycle(Duration::ZERO)
+                    .expect("in-memory link");
+                fsw_cycles += 1;
+                consumed += runner.counters().states_received - before;
+                if out == CycleOutcome::Timeout {
+                    silent += 1;
+                }
+                if runner.link_mut().queue.is_empty() {
+                    break;
+                }
             }
         }
         stall = stall.saturating_sub(1);

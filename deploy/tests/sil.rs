@@ -554,10 +554,11 @@ fn cli_help_unknown_and_reserved() {
             text(&o.stderr)
         );
     }
-    for verb in ["bench", "campaign", "cmd"] {
+    // Verbs that need arguments refuse to run without them, in one line.
+    for verb in ["campaign", "cmd"] {
         let o = f.run(&[verb], &[]);
-        assert_eq!(o.status.code(), Some(2));
-        assert!(text(&o.stderr).contains("not yet implemented"));
+        assert_eq!(o.status.code(), Some(2), "{verb}: {}", text(&o.stderr));
+        assert!(text(&o.stderr).contains("usage"), "{verb}: {}", text(&o.stderr));
     }
 }
 

@@ -558,7 +558,11 @@ fn cli_help_unknown_and_reserved() {
     for verb in ["campaign", "cmd"] {
         let o = f.run(&[verb], &[]);
         assert_eq!(o.status.code(), Some(2), "{verb}: {}", text(&o.stderr));
-        assert!(text(&o.stderr).contains("usage"), "{verb}: {}", text(&o.stderr));
+        assert!(
+            text(&o.stderr).contains("usage"),
+            "{verb}: {}",
+            text(&o.stderr)
+        );
     }
 }
 

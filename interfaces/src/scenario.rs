@@ -422,6 +422,14 @@ impl Scenario {
         check_range("plant.rtol", pl.rtol, 1e-15, 1e-3).map_err(p)?;
         check_range("plant.atol", pl.atol, 1e-20, 1e-3).map_err(p)?;
         check_range("plant.sensor_rate_hz", pl.sensor_rate_hz, 1e-3, 100_000.0).map_err(p)?;
+        // In real time the fsw declares the plant lost after 3 control periods without a
+        // new state; a plant publishing slower than the control rate would trip that.
+        if self.run.mode == RunMode::Realtime && pl.sensor_rate_hz < c.rate_hz {
+            return Err(format!(
+                "plant.sensor_rate_hz = {} must be >= control.rate_hz = {} in real time (the fsw reads a fresh state every cycle)",
+                pl.sensor_rate_hz, c.rate_hz
+            ));
+        }
         let r = &self.run;
         check_range("run.duration_s", r.duration_s, 0.0, 1e7).map_err(p)?;
         if r.duration_s <= 0.0 {

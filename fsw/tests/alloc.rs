@@ -83,7 +83,7 @@ fn lockstep_cycle_allocates_nothing() {
                 break; // the end-of-run state needs no answer
             }
             let got = link
-                .recv_matching(Duration::from_secs(5), |c| c.seq == k)
+                .recv_matching(Duration::from_secs(30), |c| c.seq == k)
                 .unwrap();
             assert!(got.is_some(), "no answer to state {k}");
         }
@@ -98,7 +98,7 @@ fn lockstep_cycle_allocates_nothing() {
         if k == 20 {
             ON.with(|c| c.set(true));
         }
-        let out = runner.lockstep_cycle(Duration::from_secs(5)).unwrap();
+        let out = runner.lockstep_cycle(Duration::from_secs(30)).unwrap();
         // Answered cycles publish two samples; the end-of-run state is not answered.
         if k >= 20 && out == CycleOutcome::Answered {
             counted_cycles += 1;

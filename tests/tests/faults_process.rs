@@ -246,6 +246,9 @@ fn fsw_killed_in_real_time_coil_watchdog_ramps_to_safe_and_restarted_fsw_reconne
         "seen within one 10 ms tick: {line}"
     );
     let safe_at = number_after(line_with(&err, "coil at the safe dipole"), " at t = ");
+    // Let the plant write a few telemetry rows (one per 0.1 s) at the safe dipole before
+    // the new fsw commands again: without this pause a fast restart races the next row.
+    std::thread::sleep(std::time::Duration::from_millis(350));
     // A fresh fsw takes the instance: the killed one's publisher was reclaimed by iceoryx2.
     let mut fsw2 = Proc::spawn("fsw", &sc, &id, &dir.join("fsw2"), &[], &[]);
     plant.wait_for_log("coil watchdog cleared", T);

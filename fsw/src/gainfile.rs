@@ -81,9 +81,11 @@ pub fn read_gain_file(path: &Path, p: &FormationParams) -> Result<GainSet, Strin
 
 /// Parses and validates gain-file text against the formation `p`.
 pub fn parse_gain_file(text: &str, p: &FormationParams) -> Result<GainSet, String> {
-    let f: GainFile = toml::from_str(text).map_err(|e| describe_toml_error(text, &e))?;
+    let f: GainFile =
+        toml::from_str(text).map_err(|e| interfaces::scenario::describe_toml_error(text, &e))?;
     // [formation] has serde defaults (for scenarios); in a gain file every key is required.
-    let table: toml::Table = toml::from_str(text).map_err(|e| describe_toml_error(text, &e))?;
+    let table: toml::Table =
+        toml::from_str(text).map_err(|e| interfaces::scenario::describe_toml_error(text, &e))?;
     let keys = toml::Table::try_from(FormationParams::default()).map_err(|e| e.to_string())?;
     let given = table.get("formation").and_then(|v| v.as_table());
     if let Some(missing) = keys
@@ -143,22 +145,6 @@ pub fn parse_gain_file(text: &str, p: &FormationParams) -> Result<GainSet, Strin
     };
     g.validate_for(p).map_err(|e| e.to_string())?;
     Ok(g)
-}
-
-/// One line naming where the TOML error is: `line N, `key = value`: problem`.
-fn describe_toml_error(text: &str, e: &toml::de::Error) -> String {
-    let msg = e.message().trim().replace('\n', " ");
-    let Some(span) = e.span() else {
-        return msg;
-    };
-    let start = span.start.min(text.len());
-    let line_no = text[..start].matches('\n').count() + 1;
-    let line_start = text[..start].rfind('\n').map_or(0, |i| i + 1);
-    let line_end = text[start..].find('\n').map_or(text.len(), |i| start + i);
-    format!(
-        "line {line_no}, `{}`: {msg}",
-        text[line_start..line_end].trim()
-    )
 }
 
 fn differing_field(a: &FormationParams, b: &FormationParams) -> String {

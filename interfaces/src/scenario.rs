@@ -443,8 +443,9 @@ impl Scenario {
     }
 }
 
-/// Turns a TOML/serde error into one line: `line N: [section] key: problem`.
-fn describe_toml_error(text: &str, e: &toml::de::Error) -> String {
+/// Turns a TOML/serde error into one line: `line N: [section] key: problem` (also used
+/// for other TOML files of the project, e.g. gain files).
+pub fn describe_toml_error(text: &str, e: &toml::de::Error) -> String {
     let msg = e.message().trim().replace('\n', " ");
     let Some(span) = e.span() else {
         return msg;

@@ -33,7 +33,7 @@ use std::fs::File;
 use std::io::{IsTerminal, Write};
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -71,55 +71,7 @@ enum End {
     Interrupted,
 }
 
-struct Proc {
-    child: Child,
-    status: Option<ExitStatus>,
-}
-
-impl Proc {
-    fn poll(&mut self) -> Option<ExitStatus> {
-        if self.status.is_none() {
-            if let Ok(Some(s)) = self.child.try_wait() {
-                self.status = Some(s);
-            }
-        }
-        self.status
-    }
-
-    fn signal_group(&self, sig: i32) {
-        // SAFETY: kill(2) has no memory-safety preconditions; ESRCH for a gone group is fine.
-        unsafe {
-            libc::kill(-(self.child.id() as i32), sig);
-        }
-    }
-
-    fn wait_for(&mut self, d: Duration) -> Option<ExitStatus> {
-        let until = Instant::now() + d;
-        loop {
-            if let Some(s) = self.poll() {
-                return Some(s);
-            }
-            if Instant::now() >= until {
-                return None;
-            }
-            std::thread::sleep(POLL);
-        }
-    }
-
-    /// SIGTERM, grace, SIGKILL; reaps the child and sweeps its group.
-    fn stop(&mut self) {
-        if self.poll().is_none() {
-            self.signal_group(libc::SIGTERM);
-            if self.wait_for(GRACE).is_none() {
-                self.signal_group(libc::SIGKILL);
-            }
-        }
-        if self.status.is_none() {
-            self.status = self.child.wait().ok();
-        }
-        self.signal_group(libc::SIGKILL);
-    }
-}
+type Proc = crate::supervise::GroupChild;
 
 fn spawn(
     exe: &Path,
@@ -154,10 +106,7 @@ fn spawn(
     let child = cmd
         .spawn()
         .map_err(|e| format!("cannot start {}: {e}", exe.display()))?;
-    Ok(Proc {
-        child,
-        status: None,
-    })
+    Ok(Proc::new(child))
 }
 
 /// Runs the pair of one run in `dir` (which holds `scenario.toml`).
@@ -178,7 +127,7 @@ fn run_pair(exes: &Exes, dir: &Path, timeout: Duration) -> End {
     let mut fsw = match spawn(&exes.fsw, &scenario, &instance, dir, &dir.join("fsw.log")) {
         Ok(p) => p,
         Err(e) => {
-            plant.stop();
+            plant.stop(GRACE);
             return End::Died(format!("fsw: {e}"));
         }
     };
@@ -213,8 +162,8 @@ fn run_pair(exes: &Exes, dir: &Path, timeout: Duration) -> End {
     // Both at once, so neither waits on the other's grace period.
     plant.signal_group(libc::SIGTERM);
     fsw.signal_group(libc::SIGTERM);
-    plant.stop();
-    fsw.stop();
+    plant.stop(GRACE);
+    fsw.stop(GRACE);
     end
 }
 

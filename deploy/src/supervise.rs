@@ -151,19 +151,28 @@ fn signal_name(sig: i32) -> &'static str {
     }
 }
 
-/// A started child.
-struct Proc {
-    which: Which,
-    child: Child,
-    status: Option<ExitStatus>,
+/// A child that leads its own process group: polled, signalled as a group, stopped.
+/// Shared by `sil run` and the campaign runner.
+pub(crate) struct GroupChild {
+    pub(crate) child: Child,
+    pub(crate) status: Option<ExitStatus>,
 }
 
-impl Proc {
+impl GroupChild {
+    /// Wraps a freshly spawned child (made its group's leader by the spawner).
+    pub(crate) fn new(child: Child) -> Self {
+        Self {
+            child,
+            status: None,
+        }
+    }
+
     fn pid(&self) -> i32 {
         self.child.id() as i32
     }
 
-    fn poll(&mut self) -> Option<ExitStatus> {
+    /// The exit status, once the child has exited (never blocks).
+    pub(crate) fn poll(&mut self) -> Option<ExitStatus> {
         if self.status.is_none() {
             if let Ok(Some(s)) = self.child.try_wait() {
                 self.status = Some(s);
@@ -173,7 +182,7 @@ impl Proc {
     }
 
     /// Signals the child's process group (the child is its group's leader).
-    fn signal_group(&self, sig: i32) {
+    pub(crate) fn signal_group(&self, sig: i32) {
         // SAFETY: kill(2) has no memory-safety preconditions; a group that is
         // already gone gives ESRCH, which is fine to ignore.
         unsafe {
@@ -182,7 +191,7 @@ impl Proc {
     }
 
     /// Waits up to `timeout` for the child to exit.
-    fn wait_for(&mut self, timeout: Duration) -> Option<ExitStatus> {
+    pub(crate) fn wait_for(&mut self, timeout: Duration) -> Option<ExitStatus> {
         let until = Instant::now() + timeout;
         loop {
             if let Some(s) = self.poll() {
@@ -196,7 +205,7 @@ impl Proc {
     }
 
     /// SIGTERM, `grace`, SIGKILL; then sweeps the group of helpers left behind.
-    fn stop(&mut self, grace: Duration) -> ExitStatus {
+    pub(crate) fn stop(&mut self, grace: Duration) -> ExitStatus {
         if self.poll().is_none() {
             self.signal_group(libc::SIGTERM);
             if self.wait_for(grace).is_none() {
@@ -221,6 +230,25 @@ impl Proc {
         };
         self.signal_group(libc::SIGKILL);
         s
+    }
+}
+
+/// A started child of `sil run`, and which one it is.
+struct Proc {
+    which: Which,
+    proc: GroupChild,
+}
+
+impl std::ops::Deref for Proc {
+    type Target = GroupChild;
+    fn deref(&self) -> &GroupChild {
+        &self.proc
+    }
+}
+
+impl std::ops::DerefMut for Proc {
+    fn deref_mut(&mut self) -> &mut GroupChild {
+        &mut self.proc
     }
 }
 
@@ -291,8 +319,7 @@ pub fn run(req: &Request) -> Record {
     let mut plant = match spawn(&req.plant_exe, req, Stdio::piped(), &plant_log) {
         Ok(c) => Proc {
             which: Which::PlantSim,
-            child: c,
-            status: None,
+            proc: GroupChild::new(c),
         },
         Err(e) => {
             rec.outcome = Outcome::SpawnFailed {
@@ -309,8 +336,7 @@ pub fn run(req: &Request) -> Record {
     let mut fsw = match spawn(&req.fsw_exe, req, fsw_stdout, &fsw_log) {
         Ok(c) => Proc {
             which: Which::Fsw,
-            child: c,
-            status: None,
+            proc: GroupChild::new(c),
         },
         Err(e) => {
             rec.plant_exit = Some(exit_code(plant.stop(req.grace)));

@@ -472,10 +472,6 @@ impl Controller {
         let rho = self.reference.advance(self.cfg.period_ns as f64 * 1e-9);
         // Feedforward from the reference (never the measured rho), damping included.
         let mu = crate::model::holding_dipole_am2(&p, rho, self.reference.speed_m_s).unwrap_or(0.0);
-        let Ok(mu_design) = crate::model::mu_bar_am2(&p, rho) else {
-            self.schedule_failures += 1;
-            return;
-        };
         let u2 = crate::model::omega_rad_s(&p) * rho;
         // While moving, the reference state carries the ramp's own rate as u1 = rho_dot:
         // without it the large u1 gain (K[3] ~ -400 .. -1300) brakes the formation and it
@@ -485,7 +481,14 @@ impl Controller {
         self.gains.x_bar = [0.0, 0.0, rho, u1, u2, 0.0];
         self.gains.mu_bar_am2 = mu;
         if self.reference.needs_design() {
-            match crate::design::design_point(&p, rho, u2, mu_design, &self.weights()) {
+            // K is designed about the equilibrium at rho_ref (mu_bar, no ramp speed); only
+            // when a re-design is due, not every cycle the reference moves.
+            let design = crate::model::mu_bar_am2(&p, rho)
+                .map_err(DesignError::Model)
+                .and_then(|mu_design| {
+                    crate::design::design_point(&p, rho, u2, mu_design, &self.weights())
+                });
+            match design {
                 Ok(d) => {
                     self.gains.k = d.gain.k;
                     self.reference.designed_at_m = rho;

@@ -7,6 +7,7 @@
 //! - [`design`]: equilibrium -> linearization -> CARE -> K, with the paper's weights.
 //! - [`ports`]: the I/O seams (state source, dipole sink, clock, housekeeping sink) and
 //!   the fixed-rate cycle a runner or a board flies; [`ports_sim`]: an in-memory plant.
+//! - [`nav`]: the navigation filter (EKF on Eqs. 4-7) from bearing and range measurements.
 //! - [`scalar`]: Eq. 10, clamp and state checks in f32 or f64, from f64-designed gains.
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 #![deny(missing_docs)]
@@ -22,6 +23,7 @@ pub mod linear;
 pub mod lqr;
 pub mod manoeuvre;
 pub mod model;
+pub mod nav;
 #[cfg(feature = "std")]
 pub mod plot;
 pub mod ports;

@@ -1,0 +1,285 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<!-- Generated from fsw/src/ccsds/table.rs by the fsw-xtce binary of fluxpin-fsw: do not edit. -->
+<SpaceSystem name="fluxpin" xmlns="http://www.omg.org/spec/XTCE/20180204" xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" xsi:schemaLocation="http://www.omg.org/spec/XTCE/20180204 https://www.omg.org/spec/XTCE/20180204/SpaceSystem.xsd" shortDescription="Fluxpin flight software: CCSDS telemetry and telecommands">
+  <TelemetryMetaData>
+    <ParameterTypeSet>
+      <BooleanParameterType name="bool_t" zeroStringValue="false" oneStringValue="true"><UnitSet/><IntegerDataEncoding sizeInBits="8" encoding="unsigned"/></BooleanParameterType>
+      <EnumeratedParameterType name="cmd_kind_enum_t"><UnitSet/><IntegerDataEncoding sizeInBits="8" encoding="unsigned"/><EnumerationList><Enumeration value="0" label="ping"/><Enumeration value="1" label="set_target"/><Enumeration value="2" label="set_mode"/><Enumeration value="3" label="load_gains"/><Enumeration value="4" label="activate_gains"/><Enumeration value="255" label="unknown"/></EnumerationList></EnumeratedParameterType>
+      <FloatParameterType name="float64_A_m_2_t" sizeInBits="64"><UnitSet><Unit>A m^2</Unit></UnitSet><FloatDataEncoding sizeInBits="64" encoding="IEEE754_1985"/></FloatParameterType>
+      <FloatParameterType name="float64_m_s_t" sizeInBits="64"><UnitSet><Unit>m/s</Unit></UnitSet><FloatDataEncoding sizeInBits="64" encoding="IEEE754_1985"/></FloatParameterType>
+      <FloatParameterType name="float64_m_t" sizeInBits="64"><UnitSet><Unit>m</Unit></UnitSet><FloatDataEncoding sizeInBits="64" encoding="IEEE754_1985"/></FloatParameterType>
+      <EnumeratedParameterType name="kind_enum_t"><UnitSet/><IntegerDataEncoding sizeInBits="8" encoding="unsigned"/><EnumerationList><Enumeration value="0" label="mode_change"/><Enumeration value="1" label="command_accepted"/><Enumeration value="2" label="command_rejected"/><Enumeration value="3" label="tc_dropped"/></EnumerationList></EnumeratedParameterType>
+      <EnumeratedParameterType name="mode_enum_t"><UnitSet/><IntegerDataEncoding sizeInBits="8" encoding="unsigned"/><EnumerationList><Enumeration value="0" label="standby"/><Enumeration value="1" label="regulate"/><Enumeration value="2" label="safehold"/></EnumerationList></EnumeratedParameterType>
+      <EnumeratedParameterType name="source_enum_t"><UnitSet/><IntegerDataEncoding sizeInBits="8" encoding="unsigned"/><EnumerationList><Enumeration value="0" label="none"/><Enumeration value="1" label="timeline"/><Enumeration value="2" label="sil_cmd"/><Enumeration value="3" label="tc"/></EnumerationList></EnumeratedParameterType>
+      <StringParameterType name="text120_t"><UnitSet/><StringDataEncoding encoding="UTF-8"><SizeInBits><Fixed><FixedValue>960</FixedValue></Fixed><TerminationChar>00</TerminationChar></SizeInBits></StringDataEncoding></StringParameterType>
+      <IntegerParameterType name="uint11_t" signed="false" sizeInBits="11"><UnitSet/><IntegerDataEncoding sizeInBits="11" encoding="unsigned"/></IntegerParameterType>
+      <IntegerParameterType name="uint14_t" signed="false" sizeInBits="14"><UnitSet/><IntegerDataEncoding sizeInBits="14" encoding="unsigned"/></IntegerParameterType>
+      <IntegerParameterType name="uint16_t" signed="false" sizeInBits="16"><UnitSet/><IntegerDataEncoding sizeInBits="16" encoding="unsigned"/></IntegerParameterType>
+      <IntegerParameterType name="uint1_t" signed="false" sizeInBits="1"><UnitSet/><IntegerDataEncoding sizeInBits="1" encoding="unsigned"/></IntegerParameterType>
+      <IntegerParameterType name="uint2_t" signed="false" sizeInBits="2"><UnitSet/><IntegerDataEncoding sizeInBits="2" encoding="unsigned"/></IntegerParameterType>
+      <IntegerParameterType name="uint32_t" signed="false" sizeInBits="32"><UnitSet/><IntegerDataEncoding sizeInBits="32" encoding="unsigned"/></IntegerParameterType>
+      <IntegerParameterType name="uint3_t" signed="false" sizeInBits="3"><UnitSet/><IntegerDataEncoding sizeInBits="3" encoding="unsigned"/></IntegerParameterType>
+      <IntegerParameterType name="uint64_ms_t" signed="false" sizeInBits="64"><UnitSet><Unit>ms</Unit></UnitSet><IntegerDataEncoding sizeInBits="64" encoding="unsigned"/></IntegerParameterType>
+      <IntegerParameterType name="uint64_ns_t" signed="false" sizeInBits="64"><UnitSet><Unit>ns</Unit></UnitSet><IntegerDataEncoding sizeInBits="64" encoding="unsigned"/></IntegerParameterType>
+      <IntegerParameterType name="uint64_t" signed="false" sizeInBits="64"><UnitSet/><IntegerDataEncoding sizeInBits="64" encoding="unsigned"/></IntegerParameterType>
+    </ParameterTypeSet>
+    <ParameterSet>
+      <Parameter name="ccsds_version" parameterTypeRef="uint3_t" shortDescription="CCSDS version (0)"/>
+      <Parameter name="ccsds_packet_type" parameterTypeRef="uint1_t" shortDescription="0 telemetry, 1 telecommand"/>
+      <Parameter name="ccsds_sec_hdr_flag" parameterTypeRef="uint1_t" shortDescription="Secondary header flag (0: none)"/>
+      <Parameter name="ccsds_apid" parameterTypeRef="uint11_t" shortDescription="Application process identifier"/>
+      <Parameter name="ccsds_seq_flags" parameterTypeRef="uint2_t" shortDescription="Sequence flags (3: unsegmented)"/>
+      <Parameter name="ccsds_seq_count" parameterTypeRef="uint14_t" shortDescription="CCSDS sequence count, per APID"/>
+      <Parameter name="ccsds_length" parameterTypeRef="uint16_t" shortDescription="Packet data length minus one, in bytes"/>
+      <Parameter name="ccsds_crc16" parameterTypeRef="uint16_t" shortDescription="CRC-16/CCITT-FALSE over every preceding byte"/>
+      <Parameter name="time_unix_ms" parameterTypeRef="uint64_ms_t" shortDescription="Generation time, Unix milliseconds (run start + t_ns in lockstep)"/>
+      <Parameter name="t_ns" parameterTypeRef="uint64_ns_t" shortDescription="Fsw time of the cycle (simulated in lockstep, CLOCK_MONOTONIC in real time)"/>
+      <Parameter name="seq" parameterTypeRef="uint64_t" shortDescription="Sequence number of the plant state answered (telemetry.csv seq)"/>
+      <Parameter name="mode" parameterTypeRef="mode_enum_t" shortDescription="Fsw mode after the cycle"/>
+      <Parameter name="flags" parameterTypeRef="uint32_t" shortDescription="DipoleCommand flags (bit 0 state rejected, 1 lockstep, 2 saturated)"/>
+      <Parameter name="rho_m" parameterTypeRef="float64_m_t" shortDescription="Separation as the fsw used it (NaN on a cycle without a state)"/>
+      <Parameter name="rho_ref_m" parameterTypeRef="float64_m_t" shortDescription="Reference separation flown"/>
+      <Parameter name="u1_m_s" parameterTypeRef="float64_m_s_t" shortDescription="Relative velocity along b1 as the fsw used it (NaN without a state)"/>
+      <Parameter name="mu_cmd_am2" parameterTypeRef="float64_A_m_2_t" shortDescription="Commanded flux-pinning dipole"/>
+      <Parameter name="hk_time_unix_ms" parameterTypeRef="uint64_ms_t" shortDescription="Generation time, Unix milliseconds"/>
+      <Parameter name="hk_t_ns" parameterTypeRef="uint64_ns_t" shortDescription="Fsw time of the report"/>
+      <Parameter name="hk_mode" parameterTypeRef="mode_enum_t" shortDescription="Fsw mode"/>
+      <Parameter name="hk_cycles" parameterTypeRef="uint64_t" shortDescription="Control cycles since start"/>
+      <Parameter name="hk_commands_sent" parameterTypeRef="uint64_t" shortDescription="Dipole commands sent since start"/>
+      <Parameter name="hk_mode_changes" parameterTypeRef="uint64_t" shortDescription="Mode changes since start"/>
+      <Parameter name="hk_rejects_total" parameterTypeRef="uint64_t" shortDescription="Plant states rejected, all reasons"/>
+      <Parameter name="hk_rejects_stale" parameterTypeRef="uint64_t" shortDescription="Cycles without a fresh state"/>
+      <Parameter name="hk_rejects_duplicate" parameterTypeRef="uint64_t" shortDescription="States refused as duplicates"/>
+      <Parameter name="hk_rejects_out_of_order" parameterTypeRef="uint64_t" shortDescription="States refused as out of order"/>
+      <Parameter name="hk_rejects_non_finite" parameterTypeRef="uint64_t" shortDescription="States refused for a NaN or infinity"/>
+      <Parameter name="hk_rejects_contact" parameterTypeRef="uint64_t" shortDescription="States refused: spheres in contact"/>
+      <Parameter name="hk_rejects_beyond_s_max" parameterTypeRef="uint64_t" shortDescription="States refused: beyond s_max"/>
+      <Parameter name="hk_rejects_future_time" parameterTypeRef="uint64_t" shortDescription="States refused: time in the future"/>
+      <Parameter name="hk_rejects_past_time" parameterTypeRef="uint64_t" shortDescription="States refused: time in the past"/>
+      <Parameter name="hk_rejects_param_mismatch" parameterTypeRef="uint64_t" shortDescription="States refused: other parameter set"/>
+      <Parameter name="hk_rejects_seq_jump" parameterTypeRef="uint64_t" shortDescription="States refused: sequence jump"/>
+      <Parameter name="hk_overruns" parameterTypeRef="uint64_t" shortDescription="Deadlines missed (real time)"/>
+      <Parameter name="hk_worst_step_ns" parameterTypeRef="uint64_ns_t" shortDescription="Longest control step since start"/>
+      <Parameter name="hk_last_step_ns" parameterTypeRef="uint64_ns_t" shortDescription="Last control step"/>
+      <Parameter name="hk_jitter_max_ns" parameterTypeRef="uint64_ns_t" shortDescription="Largest wake-up lateness (real time) or state wait (lockstep) in the last report period"/>
+      <Parameter name="hk_cmd_accepted" parameterTypeRef="uint64_t" shortDescription="Commands accepted, all sources"/>
+      <Parameter name="hk_cmd_rejected" parameterTypeRef="uint64_t" shortDescription="Commands rejected, all sources"/>
+      <Parameter name="hk_tc_datagrams" parameterTypeRef="uint64_t" shortDescription="Telecommand datagrams received"/>
+      <Parameter name="hk_tc_malformed" parameterTypeRef="uint64_t" shortDescription="Dropped: not a CCSDS TC packet"/>
+      <Parameter name="hk_tc_truncated" parameterTypeRef="uint64_t" shortDescription="Dropped: shorter than its header says"/>
+      <Parameter name="hk_tc_oversized" parameterTypeRef="uint64_t" shortDescription="Dropped: longer than its header says or than any TC"/>
+      <Parameter name="hk_tc_wrong_apid" parameterTypeRef="uint64_t" shortDescription="Dropped: no telecommand has that APID"/>
+      <Parameter name="hk_tc_bad_crc" parameterTypeRef="uint64_t" shortDescription="Dropped: CRC mismatch"/>
+      <Parameter name="hk_tc_replayed" parameterTypeRef="uint64_t" shortDescription="Dropped: (APID, sequence count) already executed"/>
+      <Parameter name="hk_tc_out_of_range" parameterTypeRef="uint64_t" shortDescription="Dropped: an argument out of its range"/>
+      <Parameter name="hk_tm_packets" parameterTypeRef="uint64_t" shortDescription="Telemetry packets built (all written to tm.ccsds)"/>
+      <Parameter name="hk_tm_udp_sent" parameterTypeRef="uint64_t" shortDescription="Telemetry datagrams sent"/>
+      <Parameter name="hk_tm_udp_decimated" parameterTypeRef="uint64_t" shortDescription="Telemetry datagrams skipped by the rate limit"/>
+      <Parameter name="hk_tm_udp_errors" parameterTypeRef="uint64_t" shortDescription="Telemetry datagrams the network refused"/>
+      <Parameter name="event_time_unix_ms" parameterTypeRef="uint64_ms_t" shortDescription="Generation time, Unix milliseconds"/>
+      <Parameter name="event_t_ns" parameterTypeRef="uint64_ns_t" shortDescription="Fsw time of the event"/>
+      <Parameter name="event_cycle" parameterTypeRef="uint64_t" shortDescription="Fsw cycle of the event"/>
+      <Parameter name="event_kind" parameterTypeRef="kind_enum_t" shortDescription="What happened"/>
+      <Parameter name="event_source" parameterTypeRef="source_enum_t" shortDescription="Where the command came from"/>
+      <Parameter name="event_cmd_kind" parameterTypeRef="cmd_kind_enum_t" shortDescription="Which command"/>
+      <Parameter name="event_cmd_id" parameterTypeRef="uint64_t" shortDescription="Command id (sil cmd's, or 2^63 + APID * 2^14 + sequence count for a TC)"/>
+      <Parameter name="event_tc_apid" parameterTypeRef="uint16_t" shortDescription="APID of the telecommand (0 if not a TC)"/>
+      <Parameter name="event_tc_seq_count" parameterTypeRef="uint16_t" shortDescription="CCSDS sequence count of the telecommand"/>
+      <Parameter name="event_mode_from" parameterTypeRef="mode_enum_t" shortDescription="Mode before"/>
+      <Parameter name="event_mode_to" parameterTypeRef="mode_enum_t" shortDescription="Mode after"/>
+      <Parameter name="event_accepted" parameterTypeRef="bool_t" shortDescription="The command was executed"/>
+      <Parameter name="event_reason" parameterTypeRef="text120_t" shortDescription="The acknowledgement or drop reason"/>
+    </ParameterSet>
+    <ContainerSet>
+      <SequenceContainer name="ccsds_header" abstract="true" shortDescription="CCSDS space packet primary header">
+        <EntryList>
+          <ParameterRefEntry parameterRef="ccsds_version"/>
+          <ParameterRefEntry parameterRef="ccsds_packet_type"/>
+          <ParameterRefEntry parameterRef="ccsds_sec_hdr_flag"/>
+          <ParameterRefEntry parameterRef="ccsds_apid"/>
+          <ParameterRefEntry parameterRef="ccsds_seq_flags"/>
+          <ParameterRefEntry parameterRef="ccsds_seq_count"/>
+          <ParameterRefEntry parameterRef="ccsds_length"/>
+        </EntryList>
+      </SequenceContainer>
+      <SequenceContainer name="fsw_state" shortDescription="What the fsw flew in one control cycle (APID 100)">
+        <EntryList>
+          <ParameterRefEntry parameterRef="time_unix_ms"/>
+          <ParameterRefEntry parameterRef="t_ns"/>
+          <ParameterRefEntry parameterRef="seq"/>
+          <ParameterRefEntry parameterRef="mode"/>
+          <ParameterRefEntry parameterRef="flags"/>
+          <ParameterRefEntry parameterRef="rho_m"/>
+          <ParameterRefEntry parameterRef="rho_ref_m"/>
+          <ParameterRefEntry parameterRef="u1_m_s"/>
+          <ParameterRefEntry parameterRef="mu_cmd_am2"/>
+          <ParameterRefEntry parameterRef="ccsds_crc16"/>
+        </EntryList>
+        <BaseContainer containerRef="ccsds_header">
+          <RestrictionCriteria><Comparison parameterRef="ccsds_apid" value="100" comparisonOperator="=="/></RestrictionCriteria>
+        </BaseContainer>
+      </SequenceContainer>
+      <SequenceContainer name="housekeeping" shortDescription="Fsw counters once per second of fsw time (APID 101)">
+        <EntryList>
+          <ParameterRefEntry parameterRef="hk_time_unix_ms"/>
+          <ParameterRefEntry parameterRef="hk_t_ns"/>
+          <ParameterRefEntry parameterRef="hk_mode"/>
+          <ParameterRefEntry parameterRef="hk_cycles"/>
+          <ParameterRefEntry parameterRef="hk_commands_sent"/>
+          <ParameterRefEntry parameterRef="hk_mode_changes"/>
+          <ParameterRefEntry parameterRef="hk_rejects_total"/>
+          <ParameterRefEntry parameterRef="hk_rejects_stale"/>
+          <ParameterRefEntry parameterRef="hk_rejects_duplicate"/>
+          <ParameterRefEntry parameterRef="hk_rejects_out_of_order"/>
+          <ParameterRefEntry parameterRef="hk_rejects_non_finite"/>
+          <ParameterRefEntry parameterRef="hk_rejects_contact"/>
+          <ParameterRefEntry parameterRef="hk_rejects_beyond_s_max"/>
+          <ParameterRefEntry parameterRef="hk_rejects_future_time"/>
+          <ParameterRefEntry parameterRef="hk_rejects_past_time"/>
+          <ParameterRefEntry parameterRef="hk_rejects_param_mismatch"/>
+          <ParameterRefEntry parameterRef="hk_rejects_seq_jump"/>
+          <ParameterRefEntry parameterRef="hk_overruns"/>
+          <ParameterRefEntry parameterRef="hk_worst_step_ns"/>
+          <ParameterRefEntry parameterRef="hk_last_step_ns"/>
+          <ParameterRefEntry parameterRef="hk_jitter_max_ns"/>
+          <ParameterRefEntry parameterRef="hk_cmd_accepted"/>
+          <ParameterRefEntry parameterRef="hk_cmd_rejected"/>
+          <ParameterRefEntry parameterRef="hk_tc_datagrams"/>
+          <ParameterRefEntry parameterRef="hk_tc_malformed"/>
+          <ParameterRefEntry parameterRef="hk_tc_truncated"/>
+          <ParameterRefEntry parameterRef="hk_tc_oversized"/>
+          <ParameterRefEntry parameterRef="hk_tc_wrong_apid"/>
+          <ParameterRefEntry parameterRef="hk_tc_bad_crc"/>
+          <ParameterRefEntry parameterRef="hk_tc_replayed"/>
+          <ParameterRefEntry parameterRef="hk_tc_out_of_range"/>
+          <ParameterRefEntry parameterRef="hk_tm_packets"/>
+          <ParameterRefEntry parameterRef="hk_tm_udp_sent"/>
+          <ParameterRefEntry parameterRef="hk_tm_udp_decimated"/>
+          <ParameterRefEntry parameterRef="hk_tm_udp_errors"/>
+          <ParameterRefEntry parameterRef="ccsds_crc16"/>
+        </EntryList>
+        <BaseContainer containerRef="ccsds_header">
+          <RestrictionCriteria><Comparison parameterRef="ccsds_apid" value="101" comparisonOperator="=="/></RestrictionCriteria>
+        </BaseContainer>
+      </SequenceContainer>
+      <SequenceContainer name="event" shortDescription="A mode change or a command acknowledgement (APID 102)">
+        <EntryList>
+          <ParameterRefEntry parameterRef="event_time_unix_ms"/>
+          <ParameterRefEntry parameterRef="event_t_ns"/>
+          <ParameterRefEntry parameterRef="event_cycle"/>
+          <ParameterRefEntry parameterRef="event_kind"/>
+          <ParameterRefEntry parameterRef="event_source"/>
+          <ParameterRefEntry parameterRef="event_cmd_kind"/>
+          <ParameterRefEntry parameterRef="event_cmd_id"/>
+          <ParameterRefEntry parameterRef="event_tc_apid"/>
+          <ParameterRefEntry parameterRef="event_tc_seq_count"/>
+          <ParameterRefEntry parameterRef="event_mode_from"/>
+          <ParameterRefEntry parameterRef="event_mode_to"/>
+          <ParameterRefEntry parameterRef="event_accepted"/>
+          <ParameterRefEntry parameterRef="event_reason"/>
+          <ParameterRefEntry parameterRef="ccsds_crc16"/>
+        </EntryList>
+        <BaseContainer containerRef="ccsds_header">
+          <RestrictionCriteria><Comparison parameterRef="ccsds_apid" value="102" comparisonOperator="=="/></RestrictionCriteria>
+        </BaseContainer>
+      </SequenceContainer>
+    </ContainerSet>
+  </TelemetryMetaData>
+  <CommandMetaData>
+    <ArgumentTypeSet>
+      <FloatArgumentType name="float64_A_m_2_m_t" sizeInBits="64"><UnitSet><Unit>A m^2/m</Unit></UnitSet><FloatDataEncoding sizeInBits="64" encoding="IEEE754_1985"/></FloatArgumentType>
+      <FloatArgumentType name="float64_A_m_2_rad_t" sizeInBits="64"><UnitSet><Unit>A m^2/rad</Unit></UnitSet><FloatDataEncoding sizeInBits="64" encoding="IEEE754_1985"/></FloatArgumentType>
+      <FloatArgumentType name="float64_A_m_2_s_m_t" sizeInBits="64"><UnitSet><Unit>A m^2 s/m</Unit></UnitSet><FloatDataEncoding sizeInBits="64" encoding="IEEE754_1985"/></FloatArgumentType>
+      <FloatArgumentType name="float64_A_m_2_t" sizeInBits="64"><UnitSet><Unit>A m^2</Unit></UnitSet><FloatDataEncoding sizeInBits="64" encoding="IEEE754_1985"/></FloatArgumentType>
+      <FloatArgumentType name="float64_m_s_t" sizeInBits="64"><UnitSet><Unit>m/s</Unit></UnitSet><FloatDataEncoding sizeInBits="64" encoding="IEEE754_1985"/></FloatArgumentType>
+      <FloatArgumentType name="float64_m_t" sizeInBits="64"><UnitSet><Unit>m</Unit></UnitSet><FloatDataEncoding sizeInBits="64" encoding="IEEE754_1985"/></FloatArgumentType>
+      <EnumeratedArgumentType name="mode_enum_t"><UnitSet/><IntegerDataEncoding sizeInBits="8" encoding="unsigned"/><EnumerationList><Enumeration value="0" label="standby"/><Enumeration value="1" label="regulate"/><Enumeration value="2" label="safehold"/></EnumerationList></EnumeratedArgumentType>
+      <IntegerArgumentType name="uint11_t" signed="false" sizeInBits="11"><UnitSet/><IntegerDataEncoding sizeInBits="11" encoding="unsigned"/></IntegerArgumentType>
+      <IntegerArgumentType name="uint64_t" signed="false" sizeInBits="64"><UnitSet/><IntegerDataEncoding sizeInBits="64" encoding="unsigned"/></IntegerArgumentType>
+    </ArgumentTypeSet>
+    <MetaCommandSet>
+      <MetaCommand name="ccsds_tc" abstract="true" shortDescription="CCSDS telecommand primary header; Yamcs fills the sequence count, the length and the CRC">
+        <ArgumentList><Argument name="ccsds_apid" argumentTypeRef="uint11_t"/></ArgumentList>
+        <CommandContainer name="ccsds_tc">
+          <EntryList>
+            <FixedValueEntry name="ccsds_version" binaryValue="00" sizeInBits="3"/>
+            <FixedValueEntry name="ccsds_packet_type" binaryValue="01" sizeInBits="1"/>
+            <FixedValueEntry name="ccsds_sec_hdr_flag" binaryValue="00" sizeInBits="1"/>
+            <ArgumentRefEntry argumentRef="ccsds_apid"/>
+            <FixedValueEntry name="ccsds_seq_flags" binaryValue="03" sizeInBits="2"/>
+            <FixedValueEntry name="ccsds_seq_count" binaryValue="0000" sizeInBits="14"/>
+            <FixedValueEntry name="ccsds_length" binaryValue="0000" sizeInBits="16"/>
+          </EntryList>
+        </CommandContainer>
+      </MetaCommand>
+      <MetaCommand name="ping" shortDescription="Acknowledged, changes nothing (APID 200)">
+        <BaseMetaCommand metaCommandRef="ccsds_tc"><ArgumentAssignmentList><ArgumentAssignment argumentName="ccsds_apid" argumentValue="200"/></ArgumentAssignmentList></BaseMetaCommand>
+        <CommandContainer name="ping">
+          <EntryList/>
+          <BaseContainer containerRef="ccsds_tc"/>
+        </CommandContainer>
+      </MetaCommand>
+      <MetaCommand name="set_target" shortDescription="Move the held separation along the equilibrium family (APID 201)">
+        <BaseMetaCommand metaCommandRef="ccsds_tc"><ArgumentAssignmentList><ArgumentAssignment argumentName="ccsds_apid" argumentValue="201"/></ArgumentAssignmentList></BaseMetaCommand>
+        <ArgumentList>
+          <Argument name="rho_m" argumentTypeRef="float64_m_t" shortDescription="New separation"/>
+          <Argument name="rate_m_s" argumentTypeRef="float64_m_s_t" shortDescription="Reference rate (0: the default)"/>
+        </ArgumentList>
+        <CommandContainer name="set_target">
+          <EntryList>
+            <ArgumentRefEntry argumentRef="rho_m"/>
+            <ArgumentRefEntry argumentRef="rate_m_s"/>
+          </EntryList>
+          <BaseContainer containerRef="ccsds_tc"/>
+        </CommandContainer>
+      </MetaCommand>
+      <MetaCommand name="set_mode" shortDescription="Force standby, regulate or safehold (APID 202)">
+        <BaseMetaCommand metaCommandRef="ccsds_tc"><ArgumentAssignmentList><ArgumentAssignment argumentName="ccsds_apid" argumentValue="202"/></ArgumentAssignmentList></BaseMetaCommand>
+        <ArgumentList>
+          <Argument name="mode" argumentTypeRef="mode_enum_t" shortDescription="The mode to hold"/>
+        </ArgumentList>
+        <CommandContainer name="set_mode">
+          <EntryList>
+            <ArgumentRefEntry argumentRef="mode"/>
+          </EntryList>
+          <BaseContainer containerRef="ccsds_tc"/>
+        </CommandContainer>
+      </MetaCommand>
+      <MetaCommand name="load_gains" shortDescription="Validate and stage a gain table (fsw-design --gains) (APID 203)">
+        <BaseMetaCommand metaCommandRef="ccsds_tc"><ArgumentAssignmentList><ArgumentAssignment argumentName="ccsds_apid" argumentValue="203"/></ArgumentAssignmentList></BaseMetaCommand>
+        <ArgumentList>
+          <Argument name="k_theta1" argumentTypeRef="float64_A_m_2_rad_t" shortDescription="K, theta1 column"/>
+          <Argument name="k_theta2" argumentTypeRef="float64_A_m_2_rad_t" shortDescription="K, theta2 column"/>
+          <Argument name="k_rho" argumentTypeRef="float64_A_m_2_m_t" shortDescription="K, rho column"/>
+          <Argument name="k_u1" argumentTypeRef="float64_A_m_2_s_m_t" shortDescription="K, u1 column"/>
+          <Argument name="k_u2" argumentTypeRef="float64_A_m_2_s_m_t" shortDescription="K, u2 column"/>
+          <Argument name="k_u3" argumentTypeRef="float64_A_m_2_s_m_t" shortDescription="K, u3 column"/>
+          <Argument name="rho_ref_m" argumentTypeRef="float64_m_t" shortDescription="Separation the table holds"/>
+          <Argument name="mu_bar_am2" argumentTypeRef="float64_A_m_2_t" shortDescription="Feedforward dipole"/>
+          <Argument name="param_hash" argumentTypeRef="uint64_t" shortDescription="Hash of the parameter set the table was designed for"/>
+        </ArgumentList>
+        <CommandContainer name="load_gains">
+          <EntryList>
+            <ArgumentRefEntry argumentRef="k_theta1"/>
+            <ArgumentRefEntry argumentRef="k_theta2"/>
+            <ArgumentRefEntry argumentRef="k_rho"/>
+            <ArgumentRefEntry argumentRef="k_u1"/>
+            <ArgumentRefEntry argumentRef="k_u2"/>
+            <ArgumentRefEntry argumentRef="k_u3"/>
+            <ArgumentRefEntry argumentRef="rho_ref_m"/>
+            <ArgumentRefEntry argumentRef="mu_bar_am2"/>
+            <ArgumentRefEntry argumentRef="param_hash"/>
+          </EntryList>
+          <BaseContainer containerRef="ccsds_tc"/>
+        </CommandContainer>
+      </MetaCommand>
+      <MetaCommand name="activate_gains" shortDescription="Fly the staged gain table from the next cycle boundary (APID 204)">
+        <BaseMetaCommand metaCommandRef="ccsds_tc"><ArgumentAssignmentList><ArgumentAssignment argumentName="ccsds_apid" argumentValue="204"/></ArgumentAssignmentList></BaseMetaCommand>
+        <CommandContainer name="activate_gains">
+          <EntryList/>
+          <BaseContainer containerRef="ccsds_tc"/>
+        </CommandContainer>
+      </MetaCommand>
+    </MetaCommandSet>
+  </CommandMetaData>
+</SpaceSystem>

@@ -1,0 +1,121 @@
+#!/usr/bin/env python3
+"""Talks to a running Fluxpin Yamcs through its REST API (yamcs-client).
+
+    yamcs_tool.py URL params NAMES START_MS STOP_MS [--source ParameterArchive|replay]
+                  [--expect N] [--timeout S]
+        Archived values of the /fluxpin/ parameters NAMES (comma-separated) generated in
+        [START_MS, STOP_MS] (Unix ms), one JSON object per sample of the first name,
+        zipped by position: {"gen_ms": .., NAME: ..}. Floats are the hex of their
+        binary64 bits, so a comparison is exact. --expect waits (polling) until at least
+        N samples are archived, up to --timeout seconds (default 60).
+    yamcs_tool.py URL command NAME [ARG=VALUE ...]
+        Issues /fluxpin/NAME through the realtime processor; prints {"id": ..}.
+    yamcs_tool.py URL link NAME
+        Prints the data link's status and counters.
+
+Exit 1 with one line on any failure.
+"""
+import datetime
+import json
+import struct
+import sys
+import time
+
+
+def die(msg):
+    print(f"yamcs_tool: {msg}", file=sys.stderr)
+    sys.exit(1)
+
+
+def ts(ms):
+    return datetime.datetime.fromtimestamp(ms / 1000.0, datetime.timezone.utc)
+
+
+def value(v):
+    if isinstance(v, float):
+        return struct.pack(">d", v).hex()
+    if isinstance(v, (int, bool, str)):
+        return v
+    return str(v)
+
+
+def params(client, names, start_ms, stop_ms, source, expect, timeout):
+    archive = client.get_archive("fluxpin")
+    deadline = time.time() + timeout
+    while True:
+        cols = {}
+        for n in names:
+            vals = list(
+                archive.list_parameter_values(
+                    f"/fluxpin/{n}", start=ts(start_ms), stop=ts(stop_ms + 1), source=source
+                )
+            )
+            cols[n] = vals
+        have = min(len(v) for v in cols.values())
+        if have >= expect or time.time() > deadline:
+            break
+        time.sleep(0.5)
+    first = cols[names[0]]
+    for i, pv in enumerate(first):
+        gen_ms = int(round(pv.generation_time.timestamp() * 1000))
+        row = {"gen_ms": gen_ms}
+        for n in names:
+            if i < len(cols[n]):
+                row[n] = value(cols[n][i].eng_value)
+        print(json.dumps(row))
+    if have < expect:
+        die(f"only {have} of {expect} samples of {','.join(names)} archived within {timeout} s")
+
+
+def parse_arg(text):
+    k, _, v = text.partition("=")
+    for conv in (int, float):
+        try:
+            return k, conv(v)
+        except ValueError:
+            pass
+    return k, v
+
+
+def main():
+    if len(sys.argv) < 3:
+        die("usage: yamcs_tool.py URL params|command|link ...")
+    from yamcs.client import YamcsClient
+
+    url, verb, rest = sys.argv[1], sys.argv[2], sys.argv[3:]
+    client = YamcsClient(url)
+    if verb == "params":
+        if len(rest) < 3:
+            die("params NAMES START_MS STOP_MS [--source S] [--expect N] [--timeout S]")
+        names = rest[0].split(",")
+        start_ms, stop_ms = int(rest[1]), int(rest[2])
+        opts = dict(zip(rest[3::2], rest[4::2]))
+        params(
+            client,
+            names,
+            start_ms,
+            stop_ms,
+            opts.get("--source", "ParameterArchive"),
+            int(opts.get("--expect", "0")),
+            float(opts.get("--timeout", "60")),
+        )
+    elif verb == "command":
+        if not rest:
+            die("command NAME [ARG=VALUE ...]")
+        proc = client.get_processor("fluxpin", "realtime")
+        args = dict(parse_arg(a) for a in rest[1:])
+        try:
+            c = proc.issue_command(f"/fluxpin/{rest[0]}", args=args or None)
+        except Exception as e:  # Yamcs refuses out-of-range arguments itself
+            print(json.dumps({"refused": str(e)}))
+            return
+        print(json.dumps({"id": c.id}))
+    elif verb == "link":
+        link = client.get_link("fluxpin", rest[0]).get_info()
+        print(json.dumps({"status": str(link.status), "in": link.in_count, "out": link.out_count}))
+    else:
+        die(f"unknown verb {verb}")
+
+
+if __name__ == "__main__":
+    main()

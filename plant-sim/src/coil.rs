@@ -68,7 +68,7 @@ impl CoilSegment {
             self.mu_inf_am2
         } else {
             let dt = (t_s - self.t0_s).max(0.0);
-            self.mu_inf_am2 + (self.mu0_am2 - self.mu_inf_am2) * (-dt * self.inv_tau_per_s).exp()
+            self.mu_inf_am2 + (self.mu0_am2 - self.mu_inf_am2) * libm::exp(-dt * self.inv_tau_per_s)
         };
         // Rounding could step one ulp past the limit that the physics never exceeds.
         mu.clamp(-self.mu_limit_am2, self.mu_limit_am2)
@@ -248,7 +248,7 @@ impl Coil {
                 let i_inf = (v / r).clamp(-imax, imax);
                 let i0 = self.current_a;
                 let inv_tau = r / self.cfg.inductance_h;
-                let i1 = i_inf + (i0 - i_inf) * (-dt_s * inv_tau).exp();
+                let i1 = i_inf + (i0 - i_inf) * libm::exp(-dt_s * inv_tau);
                 self.current_a = i1.clamp(-imax, imax);
                 self.voltage_v = v;
                 CoilSegment {
@@ -385,7 +385,7 @@ mod tests {
             for j in 0..1000u64 {
                 let t = (k * MS + j * 1000) as f64 * 1e-9;
                 let i = seg.dipole_am2(t) / (cfg.turns * cfg.area_m2);
-                if crossing_s.is_none() && i >= (1.0 - (-1.0f64).exp()) * i_final {
+                if crossing_s.is_none() && i >= (1.0 - libm::exp(-1.0)) * i_final {
                     crossing_s = Some(t);
                 }
             }

@@ -63,7 +63,7 @@ pub fn fig4_roots(truth: &Truth, mu_am2: f64) -> Vec<f64> {
         let s = if i == SCAN_CELLS {
             s_hi
         } else {
-            s_lo * ratio.powf(i as f64 / SCAN_CELLS as f64)
+            s_lo * libm::pow(ratio, i as f64 / SCAN_CELLS as f64)
         };
         let rho = contact + s;
         let Ok(v) = truth.equilibrium_residual_m_s2(rho, mu_am2) else {

@@ -47,14 +47,14 @@ fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 
 /// Rotates RSW components to inertial ones: RSW is turned by `phi_rad` about **w**.
 fn rot_z(v: [f64; 3], phi_rad: f64) -> [f64; 3] {
-    let (s, c) = phi_rad.sin_cos();
+    let (s, c) = libm::sincos(phi_rad);
     [c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]]
 }
 
 /// The A5 direction-cosine rows **b1, b2, b3** in RSW components.
 fn b_frame(theta1_rad: f64, theta2_rad: f64) -> [[f64; 3]; 3] {
-    let (s1, c1) = theta1_rad.sin_cos();
-    let (s2, c2) = theta2_rad.sin_cos();
+    let (s1, c1) = libm::sincos(theta1_rad);
+    let (s2, c2) = libm::sincos(theta2_rad);
     [
         [c1 * c2, s1 * c2, s2],
         [-s1, c1, 0.0],
@@ -98,7 +98,7 @@ impl Inertial {
         let vel = rot_z(vel, phi);
         let r_cm = self.truth.params().r_cm_m();
         let v_cm = self.truth.omega_rad_s() * r_cm;
-        let (sp, cp) = phi.sin_cos();
+        let (sp, cp) = libm::sincos(phi);
         Ok([
             rel[0],
             rel[1],
@@ -141,8 +141,8 @@ impl Inertial {
                 contact_rho_m: self.truth.params().contact_rho_m(),
             });
         }
-        let theta2 = (rel[2] / rho).clamp(-1.0, 1.0).asin();
-        let theta1 = rel[1].atan2(rel[0]);
+        let theta2 = libm::asin((rel[2] / rho).clamp(-1.0, 1.0));
+        let theta1 = libm::atan2(rel[1], rel[0]);
         let b = b_frame(theta1, theta2);
         Ok([
             theta1,

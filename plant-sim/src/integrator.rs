@@ -19,7 +19,7 @@
 //! let mut integ = Integrator::<1>::new(1e-12, 1e-15)?;
 //! let mut y = [1.0];
 //! integ.advance(&mut y, 0.0, 1.0, |_t, y| Ok([-y[0]]))?;
-//! assert!((y[0] - (-1.0f64).exp()).abs() < 1e-11);
+//! assert!((y[0] - libm::exp(-1.0)).abs() < 1e-11);
 //! # Ok::<(), plant_sim::PlantError>(())
 //! ```
 
@@ -286,7 +286,7 @@ impl<const N: usize> Integrator<N> {
                         *x = x_new;
                         t = if lands { t1_s } else { t + h_step };
                         let mut fac = if err > 0.0 {
-                            (0.9 * err.powf(-1.0 / f64::from(ORDER))).clamp(0.333, 6.0)
+                            (0.9 * libm::pow(err, -1.0 / f64::from(ORDER))).clamp(0.333, 6.0)
                         } else {
                             6.0
                         };
@@ -311,7 +311,7 @@ impl<const N: usize> Integrator<N> {
                         stats.rejected += 1;
                         last_rejected = true;
                         let fac = if err.is_finite() {
-                            (0.9 * err.powf(-1.0 / f64::from(ORDER))).clamp(0.1, 0.9)
+                            (0.9 * libm::pow(err, -1.0 / f64::from(ORDER))).clamp(0.1, 0.9)
                         } else {
                             0.1
                         };
@@ -446,7 +446,7 @@ mod tests {
         for i in 0..n {
             dop853_fixed_step(&mut y, i as f64 * h, h, oscillator).unwrap();
         }
-        ((y[0] - t_end.cos()).powi(2) + (y[1] + t_end.sin()).powi(2)).sqrt()
+        ((y[0] - libm::cos(t_end)).powi(2) + (y[1] + libm::sin(t_end)).powi(2)).sqrt()
     }
 
     #[test]
@@ -469,9 +469,9 @@ mod tests {
             let mut y = [0.0];
             let n = (4.0 / h).round() as usize;
             for i in 0..n {
-                dop853_fixed_step(&mut y, i as f64 * h, h, |t, _y| Ok([t.cos()])).unwrap();
+                dop853_fixed_step(&mut y, i as f64 * h, h, |t, _y| Ok([libm::cos(t)])).unwrap();
             }
-            (y[0] - 4.0f64.sin()).abs()
+            (y[0] - libm::sin(4.0)).abs()
         };
         let p = (e(0.5) / e(0.25)).log2();
         assert!(p > 7.0, "order {p}");
@@ -487,7 +487,7 @@ mod tests {
             integ.advance(&mut y, t, t1, oscillator).unwrap();
             t = t1;
         }
-        let err = ((y[0] - 100f64.cos()).powi(2) + (y[1] + 100f64.sin()).powi(2)).sqrt();
+        let err = ((y[0] - libm::cos(100.0)).powi(2) + (y[1] + libm::sin(100.0)).powi(2)).sqrt();
         assert!(err < 1e-10, "error {err:e}");
     }
 

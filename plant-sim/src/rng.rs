@@ -69,8 +69,8 @@ impl Rng {
         }
         let u1 = self.uniform_open();
         let u2 = self.uniform_open();
-        let r = (-2.0 * u1.ln()).sqrt();
-        let (s, c) = (2.0 * core::f64::consts::PI * u2).sin_cos();
+        let r = (-2.0 * libm::log(u1)).sqrt();
+        let (s, c) = libm::sincos(2.0 * core::f64::consts::PI * u2);
         self.spare_normal = Some(r * s);
         r * c
     }

@@ -231,7 +231,7 @@ impl Truth {
                 value_am2: mu_fp_am2,
             });
         }
-        let c2 = x[1].cos();
+        let c2 = libm::cos(x[1]);
         if c2.abs() < COS_THETA2_MIN {
             return Err(PlantError::Theta2Singular { theta2_rad: x[1] });
         }
@@ -267,8 +267,8 @@ impl Truth {
         let omega = self.omega_rad_s;
         let mu = p.mu_central_m3_s2;
         let r_cm = p.r_cm_m();
-        let (s1, c1) = q1.sin_cos();
-        let (s2, c2) = q2.sin_cos();
+        let (s1, c1) = libm::sincos(q1);
+        let (s2, c2) = libm::sincos(q2);
         let t2 = s2 / c2;
         let rad = self.radii(c1 * c2, q3);
         let f = self.flux_force_conservative_n(s, mu_fp_am2) + p.damping_n_s_m * u1;
@@ -312,8 +312,8 @@ impl Truth {
         let omega = self.omega_rad_s;
         let r_cm = p.r_cm_m();
         let (a, b) = (self.frac1, self.frac2);
-        let c = q1.cos() * q2.cos();
-        let c2 = q2.cos();
+        let c = libm::cos(q1) * libm::cos(q2);
+        let c2 = libm::cos(q2);
         let w2 = u2 - omega * q3 * c2;
         let kinetic = 0.5 * self.mu_red_kg * (u1 * u1 + w2 * w2 + u3 * u3);
         let centrifugal = 0.5 * self.mu_red_kg * (omega * q3 * c2) * (omega * q3 * c2);
@@ -339,7 +339,7 @@ impl Truth {
 
     /// Squared distances (r1^2, r2^2) of P1 and P2 from the central body at state `x`, in m^2.
     pub fn radii_sq_m2(&self, x: &[f64; 6]) -> (f64, f64) {
-        let r = self.radii(x[0].cos() * x[1].cos(), x[2]);
+        let r = self.radii(libm::cos(x[0]) * libm::cos(x[1]), x[2]);
         (r.r1_sq, r.r2_sq)
     }
 }

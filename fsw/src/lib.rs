@@ -9,6 +9,7 @@
 //!   the fixed-rate cycle a runner or a board flies; [`ports_sim`]: an in-memory plant.
 //! - [`nav`]: the navigation filter (EKF on Eqs. 4-7) from bearing and range measurements.
 //! - [`ccsds`]: CCSDS telemetry and telecommand packets, their table and the XTCE database.
+//! - [`frame`]: the board link's frame codec (COBS, CRC-32, fixed little-endian bodies).
 //! - [`scalar`]: Eq. 10, clamp and state checks in f32 or f64, from f64-designed gains.
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 #![deny(missing_docs)]
@@ -17,6 +18,7 @@ pub mod ccsds;
 pub mod commands;
 pub mod control;
 pub mod design;
+pub mod frame;
 #[cfg(feature = "std")]
 pub mod gainfile;
 #[cfg(feature = "std")]

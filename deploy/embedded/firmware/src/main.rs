@@ -1,0 +1,329 @@
+//! The Fluxpin processor-in-the-loop firmware: the fsw core on the board, behind its UART.
+//!
+//! Boot: instruction counter, stack paint, UART0 with its receive interrupt; a
+//! [`Kind::Hello`] frame names the formation this firmware was built for. The host
+//! (`fsw-board`, the bridge to iceoryx2) answers with [`Kind::Config`]; the board designs
+//! its gains (`Controller::new`, timed), times one re-design about the same target (so
+//! the re-design figure exists without a manoeuvre) and answers [`Kind::Ready`].
+//!
+//! Then one lockstep cycle per [`Kind::State`] frame: `fsw::ports::run_cycle` at
+//! t = seq x period, exactly as the Linux runner steps, answered by a
+//! [`Kind::Command`] frame. A [`Kind::Tick`] (the host's deadline passed without a
+//! good state frame) is a stale cycle: the core holds its last command or goes to
+//! SafeHold, as it would without a sample; its command answers no state. Ground
+//! commands ([`Kind::Ground`]) execute on arrival, i.e. before the next step, and are
+//! acknowledged. A frame that fails its CRC or framing is counted and dropped; it is
+//! never decoded into a value. [`Kind::End`]: a [`Kind::Report`] and a semihosting exit.
+#![no_std]
+#![no_main]
+
+use cortex_m_rt::{entry, exception};
+use fluxpin_board::{icount, stack, uart, FORMATION};
+use fsw::commands::{execute, CommandCounters};
+use fsw::control::{Controller, ControllerConfig};
+use fsw::design::TargetRoot;
+use fsw::frame::{
+    self, BoardConfig, CommandReply, Deframer, Hello, Kind, LinkCounters, Ready, Report,
+};
+use fsw::lqr::LqrWeights;
+use fsw::ports::{run_cycle, DipoleSink, NoHousekeeping, StateSource, TickClock};
+use fsw::scalar::ScalarController;
+use interfaces::{DipoleCommand, PlantState};
+use panic_semihosting as _;
+
+/// `seq` of a command flown on a stale cycle: it answers no state (as the Linux runner's).
+const NO_STATE_SEQ: u64 = u64::MAX;
+
+#[exception]
+unsafe fn DefaultHandler(irqn: i16) {
+    if irqn == uart::RX_IRQ as i16 {
+        uart::on_rx_interrupt();
+    }
+}
+
+/// The law in use.
+enum Core {
+    F64(Controller),
+    F32(ScalarController<f32>),
+}
+
+impl Core {
+    fn ctl(&self) -> &Controller {
+        match self {
+            Core::F64(c) => c,
+            Core::F32(c) => c.controller(),
+        }
+    }
+    fn ctl_mut(&mut self) -> &mut Controller {
+        match self {
+            Core::F64(c) => c,
+            Core::F32(c) => c.controller_mut(),
+        }
+    }
+}
+
+/// This cycle's state, handed to run_cycle once.
+struct OneState(Option<PlantState>);
+impl StateSource for OneState {
+    type Error = core::convert::Infallible;
+    fn latest_state(&mut self) -> Result<Option<PlantState>, Self::Error> {
+        Ok(self.0.take())
+    }
+}
+
+/// Keeps the command; the reply frame is sent after the cycle is timed.
+struct Keep(DipoleCommand);
+impl DipoleSink for Keep {
+    type Error = core::convert::Infallible;
+    fn apply(&mut self, cmd: &DipoleCommand) -> Result<(), Self::Error> {
+        self.0 = *cmd;
+        Ok(())
+    }
+}
+
+struct Board {
+    tx_seq: u16,
+    rx: LinkCounters,
+    last_rx_seq: Option<u16>,
+    core: Option<Core>,
+    clock: TickClock,
+    last_state_seq: u64,
+    commands: CommandCounters,
+    stale_ticks: u64,
+    design_stack: u32,
+    redesign_max: u64,
+}
+
+impl Board {
+    fn send(&mut self, kind: Kind, answers: u16, body: &[u8]) {
+        let mut out = [0u8; frame::MAX_FRAME];
+        if let Some(n) = frame::encode(kind, self.tx_seq, answers, body, &mut out) {
+            uart::write(&out[..n]);
+            self.tx_seq = self.tx_seq.wrapping_add(1);
+        }
+    }
+
+    fn configure(&mut self, c: &BoardConfig, answers: u16) {
+        let mut ready = Ready::default();
+        let mut cfg = ControllerConfig::paper(
+            FORMATION,
+            if c.target_far {
+                TargetRoot::Far
+            } else {
+                TargetRoot::Near
+            },
+        );
+        cfg.enabled = c.enabled;
+        cfg.weights = c.weights.map(|(q_diag, r)| LqrWeights { q_diag, r });
+        cfg.period_ns = c.period_ns;
+        cfg.mu_min_am2 = c.mu_min_am2;
+        cfg.mu_max_am2 = c.mu_max_am2;
+        cfg.safehold_after_bad_cycles = c.safehold_after_bad_cycles;
+        cfg.regulate_after_good_cycles = c.regulate_after_good_cycles;
+        cfg.max_state_age_ns = c.max_state_age_ns;
+        cfg.max_future_ns = c.max_future_ns;
+        cfg.max_seq_step = c.max_seq_step;
+        if c.param_hash != FORMATION.hash() {
+            ready.status = 2;
+            let mut t: heapless::String<{ frame::READY_TEXT_LEN }> = heapless::String::new();
+            let _ = core::fmt::write(
+                &mut t,
+                format_args!(
+                    "firmware built for formation {:#018x}, host flies {:#018x}",
+                    FORMATION.hash(),
+                    c.param_hash
+                ),
+            );
+            ready.set_text(&t);
+        } else {
+            stack::paint();
+            let t0 = icount::now();
+            let made = Controller::new(&cfg);
+            ready.design_instructions = icount::instructions_since(t0);
+            match made {
+                Ok(ctl) => {
+                    // One re-design about the target, the path a manoeuvre's scheduled K takes.
+                    let mut probe = ctl.clone();
+                    let t1 = icount::now();
+                    let _ = probe.set_target_rho(ctl.gains().rho_ref_m);
+                    ready.redesign_instructions = icount::instructions_since(t1);
+                    self.design_stack = stack::high_water_bytes();
+                    ready.design_stack_bytes = self.design_stack;
+                    ready.k = ctl.gains().k;
+                    ready.rho_ref_m = ctl.gains().rho_ref_m;
+                    ready.mu_bar_am2 = ctl.gains().mu_bar_am2;
+                    self.clock = TickClock::new(cfg.period_ns);
+                    self.core = Some(if c.law_f32 {
+                        Core::F32(ScalarController::new(ctl))
+                    } else {
+                        Core::F64(ctl)
+                    });
+                    // Flight stack is measured from here on.
+                    stack::paint();
+                }
+                Err(e) => {
+                    ready.status = 1;
+                    let mut t: heapless::String<{ frame::READY_TEXT_LEN }> =
+                        heapless::String::new();
+                    let _ = core::fmt::write(&mut t, format_args!("{e}"));
+                    ready.set_text(&t);
+                }
+            }
+        }
+        let mut b = [0u8; Ready::LEN];
+        ready.put(&mut b);
+        self.send(Kind::Ready, answers, &b);
+    }
+
+    /// One cycle: a state (Some) or a stale tick (None).
+    fn cycle(&mut self, state: Option<PlantState>, answers: u16) {
+        let Some(core) = self.core.as_mut() else {
+            return;
+        };
+        let tick = match &state {
+            Some(s) => {
+                self.last_state_seq = s.seq;
+                s.seq
+            }
+            None => self.last_state_seq,
+        };
+        let designed_before = core.ctl().reference().designed_at_m;
+        let t0 = icount::now();
+        self.clock.set_tick(tick);
+        let mut src = OneState(state);
+        let mut sink = Keep(DipoleCommand::default());
+        let c = match core {
+            Core::F64(c) => {
+                run_cycle(c, &mut self.clock, &mut src, &mut sink, &mut NoHousekeeping).command
+            }
+            Core::F32(c) => {
+                run_cycle(c, &mut self.clock, &mut src, &mut sink, &mut NoHousekeeping).command
+            }
+        };
+        let instructions = icount::instructions_since(t0);
+        let mut cmd = c;
+        if state.is_none() {
+            cmd.seq = NO_STATE_SEQ;
+        }
+        let ctl = core.ctl();
+        let redesigned = ctl.reference().designed_at_m.to_bits() != designed_before.to_bits();
+        if redesigned {
+            self.redesign_max = self.redesign_max.max(instructions);
+        }
+        let reply = CommandReply {
+            cmd,
+            instructions,
+            redesigned,
+            rho_ref_m: ctl.gains().rho_ref_m,
+            mu_ref_am2: ctl.gains().mu_bar_am2,
+        };
+        let mut b = [0u8; CommandReply::LEN];
+        reply.put(&mut b);
+        self.send(Kind::Command, answers, &b);
+    }
+
+    fn ground(&mut self, body: &[u8], answers: u16) {
+        let Some(core) = self.core.as_mut() else {
+            return;
+        };
+        let cmd = frame::get_ground(body);
+        let ctl = core.ctl_mut();
+        let cycle = ctl.housekeeping().cycles;
+        let ack = execute(ctl, &cmd, cycle, &mut self.commands);
+        let mut b = [0u8; frame::ACK_LEN];
+        frame::put_ack(&ack, &mut b);
+        self.send(Kind::Ack, answers, &b);
+    }
+
+    fn report(&mut self, answers: u16) {
+        let flight = stack::high_water_bytes();
+        let hk = self
+            .core
+            .as_ref()
+            .map(|c| *c.ctl().housekeeping())
+            .unwrap_or_default();
+        let mut link = self.rx;
+        link.malformed += u64::from(uart::OVERFLOWS.load(core::sync::atomic::Ordering::Relaxed));
+        let r = Report {
+            hk,
+            link,
+            stale_ticks: self.stale_ticks,
+            stack_bytes_max: self.design_stack.max(flight),
+            flight_stack_bytes: flight,
+            redesign_instructions_max: self.redesign_max,
+        };
+        let mut b = [0u8; Report::LEN];
+        r.put(&mut b);
+        self.send(Kind::Report, answers, &b);
+    }
+}
+
+#[entry]
+fn main() -> ! {
+    icount::init();
+    uart::init();
+    let mut board = Board {
+        tx_seq: 0,
+        rx: LinkCounters::default(),
+        last_rx_seq: None,
+        core: None,
+        clock: TickClock::new(100_000_000),
+        last_state_seq: 0,
+        commands: CommandCounters::default(),
+        stale_ticks: 0,
+        design_stack: 0,
+        redesign_max: 0,
+    };
+    // Read once so that the linker keeps the mark the host checks in the ELF.
+    // SAFETY: a read of an initialised static.
+    let _mark = unsafe {
+        core::ptr::read_volatile(core::ptr::addr_of!(fluxpin_board::FLUXPIN_FORMATION_MARK))
+    };
+    let mut b = [0u8; Hello::LEN];
+    Hello {
+        param_hash: FORMATION.hash(),
+        protocol: frame::PROTOCOL_VERSION,
+    }
+    .put(&mut b);
+    board.send(Kind::Hello, 0, &b);
+    let mut deframer = Deframer::new();
+    let mut body = [0u8; frame::MAX_BODY];
+    loop {
+        let byte = uart::read_byte();
+        let n = match deframer.push(byte) {
+            Ok(Some(n)) => n,
+            Ok(None) => continue,
+            Err(e) => {
+                board.rx.refuse(&e);
+                continue;
+            }
+        };
+        let (kind, seq, len) = match frame::decode(deframer.block_mut(n)) {
+            Ok(f) => {
+                body[..f.body.len()].copy_from_slice(f.body);
+                (f.kind, f.seq, f.body.len())
+            }
+            Err(e) => {
+                board.rx.refuse(&e);
+                continue;
+            }
+        };
+        board.rx.accept(seq, &mut board.last_rx_seq);
+        let body = &body[..len];
+        match kind {
+            Kind::Config => board.configure(&BoardConfig::get(body), seq),
+            Kind::State => board.cycle(Some(frame::get_state(body)), seq),
+            Kind::Tick => {
+                board.stale_ticks += 1;
+                board.cycle(None, seq);
+            }
+            Kind::Ground => board.ground(body, seq),
+            Kind::End => {
+                board.report(seq);
+                cortex_m_semihosting::debug::exit(cortex_m_semihosting::debug::EXIT_SUCCESS);
+            }
+            // Board-to-host kinds arriving here are a host bug: counted as malformed.
+            _ => board.rx.malformed += 1,
+        }
+    }
+}

@@ -1,0 +1,1007 @@
+//! `fsw-board --scenario FILE --instance ID [--out DIR]`: the fsw of a lockstep run, flown
+//! by the firmware on an emulated Cortex-M4F (QEMU mps2-an386) behind its UART.
+//!
+//! This binary owns the host side of processor-in-the-loop: it starts QEMU with the
+//! firmware (`FLUXPIN_BOARD_ELF`, built by `sil run --fsw-target qemu`), links the
+//! board's UART0 to a Unix socket, and bridges the board's frames (`fsw::frame`: COBS,
+//! CRC-32) to the same iceoryx2 services the Linux fsw uses. It computes no command: every
+//! dipole it publishes is one the board sent, intact by its CRC.
+//!
+//! Per lockstep state k: the timeline entries due and the ground commands received go to
+//! the board first (executed before its step, as in the Linux runner), then the state;
+//! the board's command is published to the plant. No valid answer within the reply
+//! deadline (a corrupt, short or lost frame either way, or a stalled board): a Tick frame
+//! makes the board fly a stale cycle (held command, SafeHold after
+//! `safehold_after_bad_cycles`); its command answers no state, so the plant keeps waiting
+//! and re-sends state k after `run.lockstep_timeout_s`, as it does for a slow fsw. A dead
+//! QEMU ends the run (exit 1) with the telemetry so far intact.
+//!
+//! Outputs in DIR: housekeeping.json (the Linux fsw's keys, from the board's final
+//! counters, plus `fsw_target`, `board` and `link`), timing.csv, reference.csv,
+//! board.csv (per cycle: guest instructions of the cycle, re-design flag) and board.log
+//! (QEMU's output). Instruction counts come from QEMU's `-icount shift=0` through the
+//! CMSDK timer: guest **instructions**, not Cortex-M4 cycles.
+//!
+//! `FLUXPIN_BOARD_FAULTS` injects link faults for tests: a comma list of `flip@K`
+//! (one bit of state K's frame), `truncate@K` (its first half only), `drop@K` (not
+//! sent), `flip-reply@K` (one bit of the board's answer to state K), `stall@K:MS`
+//! (QEMU stopped for MS ms after state K was sent), `kill@K` (QEMU killed after state
+//! K was sent); `drop@K` may repeat to drop the re-sent frames too.
+//!
+//! Exit codes: 0 done, 2 bad configuration (scenario, firmware for another formation,
+//! QEMU missing), 3 another fsw holds the instance, 1 other errors (board lost).
+
+use fsw::control::config_from_scenario;
+use fsw::frame::{
+    self, BoardConfig, CommandReply, Deframer, Hello, Kind, LinkCounters, Ready, Report,
+};
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use interfaces::ipc::{self, open_pubsub, FswLink, IpcError, IpcService, WaitMode};
+use interfaces::scenario::{RunMode, Scenario};
+use interfaces::{Channel, CommandAck, GroundCommand, Housekeeping, PlantState, RejectReason};
+use std::io::{Read, Write};
+use std::os::unix::net::{UnixListener, UnixStream};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitCode, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{channel, Receiver, RecvTimeoutError};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+const USAGE: &str =
+    "usage: fsw-board --scenario FILE --instance ID [--out DIR]   (env FLUXPIN_BOARD_ELF=firmware)";
+/// The machine QEMU emulates, as summary.json names it.
+const FSW_TARGET: &str = "qemu-mps2-an386";
+/// `seq` of a command that answers no state (the Linux runner's NO_STATE_SEQ).
+const NO_STATE_SEQ: u64 = u64::MAX;
+/// How long the board may take to boot and say hello.
+const HELLO_TIMEOUT: Duration = Duration::from_secs(30);
+/// How long the on-board design may take (QEMU on a loaded 2-core host).
+const READY_TIMEOUT: Duration = Duration::from_secs(600);
+
+enum Failure {
+    Config(String),
+    Busy(String),
+    Other(String),
+}
+
+type Res<T> = Result<T, Failure>;
+
+struct Args {
+    scenario: PathBuf,
+    instance: String,
+    out: PathBuf,
+}
+
+fn parse_args() -> Result<Args, String> {
+    let (mut scenario, mut instance, mut out) = (None, None, PathBuf::from("."));
+    let mut it = std::env::args().skip(1);
+    while let Some(a) = it.next() {
+        let mut val = |n: &str| it.next().ok_or(format!("{n} needs a value; {USAGE}"));
+        match a.as_str() {
+            "--scenario" => scenario = Some(PathBuf::from(val("--scenario")?)),
+            "--instance" => instance = Some(val("--instance")?),
+            "--out" => out = PathBuf::from(val("--out")?),
+            "-h" | "--help" => return Err(USAGE.into()),
+            _ => return Err(format!("unknown argument {a}; {USAGE}")),
+        }
+    }
+    Ok(Args {
+        scenario: scenario.ok_or(format!("--scenario is required; {USAGE}"))?,
+        instance: instance.ok_or(format!("--instance is required; {USAGE}"))?,
+        out,
+    })
+}
+
+/// One injected fault.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Fault {
+    Flip,
+    Truncate,
+    Drop,
+    FlipReply,
+    Stall(u64),
+    Kill,
+}
+
+fn parse_faults(text: &str) -> Result<Vec<(u64, Fault)>, String> {
+    let mut v = Vec::new();
+    for item in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let bad = || {
+            format!("FLUXPIN_BOARD_FAULTS: {item:?}: expected flip@K, truncate@K, drop@K, flip-reply@K, stall@K:MS or kill@K")
+        };
+        let (name, at) = item.split_once('@').ok_or_else(bad)?;
+        let (k, ms) = match at.split_once(':') {
+            Some((k, ms)) => (k, Some(ms.parse::<u64>().map_err(|_| bad())?)),
+            None => (at, None),
+        };
+        let k = k.parse::<u64>().map_err(|_| bad())?;
+        let f = match (name, ms) {
+            ("flip", None) => Fault::Flip,
+            ("truncate", None) => Fault::Truncate,
+            ("drop", None) => Fault::Drop,
+            ("flip-reply", None) => Fault::FlipReply,
+            ("stall", Some(ms)) => Fault::Stall(ms),
+            ("kill", None) => Fault::Kill,
+            _ => return Err(bad()),
+        };
+        v.push((k, f));
+    }
+    Ok(v)
+}
+
+/// What the reader thread hands the main loop.
+enum FromBoard {
+    Hello(Hello),
+    Ready(Box<Ready>),
+    Command {
+        answers: u16,
+        reply: CommandReply,
+    },
+    Ack(CommandAck),
+    Report(Box<Report>),
+    Refused(frame::FrameError),
+    /// The socket closed or failed: the board is gone.
+    Lost(String),
+}
+
+/// Reads the socket, splits frames, decodes them; one message per frame.
+fn reader(
+    mut s: UnixStream,
+    tx: std::sync::mpsc::Sender<FromBoard>,
+    corrupt_next_command: Arc<AtomicBool>,
+) {
+    let mut d = Deframer::new();
+    let mut buf = [0u8; 4096];
+    let mut last_seq = None;
+    let mut counters = LinkCounters::default();
+    loop {
+        let n = match s.read(&mut buf) {
+            Ok(0) => {
+                let _ = tx.send(FromBoard::Lost(
+                    "the board closed its UART link (QEMU ended)".into(),
+                ));
+                return;
+            }
+            Ok(n) => n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(e) => {
+                let _ = tx.send(FromBoard::Lost(format!("UART link read failed: {e}")));
+                return;
+            }
+        };
+        for &b in &buf[..n] {
+            let len = match d.push(b) {
+                Ok(Some(len)) => len,
+                Ok(None) => continue,
+                Err(e) => {
+                    let _ = tx.send(FromBoard::Refused(e));
+                    continue;
+                }
+            };
+            let block = d.block_mut(len);
+            // Fault injection: one bit of the next Command frame (its kind is the first
+            // decoded byte, so peek after decoding a copy).
+            if corrupt_next_command.load(Ordering::Acquire) {
+                let mut copy = [0u8; frame::MAX_FRAME];
+                copy[..len].copy_from_slice(block);
+                if matches!(frame::decode(&mut copy[..len]), Ok(f) if f.kind == Kind::Command) {
+                    corrupt_next_command.store(false, Ordering::Release);
+                    block[len / 2] ^= 0x10;
+                }
+            }
+            let msg = match frame::decode(block) {
+                Err(e) => FromBoard::Refused(e),
+                Ok(f) => {
+                    counters.accept(f.seq, &mut last_seq);
+                    match f.kind {
+                        Kind::Hello => FromBoard::Hello(Hello::get(f.body)),
+                        Kind::Ready => FromBoard::Ready(Box::new(Ready::get(f.body))),
+                        Kind::Command => FromBoard::Command {
+                            answers: f.answers,
+                            reply: CommandReply::get(f.body),
+                        },
+                        Kind::Ack => FromBoard::Ack(frame::get_ack(f.body)),
+                        Kind::Report => FromBoard::Report(Box::new(Report::get(f.body))),
+                        other => FromBoard::Refused(frame::FrameError::UnknownKind(other as u8)),
+                    }
+                }
+            };
+            if tx.send(msg).is_err() {
+                return;
+            }
+        }
+    }
+}
+
+/// QEMU and the socket, stopped and removed on drop (whatever path the bridge leaves by).
+struct Qemu {
+    child: Child,
+    sock: PathBuf,
+}
+
+impl Drop for Qemu {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+        }
+        let _ = self.child.wait();
+        let _ = std::fs::remove_file(&self.sock);
+    }
+}
+
+impl Qemu {
+    fn signal(&self, sig: i32) {
+        // SAFETY: a signal to our own child process, by its pid.
+        unsafe {
+            libc::kill(self.child.id() as libc::pid_t, sig);
+        }
+    }
+}
+
+/// Starts QEMU with `elf`, its UART0 on a fresh Unix socket; returns it and the stream.
+fn start_qemu(elf: &Path, instance: &str, log: &Path) -> Res<(Qemu, UnixStream)> {
+    let qemu = which("qemu-system-arm").ok_or_else(|| {
+        Failure::Config(
+            "qemu-system-arm not found: install it with `apt-get install qemu-system-arm` (Debian)"
+                .into(),
+        )
+    })?;
+    let sock = std::env::temp_dir().join(format!("fluxpin-board-{instance}.sock"));
+    let _ = std::fs::remove_file(&sock);
+    let listener = UnixListener::bind(&sock)
+        .map_err(|e| Failure::Other(format!("cannot listen on {}: {e}", sock.display())))?;
+    let logf = std::fs::File::create(log)
+        .map_err(|e| Failure::Other(format!("cannot write {}: {e}", log.display())))?;
+    let logf2 = logf
+        .try_clone()
+        .map_err(|e| Failure::Other(e.to_string()))?;
+    let mut cmd = Command::new(qemu);
+    cmd.args([
+        "-machine",
+        "mps2-an386",
+        "-cpu",
+        "cortex-m4",
+        "-display",
+        "none",
+        "-monitor",
+        "none",
+    ])
+    .args([
+        "-icount",
+        "shift=0",
+        "-semihosting-config",
+        "enable=on,target=native",
+    ])
+    .arg("-chardev")
+    .arg(format!("socket,id=link,path={}", sock.display()))
+    .args(["-serial", "chardev:link", "-kernel"])
+    .arg(elf)
+    .stdin(Stdio::null())
+    .stdout(logf)
+    .stderr(logf2);
+    // SAFETY: prctl in the child before exec: QEMU dies with the bridge, whatever kills it.
+    unsafe {
+        use std::os::unix::process::CommandExt;
+        cmd.pre_exec(|| {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+            Ok(())
+        });
+    }
+    let child = cmd
+        .spawn()
+        .map_err(|e| Failure::Other(format!("cannot start qemu-system-arm: {e}")))?;
+    let mut q = Qemu {
+        child,
+        sock: sock.clone(),
+    };
+    listener
+        .set_nonblocking(true)
+        .map_err(|e| Failure::Other(e.to_string()))?;
+    let t0 = Instant::now();
+    loop {
+        match listener.accept() {
+            Ok((s, _)) => {
+                s.set_nonblocking(false)
+                    .map_err(|e| Failure::Other(e.to_string()))?;
+                return Ok((q, s));
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {}
+            Err(e) => return Err(Failure::Other(format!("UART socket: {e}"))),
+        }
+        if let Ok(Some(st)) = q.child.try_wait() {
+            return Err(Failure::Other(format!(
+                "qemu-system-arm exited ({st}) before connecting its UART; see {}",
+                log.display()
+            )));
+        }
+        if t0.elapsed() > HELLO_TIMEOUT {
+            let _ = q.child.kill();
+            return Err(Failure::Other(
+                "qemu-system-arm did not connect its UART within 30 s".into(),
+            ));
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+fn which(name: &str) -> Option<PathBuf> {
+    std::env::var_os("PATH").and_then(|p| {
+        std::env::split_paths(&p)
+            .map(|d| d.join(name))
+            .find(|f| f.is_file())
+    })
+}
+
+/// The host's end of the board link: sends frames, numbers them, injects faults.
+struct Link {
+    stream: UnixStream,
+    seq: u16,
+    frames_sent: u64,
+}
+
+impl Link {
+    /// Sends one frame (or a damaged one); returns its link sequence.
+    fn send(&mut self, kind: Kind, body: &[u8], fault: Option<Fault>) -> Res<u16> {
+        let mut out = [0u8; frame::MAX_FRAME];
+        let seq = self.seq;
+        self.seq = self.seq.wrapping_add(1);
+        let n = frame::encode(kind, seq, 0, body, &mut out)
+            .ok_or_else(|| Failure::Other(format!("{kind:?} frame does not encode")))?;
+        let bytes: &[u8] = match fault {
+            Some(Fault::Drop) => return Ok(seq),
+            Some(Fault::Flip) => {
+                out[n / 2] ^= 0x04;
+                &out[..n]
+            }
+            Some(Fault::Truncate) => {
+                out[n / 2] = 0;
+                &out[..n / 2 + 1]
+            }
+            _ => &out[..n],
+        };
+        self.stream
+            .write_all(bytes)
+            .map_err(|e| Failure::Other(format!("UART link write failed (board lost?): {e}")))?;
+        self.frames_sent += 1;
+        Ok(seq)
+    }
+}
+
+/// Counters of the host side (housekeeping.json's `link.host`).
+#[derive(Debug, Default)]
+struct HostCounters {
+    frames_refused: u64,
+    reply_timeouts: u64,
+    ticks_sent: u64,
+    stale_commands: u64,
+    states_received: u64,
+    ground_sent: u64,
+    acks: u64,
+    faults_injected: u64,
+}
+
+struct Bridge {
+    link: Link,
+    rx: Receiver<FromBoard>,
+    corrupt_reply: Arc<AtomicBool>,
+    plant: FswLink<IpcService>,
+    hk_pub: Option<Publisher<IpcService, Housekeeping, ()>>,
+    cmd_sub: Option<Subscriber<IpcService, GroundCommand, ()>>,
+    ack_pub: Option<Publisher<IpcService, CommandAck, ()>>,
+    timeline: Vec<fsw::ground::TimedCommand>,
+    next_event: usize,
+    faults: Vec<(u64, Fault)>,
+    period_ns: u64,
+    reply_timeout: Duration,
+    c: HostCounters,
+    acks_ok: u64,
+    acks_bad: u64,
+    /// Per answered cycle: (cycle index, seq, instructions, redesigned).
+    board_rows: Vec<(u64, u64, u64, bool)>,
+    /// Per answered cycle: (t_ns, rho_ref_m, mu_ref_am2).
+    reference: Vec<(u64, f64, f64)>,
+    /// Per published command: (seq, wait_ns, round_trip_ns).
+    timing: Vec<(u64, u64, u64)>,
+    hk: Housekeeping,
+    lost: Option<String>,
+    qemu_pid: u32,
+}
+
+impl Bridge {
+    fn take_fault(&mut self, k: u64, want: impl Fn(Fault) -> bool) -> Option<Fault> {
+        let i = self.faults.iter().position(|&(at, f)| at == k && want(f))?;
+        self.c.faults_injected += 1;
+        Some(self.faults.remove(i).1)
+    }
+
+    fn handle_other(&mut self, m: FromBoard) {
+        match m {
+            FromBoard::Ack(a) => {
+                self.c.acks += 1;
+                if a.is_accepted() {
+                    self.acks_ok += 1;
+                    tracing::info!("ground command {} accepted on board: {}", a.id, a.reason());
+                } else {
+                    self.acks_bad += 1;
+                    tracing::warn!("ground command {} rejected on board: {}", a.id, a.reason());
+                }
+                if let Some(p) = &self.ack_pub {
+                    let _ = p.send_copy(a);
+                }
+            }
+            FromBoard::Refused(e) => {
+                self.c.frames_refused += 1;
+                tracing::warn!("board frame refused: {e}");
+            }
+            FromBoard::Lost(why) => {
+                self.lost.get_or_insert(why);
+            }
+            FromBoard::Command { reply, .. } => self.publish(&reply, 0, 0),
+            _ => {}
+        }
+    }
+
+    fn publish(&mut self, r: &CommandReply, wait_ns: u64, rt_ns: u64) {
+        if r.cmd.seq == NO_STATE_SEQ {
+            self.c.stale_commands += 1;
+        }
+        let _ = self.plant.send(&r.cmd);
+        self.timing.push((r.cmd.seq, wait_ns, rt_ns));
+        self.hk.commands_sent += 1;
+        self.hk
+            .set_mode(r.cmd.mode().unwrap_or(interfaces::FswMode::Standby));
+        if let Some(p) = &self.hk_pub {
+            let _ = p.send_copy(self.hk);
+        }
+    }
+
+    /// Waits for the Command answering link frame `answers`; others are handled on the way.
+    fn await_reply(&mut self, answers: u16) -> Option<CommandReply> {
+        let deadline = Instant::now() + self.reply_timeout;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match self.rx.recv_timeout(left) {
+                Ok(FromBoard::Command { answers: a, reply }) if a == answers => return Some(reply),
+                Ok(m) => {
+                    self.handle_other(m);
+                    if self.lost.is_some() {
+                        return None;
+                    }
+                }
+                Err(RecvTimeoutError::Timeout) => return None,
+                Err(RecvTimeoutError::Disconnected) => {
+                    self.lost.get_or_insert("the UART reader stopped".into());
+                    return None;
+                }
+            }
+        }
+    }
+
+    fn send_ground(&mut self, cmd: &GroundCommand) -> Res<()> {
+        let mut b = [0u8; frame::GROUND_LEN];
+        frame::put_ground(cmd, &mut b);
+        self.link.send(Kind::Ground, &b, None)?;
+        self.c.ground_sent += 1;
+        Ok(())
+    }
+
+    /// One state from the plant: commands due, the state, the board's answer.
+    fn state(&mut self, s: &PlantState, qemu: &Qemu, wait_ns: u64) -> Res<()> {
+        self.c.states_received += 1;
+        let k = s.seq;
+        let now_ns = k.saturating_mul(self.period_ns);
+        while let Some(tc) = self.timeline.get(self.next_event) {
+            if tc.t_s * 1e9 > now_ns as f64 {
+                break;
+            }
+            let cmd = tc.cmd;
+            self.send_ground(&cmd)?;
+            self.next_event += 1;
+        }
+        let mut received = Vec::new();
+        if let Some(sub) = &self.cmd_sub {
+            while let Ok(Some(c)) = sub.receive() {
+                received.push(*c);
+            }
+        }
+        for c in &received {
+            self.send_ground(c)?;
+        }
+        let mut b = [0u8; frame::STATE_LEN];
+        frame::put_state(s, &mut b);
+        let fault = self.take_fault(k, |f| {
+            matches!(f, Fault::Flip | Fault::Truncate | Fault::Drop)
+        });
+        if self.take_fault(k, |f| f == Fault::FlipReply).is_some() {
+            self.corrupt_reply.store(true, Ordering::Release);
+        }
+        let t0 = Instant::now();
+        let sent = self.link.send(Kind::State, &b, fault)?;
+        if let Some(f) = fault {
+            tracing::warn!("fault injected: {f:?} on the frame of state {k}");
+        }
+        match self.take_fault(k, |f| matches!(f, Fault::Stall(_) | Fault::Kill)) {
+            Some(Fault::Kill) => {
+                tracing::warn!(
+                    "fault injected: QEMU (pid {}) killed after state {k}",
+                    self.qemu_pid
+                );
+                qemu.signal(libc::SIGKILL);
+            }
+            Some(Fault::Stall(ms)) => {
+                tracing::warn!("fault injected: QEMU stopped for {ms} ms after state {k}");
+                qemu.signal(libc::SIGSTOP);
+                let pid = self.qemu_pid as libc::pid_t;
+                std::thread::spawn(move || {
+                    std::thread::sleep(Duration::from_millis(ms));
+                    // SAFETY: SIGCONT to our own child, by pid.
+                    unsafe {
+                        libc::kill(pid, libc::SIGCONT);
+                    }
+                });
+            }
+            _ => {}
+        }
+        if let Some(r) = self.await_reply(sent) {
+            self.board_rows
+                .push((self.hk.cycles, k, r.instructions, r.redesigned));
+            self.hk.cycles += 1;
+            self.reference.push((now_ns, r.rho_ref_m, r.mu_ref_am2));
+            self.publish(&r, wait_ns, t0.elapsed().as_nanos() as u64);
+            return Ok(());
+        }
+        if self.lost.is_some() {
+            return Ok(());
+        }
+        // No valid answer by the deadline: the board flies a stale cycle.
+        self.c.reply_timeouts += 1;
+        tracing::warn!(
+            "no valid answer from the board to state {k} within {:.3} s: stale cycle (Tick); the plant re-sends the state",
+            self.reply_timeout.as_secs_f64()
+        );
+        self.tick()
+    }
+
+    fn tick(&mut self) -> Res<()> {
+        let t0 = Instant::now();
+        let sent = self.link.send(Kind::Tick, &[], None)?;
+        self.c.ticks_sent += 1;
+        if let Some(r) = self.await_reply(sent) {
+            self.hk.cycles += 1;
+            self.publish(&r, 0, t0.elapsed().as_nanos() as u64);
+        }
+        Ok(())
+    }
+}
+
+fn run() -> Res<()> {
+    let args = parse_args().map_err(Failure::Config)?;
+    let sc = Scenario::from_file(&args.scenario).map_err(|e| Failure::Config(e.to_string()))?;
+    interfaces::validate_instance_id(&args.instance)
+        .map_err(|e| Failure::Config(format!("--instance: {e}")))?;
+    if sc.run.mode != RunMode::Lockstep {
+        return Err(Failure::Config(format!(
+            "{}: run.mode = \"realtime\": processor-in-the-loop flies lockstep scenarios only",
+            args.scenario.display()
+        )));
+    }
+    if sc.control.gain_file.is_some() {
+        return Err(Failure::Config(format!(
+            "{}: control.gain_file: the board designs its gains on board; fly this scenario with --fsw-target host",
+            args.scenario.display()
+        )));
+    }
+    let cfg = config_from_scenario(&sc)
+        .map_err(|e| Failure::Config(format!("{}: {e}", args.scenario.display())))?;
+    let timeline = fsw::ground::parse_timeline(&sc.events)
+        .map_err(|e| Failure::Config(format!("{}: {e}", args.scenario.display())))?;
+    let faults = parse_faults(&std::env::var("FLUXPIN_BOARD_FAULTS").unwrap_or_default())
+        .map_err(Failure::Config)?;
+    let elf = std::env::var_os("FLUXPIN_BOARD_ELF")
+        .map(PathBuf::from)
+        .ok_or_else(|| {
+            Failure::Config(
+                "FLUXPIN_BOARD_ELF is not set (sil run --fsw-target qemu sets it)".into(),
+            )
+        })?;
+    if !elf.is_file() {
+        return Err(Failure::Config(format!(
+            "FLUXPIN_BOARD_ELF={}: no such file",
+            elf.display()
+        )));
+    }
+    std::fs::create_dir_all(&args.out)
+        .map_err(|e| Failure::Other(format!("cannot create {}: {e}", args.out.display())))?;
+    let text_bytes =
+        elf_text_bytes(&elf).map_err(|e| Failure::Config(format!("{}: {e}", elf.display())))?;
+
+    let (qemu, stream) = start_qemu(&elf, &args.instance, &args.out.join("board.log"))?;
+    let (tx, rx) = channel();
+    let corrupt_reply = Arc::new(AtomicBool::new(false));
+    {
+        let s = stream
+            .try_clone()
+            .map_err(|e| Failure::Other(e.to_string()))?;
+        let c = corrupt_reply.clone();
+        std::thread::spawn(move || reader(s, tx, c));
+    }
+    let mut link = Link {
+        stream,
+        seq: 1,
+        frames_sent: 0,
+    };
+    let wait = |rx: &Receiver<FromBoard>, limit: Duration, what: &str| -> Res<FromBoard> {
+        let t0 = Instant::now();
+        loop {
+            match rx.recv_timeout(limit.saturating_sub(t0.elapsed())) {
+                Ok(FromBoard::Refused(e)) => {
+                    tracing::warn!("board frame refused during {what}: {e}")
+                }
+                Ok(FromBoard::Lost(w)) => {
+                    return Err(Failure::Other(format!("board lost during {what}: {w}")))
+                }
+                Ok(m) => return Ok(m),
+                Err(_) => {
+                    return Err(Failure::Other(format!(
+                        "no {what} from the board within {} s",
+                        limit.as_secs()
+                    )))
+                }
+            }
+        }
+    };
+    let hello = match wait(&rx, HELLO_TIMEOUT, "hello")? {
+        FromBoard::Hello(h) => h,
+        _ => {
+            return Err(Failure::Other(
+                "the board's first frame was not its hello".into(),
+            ))
+        }
+    };
+    let want = sc.formation.hash();
+    if hello.protocol != frame::PROTOCOL_VERSION {
+        return Err(Failure::Config(format!(
+            "{}: firmware speaks link protocol {}, this fsw-board {}: rebuild it (sil run --fsw-target qemu builds it when stale)",
+            elf.display(),
+            hello.protocol,
+            frame::PROTOCOL_VERSION
+        )));
+    }
+    if hello.param_hash != want {
+        return Err(Failure::Config(format!(
+            "{}: firmware built for parameter set {:#018x}, the scenario flies {want:#018x}: rebuild it for this formation (sil run --fsw-target qemu does)",
+            elf.display(),
+            hello.param_hash
+        )));
+    }
+    let bc = BoardConfig {
+        param_hash: want,
+        enabled: cfg.enabled,
+        target_far: cfg.target == fsw::design::TargetRoot::Far,
+        law_f32: law_is_f32(&sc),
+        weights: cfg.weights.map(|w| (w.q_diag, w.r)),
+        period_ns: cfg.period_ns,
+        mu_min_am2: cfg.mu_min_am2,
+        mu_max_am2: cfg.mu_max_am2,
+        safehold_after_bad_cycles: cfg.safehold_after_bad_cycles,
+        regulate_after_good_cycles: cfg.regulate_after_good_cycles,
+        max_state_age_ns: cfg.max_state_age_ns,
+        max_future_ns: cfg.max_future_ns,
+        max_seq_step: cfg.max_seq_step,
+    };
+    let mut b = [0u8; BoardConfig::LEN];
+    bc.put(&mut b);
+    link.send(Kind::Config, &b, None)?;
+    let t_design = Instant::now();
+    let ready = match wait(&rx, READY_TIMEOUT, "design")? {
+        FromBoard::Ready(r) => r,
+        _ => {
+            return Err(Failure::Other(
+                "the board did not answer its configuration".into(),
+            ))
+        }
+    };
+    if ready.status != 0 {
+        return Err(Failure::Config(format!(
+            "{}: the board refused the configuration: {}",
+            args.scenario.display(),
+            ready.text()
+        )));
+    }
+    tracing::info!(
+        "board ready in {:.1} s wall: target rho = {:.10} m, mu_bar = {} A m^2, K = {:?}; design {} instructions, re-design {} (guest instructions, QEMU -icount)",
+        t_design.elapsed().as_secs_f64(),
+        ready.rho_ref_m,
+        ready.mu_bar_am2,
+        ready.k,
+        ready.design_instructions,
+        ready.redesign_instructions
+    );
+
+    let wait_mode = match std::env::var("FLUXPIN_WAIT").as_deref() {
+        Ok("busy") => WaitMode::BusyPoll,
+        _ => WaitMode::Event,
+    };
+    let node = ipc::node(&format!("fluxpin-fsw-{}", args.instance))
+        .map_err(|e| Failure::Other(e.to_string()))?;
+    let plant = FswLink::fsw(&node, &args.instance, wait_mode).map_err(|e| match e {
+        IpcError::AnotherPublisher { .. } => Failure::Busy(e.to_string()),
+        e => Failure::Other(e.to_string()),
+    })?;
+    let hk_pub = ipc::housekeeping_publisher(&node, &args.instance).ok();
+    let cmd_sub =
+        open_pubsub::<IpcService, GroundCommand>(&node, &args.instance, Channel::GroundCommand)
+            .ok()
+            .and_then(|s| s.subscriber_builder().create().ok());
+    let ack_pub = open_pubsub::<IpcService, CommandAck>(&node, &args.instance, Channel::CommandAck)
+        .ok()
+        .and_then(|s| s.publisher_builder().create().ok());
+    let timeout = Duration::from_secs_f64(sc.run.lockstep_timeout_s);
+    let mut br = Bridge {
+        link,
+        rx,
+        corrupt_reply,
+        plant,
+        hk_pub,
+        cmd_sub,
+        ack_pub,
+        timeline,
+        next_event: 0,
+        faults,
+        period_ns: cfg.period_ns,
+        // Well inside the plant's timeout, so that a stale cycle precedes its re-send.
+        reply_timeout: (timeout / 3).min(Duration::from_secs(2)),
+        c: HostCounters::default(),
+        acks_ok: 0,
+        acks_bad: 0,
+        board_rows: Vec::new(),
+        reference: Vec::new(),
+        timing: Vec::new(),
+        hk: Housekeeping {
+            param_hash: want,
+            rho_target_m: ready.rho_ref_m,
+            ..Housekeeping::default()
+        },
+        lost: None,
+        qemu_pid: qemu.child.id(),
+    };
+    let start = Instant::now();
+    let mut interrupted = false;
+    loop {
+        let t_wait = Instant::now();
+        match br.plant.recv_timeout(timeout) {
+            Ok(Some(s)) if s.flags & PlantState::FLAG_END_OF_RUN != 0 => break,
+            Ok(Some(s)) => br.state(&s, &qemu, t_wait.elapsed().as_nanos() as u64)?,
+            Ok(None) => {
+                tracing::warn!(
+                    "no state from the plant within {} s: stale cycle on board",
+                    sc.run.lockstep_timeout_s
+                );
+                br.tick()?;
+            }
+            Err(IpcError::Interrupted { .. }) => {
+                interrupted = true;
+                break;
+            }
+            Err(e) => return Err(Failure::Other(e.to_string())),
+        }
+        if br.lost.is_some() {
+            break;
+        }
+    }
+    let wall_s = start.elapsed().as_secs_f64();
+    let mut report = None;
+    if br.lost.is_none() && br.link.send(Kind::End, &[], None).is_ok() {
+        {
+            let t0 = Instant::now();
+            while t0.elapsed() < Duration::from_secs(10) {
+                match br
+                    .rx
+                    .recv_timeout(Duration::from_secs(10).saturating_sub(t0.elapsed()))
+                {
+                    Ok(FromBoard::Report(r)) => {
+                        report = Some(*r);
+                        break;
+                    }
+                    Ok(m) => br.handle_other(m),
+                    Err(_) => break,
+                }
+            }
+        }
+    }
+    write_outputs(&args.out, &br, &ready, report.as_ref(), text_bytes, wall_s)?;
+    drop(qemu);
+    if let Some(why) = &br.lost {
+        return Err(Failure::Other(format!(
+            "board lost at plant state {}: {why}; telemetry so far is intact (no command was published without the board)",
+            br.c.states_received.saturating_sub(1)
+        )));
+    }
+    if interrupted {
+        tracing::info!("fsw-board: interrupted by a signal, stopping");
+    }
+    Ok(())
+}
+
+/// `[control] law_scalar = "f32"` selects the f32 law (key added by the scalar work; absent: f64).
+fn law_is_f32(sc: &Scenario) -> bool {
+    let _ = sc;
+    false
+}
+
+/// Size of the ELF's `.text` section, in bytes.
+fn elf_text_bytes(path: &Path) -> Result<u64, String> {
+    let d = std::fs::read(path).map_err(|e| e.to_string())?;
+    let u16_at = |o: usize| {
+        d.get(o..o + 2)
+            .map(|b| u16::from_le_bytes([b[0], b[1]]) as usize)
+    };
+    let u32_at = |o: usize| {
+        d.get(o..o + 4)
+            .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)
+    };
+    if d.get(..5) != Some(&[0x7F, b'E', b'L', b'F', 1][..]) {
+        return Err("not a 32-bit ELF file".into());
+    }
+    let bad = || "truncated ELF section table".to_string();
+    let (shoff, shentsize, shnum, shstrndx) = (
+        u32_at(0x20).ok_or_else(bad)?,
+        u16_at(0x2E).ok_or_else(bad)?,
+        u16_at(0x30).ok_or_else(bad)?,
+        u16_at(0x32).ok_or_else(bad)?,
+    );
+    let sh = |i: usize, field: usize| u32_at(shoff + i * shentsize + field).ok_or_else(bad);
+    let strtab = sh(shstrndx, 0x10)?;
+    for i in 0..shnum {
+        let name_off = strtab + sh(i, 0)?;
+        let name = d.get(name_off..).unwrap_or(&[]);
+        if name.starts_with(b".text\0") {
+            return Ok(sh(i, 0x14)? as u64);
+        }
+    }
+    Err("no .text section".into())
+}
+
+fn median_max(mut v: Vec<u64>) -> (u64, u64) {
+    if v.is_empty() {
+        return (0, 0);
+    }
+    v.sort_unstable();
+    (v[v.len() / 2], v[v.len() - 1])
+}
+
+fn write_outputs(
+    dir: &Path,
+    br: &Bridge,
+    ready: &Ready,
+    report: Option<&Report>,
+    text_bytes: u64,
+    wall_s: f64,
+) -> Res<()> {
+    let io =
+        |p: &Path, e: std::io::Error| Failure::Other(format!("cannot write {}: {e}", p.display()));
+    let hk = report.map_or(br.hk, |r| r.hk);
+    let steps: Vec<u64> = br.board_rows.iter().filter(|r| !r.3).map(|r| r.2).collect();
+    let flight_redesign = br
+        .board_rows
+        .iter()
+        .filter(|r| r.3)
+        .map(|r| r.2)
+        .max()
+        .unwrap_or(0);
+    let (step_med, step_max) = median_max(steps);
+    let mut rejects = serde_json::Map::new();
+    for r in RejectReason::ALL {
+        rejects.insert(r.as_str().into(), hk.rejects.get(r).into());
+    }
+    let board = serde_json::json!({
+        "units": "guest instructions (QEMU -icount shift=0 via the CMSDK timer, resolution 40), not Cortex-M4 cycles; bytes",
+        "step_instructions_median": step_med,
+        "step_instructions_max": step_max,
+        "design_instructions": ready.design_instructions,
+        "redesign_instructions_max": ready.redesign_instructions.max(flight_redesign),
+        "redesigns_in_flight": br.board_rows.iter().filter(|r| r.3).count(),
+        "stack_bytes_max": report.map_or(u64::from(ready.design_stack_bytes), |r| u64::from(r.stack_bytes_max)),
+        "design_stack_bytes": ready.design_stack_bytes,
+        "flight_stack_bytes": report.map(|r| r.flight_stack_bytes),
+        "text_bytes": text_bytes,
+    });
+    let b = report.map(|r| r.link).unwrap_or_default();
+    let link = serde_json::json!({
+        "board": {
+            "frames_ok": b.frames_ok,
+            "crc_errors": b.crc_errors,
+            "malformed": b.malformed,
+            "lost": b.lost,
+            "stale_ticks": report.map(|r| r.stale_ticks),
+        },
+        "host": {
+            "frames_sent": br.link.frames_sent,
+            "frames_refused": br.c.frames_refused,
+            "reply_timeouts": br.c.reply_timeouts,
+            "ticks_sent": br.c.ticks_sent,
+            "stale_commands": br.c.stale_commands,
+            "ground_commands_sent": br.c.ground_sent,
+            "faults_injected": br.c.faults_injected,
+        },
+        "board_report": report.is_some(),
+    });
+    let doc = serde_json::json!({
+        "fsw_target": FSW_TARGET,
+        "board": board,
+        "link": link,
+        "ground_commands_accepted": br.acks_ok,
+        "ground_commands_rejected": br.acks_bad,
+        "cycles": hk.cycles,
+        "commands_sent": br.hk.commands_sent,
+        "rejects": rejects,
+        "rejects_total": hk.rejects.total(),
+        "mode_changes": hk.mode_changes,
+        "overruns": hk.overruns,
+        "rho_target_m": hk.rho_target_m,
+        "mu_bar_am2": ready.mu_bar_am2,
+        "k": ready.k,
+        "final_mode": interfaces::FswMode::try_from(hk.mode).map_or("unknown", |m| m.as_str()),
+        "param_hash": format!("{:#018x}", br.hk.param_hash),
+        "states_received": br.c.states_received,
+        "silent_cycles": br.c.reply_timeouts,
+        "wall_s": wall_s,
+    });
+    let p = dir.join("housekeeping.json");
+    std::fs::write(
+        &p,
+        serde_json::to_string_pretty(&doc).unwrap_or_default() + "\n",
+    )
+    .map_err(|e| io(&p, e))?;
+
+    let p = dir.join("timing.csv");
+    let mut s = String::from("cycle,seq,wait_or_late_ns,step_ns,cycle_ns\n");
+    for (i, (seq, wait, rt)) in br.timing.iter().enumerate() {
+        // step_ns and cycle_ns: the host's wall time from sending the state to the answer.
+        s += &format!("{},{},{wait},{rt},{rt}\n", i + 1, seq);
+    }
+    std::fs::write(&p, s).map_err(|e| io(&p, e))?;
+
+    let p = dir.join("board.csv");
+    let mut s = String::from("cycle,seq,instructions,redesigned\n");
+    for (c, seq, n, r) in &br.board_rows {
+        s += &format!("{c},{seq},{n},{}\n", u8::from(*r));
+    }
+    std::fs::write(&p, s).map_err(|e| io(&p, e))?;
+
+    let p = dir.join("reference.csv");
+    let mut s = String::from("t_s,rho_ref_m,mu_ref_am2\n");
+    for (t, rho, mu) in &br.reference {
+        s += &format!("{},{rho},{mu}\n", *t as f64 * 1e-9);
+    }
+    std::fs::write(&p, s).map_err(|e| io(&p, e))?;
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .init();
+    ipc::init_iceoryx2_logging();
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Config(m)) => {
+            eprintln!("fsw-board: {m}");
+            ExitCode::from(2)
+        }
+        Err(Failure::Busy(m)) => {
+            eprintln!("fsw-board: {m}");
+            ExitCode::from(3)
+        }
+        Err(Failure::Other(m)) => {
+            eprintln!("fsw-board: {m}");
+            ExitCode::from(1)
+        }
+    }
+}

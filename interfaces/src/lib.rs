@@ -1,15 +1,21 @@
 //! The contract between the Fluxpin processes, and nothing else.
 //!
 //! - [`params`]: the formation parameter set (Table 1) and its validation;
+//! - [`ranges`]: the range table, the allowed range of every numeric scenario key;
 //! - [`scenario`] (feature `std`): the scenario file every binary reads;
+//! - [`files`] (feature `std`): the files a run leaves (`telemetry.csv`,
+//!   `housekeeping.json`, `timing.csv`), one typed definition each;
 //! - [`messages`]: the messages ([`PlantState`], [`DipoleCommand`],
 //!   [`Housekeeping`]) and the service names built from an instance id;
 //! - `ipc` (feature `ipc`): the iceoryx2 transport helpers both processes use.
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 #![deny(missing_docs)]
 
+#[cfg(feature = "std")]
+pub mod files;
 pub mod messages;
 pub mod params;
+pub mod ranges;
 #[cfg(feature = "std")]
 pub mod scenario;
 

@@ -21,6 +21,7 @@
 //! slightly different planet radius; with ours u2_bar comes out 0.0006716 and
 //! 0.0007582 m/s. We keep the documented standard value rather than fit one.
 
+use crate::ranges::Range;
 use core::fmt;
 
 /// Permeability of free space, in henries per metre (N/A^2), as the paper uses it (4 pi 1e-7).
@@ -103,6 +104,54 @@ pub enum ParamError {
         /// Largest allowed value.
         max: f64,
     },
+    /// The value lies outside its allowed range `min < value ..= max` (the minimum excluded).
+    NotAboveMin {
+        /// The scenario key, e.g. `run.duration_s`.
+        key: &'static str,
+        /// The value that was given.
+        value: f64,
+        /// The value must be larger than this.
+        min: f64,
+        /// Largest allowed value.
+        max: f64,
+    },
+    /// The value breaks a rule that relates it to another key's value.
+    Relation {
+        /// The scenario key refused, e.g. `control.mu_max_am2`.
+        key: &'static str,
+        /// The value that was given.
+        value: f64,
+        /// The relation the value must hold to the other key: `<`, `<=`, `>`, `>=`.
+        op: &'static str,
+        /// The other key, e.g. `formation.mu_bar_am2`.
+        other_key: &'static str,
+        /// The other key's value.
+        other_value: f64,
+        /// Why the rule exists (one clause).
+        why: &'static str,
+    },
+}
+
+impl ParamError {
+    /// The key that was refused.
+    pub fn key(&self) -> &'static str {
+        match *self {
+            ParamError::NotFinite { key, .. }
+            | ParamError::OutOfRange { key, .. }
+            | ParamError::NotAboveMin { key, .. }
+            | ParamError::Relation { key, .. } => key,
+        }
+    }
+
+    /// The value that was refused.
+    pub fn value(&self) -> f64 {
+        match *self {
+            ParamError::NotFinite { value, .. }
+            | ParamError::OutOfRange { value, .. }
+            | ParamError::NotAboveMin { value, .. }
+            | ParamError::Relation { value, .. } => value,
+        }
+    }
 }
 
 impl fmt::Display for ParamError {
@@ -120,26 +169,36 @@ impl fmt::Display for ParamError {
                 f,
                 "{key} = {value} is out of range: allowed {min:e} ..= {max:e}"
             ),
+            ParamError::NotAboveMin {
+                key,
+                value,
+                min,
+                max,
+            } => write!(
+                f,
+                "{key} = {value} is out of range: allowed {min:e} < value ..= {max:e}"
+            ),
+            ParamError::Relation {
+                key,
+                value,
+                op,
+                other_key,
+                other_value,
+                why,
+            } => write!(
+                f,
+                "{key} = {value} is out of range: allowed {op} {other_key} = {other_value} ({why})"
+            ),
         }
     }
 }
 
 impl core::error::Error for ParamError {}
 
-/// Checks that `value` is finite and within `min ..= max`, naming `key` if not.
+/// Checks that `value` is finite and within `min ..= max`, naming `key` if not
+/// (the same check as [`Range::check`], for a range that is not a scenario key).
 pub fn check_range(key: &'static str, value: f64, min: f64, max: f64) -> Result<(), ParamError> {
-    if !value.is_finite() {
-        return Err(ParamError::NotFinite { key, value });
-    }
-    if value < min || value > max {
-        return Err(ParamError::OutOfRange {
-            key,
-            value,
-            min,
-            max,
-        });
-    }
-    Ok(())
+    Range::closed(key, min, max).check(value)
 }
 
 impl FormationParams {
@@ -158,25 +217,20 @@ impl FormationParams {
         self.delta1_m + self.delta2_m
     }
 
-    /// Checks every field against its allowed range. The ranges are wide: they
-    /// refuse what is unphysical or numerically meaningless, not what is unusual.
+    /// Checks every field against its range in [`ranges::formation`](crate::ranges::formation).
     pub fn validate(&self) -> Result<(), ParamError> {
-        check_range("formation.m1_kg", self.m1_kg, 1e-3, 1e6)?;
-        check_range("formation.m2_kg", self.m2_kg, 1e-3, 1e6)?;
-        check_range("formation.delta1_m", self.delta1_m, 1e-3, 100.0)?;
-        check_range("formation.delta2_m", self.delta2_m, 1e-3, 100.0)?;
-        check_range("formation.d0_m", self.d0_m, 1e-5, 1.0)?;
-        check_range("formation.mu_bar_am2", self.mu_bar_am2, 1e-6, 1e4)?;
-        check_range("formation.damping_n_s_m", self.damping_n_s_m, 0.0, 1e4)?;
-        check_range("formation.altitude_m", self.altitude_m, 1e3, 1e9)?;
-        check_range(
-            "formation.mu_central_m3_s2",
-            self.mu_central_m3_s2,
-            1.0,
-            1e21,
-        )?;
-        check_range("formation.r_central_m", self.r_central_m, 1.0, 1e9)?;
-        check_range("formation.s_max_m", self.s_max_m, 1e-4, 10.0)?;
+        use crate::ranges::formation as r;
+        r::M1_KG.check(self.m1_kg)?;
+        r::M2_KG.check(self.m2_kg)?;
+        r::DELTA1_M.check(self.delta1_m)?;
+        r::DELTA2_M.check(self.delta2_m)?;
+        r::D0_M.check(self.d0_m)?;
+        r::MU_BAR_AM2.check(self.mu_bar_am2)?;
+        r::DAMPING_N_S_M.check(self.damping_n_s_m)?;
+        r::ALTITUDE_M.check(self.altitude_m)?;
+        r::MU_CENTRAL_M3_S2.check(self.mu_central_m3_s2)?;
+        r::R_CENTRAL_M.check(self.r_central_m)?;
+        r::S_MAX_M.check(self.s_max_m)?;
         Ok(())
     }
 

@@ -1,7 +1,8 @@
 //! Scenario files: the one TOML document that every Fluxpin binary reads.
 //!
-//! This module owns the scenario contract (section and key names, defaults,
-//! allowed ranges) and turns a bad file into one line that names the file,
+//! This module owns the scenario contract (section and key names, defaults, and
+//! one `validate` per section that checks it against the range table in
+//! [`ranges`](crate::ranges)) and turns a bad file into one line that names the file,
 //! the key, the value and the allowed range. Every key has a default; unknown
 //! keys are refused, so a typo never silently falls back to a default.
 //!
@@ -13,7 +14,7 @@
 //! # Ok::<(), interfaces::scenario::ScenarioError>(())
 //! ```
 
-use crate::params::{check_range, FormationParams, ParamError};
+use crate::params::{FormationParams, ParamError};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::path::Path;
@@ -302,22 +303,194 @@ pub struct Scenario {
     pub events: Vec<toml::Table>,
 }
 
-/// A scenario that could not be read, parsed or validated.
+/// What was wrong with a scenario file.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum ScenarioErrorKind {
+    /// The file could not be read (the I/O error's text).
+    Read(String),
+    /// The text is not a valid scenario: TOML syntax, a mistyped value, an
+    /// unknown key or section; one line naming the line, the section and the key.
+    Parse(String),
+    /// A value outside its range in [`ranges`](crate::ranges), or breaking a rule
+    /// between keys: names the key, the value and the allowed range.
+    Invalid(ParamError),
+}
+
+impl fmt::Display for ScenarioErrorKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ScenarioErrorKind::Read(e) => write!(f, "cannot read the file: {e}"),
+            ScenarioErrorKind::Parse(m) => f.write_str(m),
+            ScenarioErrorKind::Invalid(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+/// A scenario that could not be read, parsed or validated; displays as one line
+/// `FILE: what was wrong`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScenarioError {
     /// The file the scenario came from.
     pub file: String,
-    /// What was wrong: names the key, the value and the allowed range where there is one.
-    pub message: String,
+    /// What was wrong.
+    pub kind: ScenarioErrorKind,
 }
 
 impl fmt::Display for ScenarioError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: {}", self.file, self.message)
+        write!(f, "{}: {}", self.file, self.kind)
     }
 }
 
 impl std::error::Error for ScenarioError {}
+
+impl ControlConfig {
+    /// Checks `[control]` against [`ranges::control`](crate::ranges::control).
+    pub fn validate(&self) -> Result<(), ParamError> {
+        use crate::ranges::control as r;
+        r::RATE_HZ.check(self.rate_hz)?;
+        r::R.check(self.r)?;
+        if let Some(q) = self.q_diag {
+            const KEYS: [&str; 6] = [
+                "control.q_diag[0]",
+                "control.q_diag[1]",
+                "control.q_diag[2]",
+                "control.q_diag[3]",
+                "control.q_diag[4]",
+                "control.q_diag[5]",
+            ];
+            for (k, v) in KEYS.into_iter().zip(q) {
+                r::Q_DIAG.renamed(k).check(v)?;
+            }
+        }
+        r::MU_MIN_AM2.check(self.mu_min_am2)?;
+        r::MU_MAX_AM2.check(self.mu_max_am2)?;
+        r::SAFEHOLD_AFTER_BAD_CYCLES.check_int(u64::from(self.safehold_after_bad_cycles))?;
+        Ok(())
+    }
+
+    /// The rule between the command limits and the nominal dipole: SafeHold commands
+    /// `mu_bar_am2`, so it must be commandable (`mu_min <= mu_bar < mu_max`).
+    pub fn validate_limits(&self, mu_bar_am2: f64) -> Result<(), ParamError> {
+        let why = "SafeHold commands mu_bar";
+        if self.mu_min_am2 > mu_bar_am2 {
+            return Err(ParamError::Relation {
+                key: "control.mu_min_am2",
+                value: self.mu_min_am2,
+                op: "<=",
+                other_key: "formation.mu_bar_am2",
+                other_value: mu_bar_am2,
+                why,
+            });
+        }
+        if self.mu_max_am2 <= mu_bar_am2 {
+            return Err(ParamError::Relation {
+                key: "control.mu_max_am2",
+                value: self.mu_max_am2,
+                op: ">",
+                other_key: "formation.mu_bar_am2",
+                other_value: mu_bar_am2,
+                why,
+            });
+        }
+        Ok(())
+    }
+}
+
+impl TruthOverrides {
+    /// Checks every given override against [`ranges::truth`](crate::ranges::truth).
+    pub fn validate(&self) -> Result<(), ParamError> {
+        use crate::ranges::truth as r;
+        for (range, v) in [
+            (r::M1_KG, self.m1_kg),
+            (r::M2_KG, self.m2_kg),
+            (r::DELTA1_M, self.delta1_m),
+            (r::DELTA2_M, self.delta2_m),
+            (r::D0_M, self.d0_m),
+            (r::DAMPING_N_S_M, self.damping_n_s_m),
+            (r::ALTITUDE_M, self.altitude_m),
+        ] {
+            if let Some(v) = v {
+                range.check(v)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+impl InitialOffsets {
+    /// Checks `[initial]` against [`ranges::initial`](crate::ranges::initial).
+    pub fn validate(&self) -> Result<(), ParamError> {
+        use crate::ranges::initial as r;
+        let ranges = [
+            r::D_THETA1_RAD,
+            r::D_THETA2_RAD,
+            r::D_RHO_M,
+            r::D_U1_M_S,
+            r::D_U2_M_S,
+            r::D_U3_M_S,
+        ];
+        for (range, v) in ranges.into_iter().zip(self.as_array()) {
+            range.check(v)?;
+        }
+        Ok(())
+    }
+}
+
+impl CoilConfig {
+    /// Checks `[coil]` against [`ranges::coil`](crate::ranges::coil).
+    pub fn validate(&self) -> Result<(), ParamError> {
+        use crate::ranges::coil as r;
+        r::TURNS.check(self.turns)?;
+        r::AREA_M2.check(self.area_m2)?;
+        r::INDUCTANCE_H.check(self.inductance_h)?;
+        r::RESISTANCE_OHM.check(self.resistance_ohm)?;
+        r::CURRENT_MAX_A.check(self.current_max_a)?;
+        r::VOLTAGE_MAX_V.check(self.voltage_max_v)?;
+        r::CURRENT_NOISE_A.check(self.current_noise_a)?;
+        r::CURRENT_QUANTUM_A.check(self.current_quantum_a)?;
+        r::WATCHDOG_TIMEOUT_S.check(self.watchdog_timeout_s)?;
+        r::WATCHDOG_RAMP_AM2_S.check(self.watchdog_ramp_am2_s)?;
+        if let Some(v) = self.safe_dipole_am2 {
+            r::SAFE_DIPOLE_AM2.check(v)?;
+        }
+        Ok(())
+    }
+}
+
+impl SensorConfig {
+    /// Checks `[sensor]` against [`ranges::sensor`](crate::ranges::sensor).
+    pub fn validate(&self) -> Result<(), ParamError> {
+        use crate::ranges::sensor as r;
+        r::ANGLE_NOISE_RAD.check(self.angle_noise_rad)?;
+        r::RHO_NOISE_M.check(self.rho_noise_m)?;
+        r::VELOCITY_NOISE_M_S.check(self.velocity_noise_m_s)?;
+        r::DIPOLE_NOISE_AM2.check(self.dipole_noise_am2)?;
+        Ok(())
+    }
+}
+
+impl PlantConfig {
+    /// Checks `[plant]` against [`ranges::plant`](crate::ranges::plant).
+    pub fn validate(&self) -> Result<(), ParamError> {
+        use crate::ranges::plant as r;
+        r::RTOL.check(self.rtol)?;
+        r::ATOL.check(self.atol)?;
+        r::SENSOR_RATE_HZ.check(self.sensor_rate_hz)?;
+        Ok(())
+    }
+}
+
+impl RunConfig {
+    /// Checks `[run]` against [`ranges::run`](crate::ranges::run).
+    pub fn validate(&self) -> Result<(), ParamError> {
+        use crate::ranges::run as r;
+        r::DURATION_S.check(self.duration_s)?;
+        r::LOCKSTEP_TIMEOUT_S.check(self.lockstep_timeout_s)?;
+        Ok(())
+    }
+}
 
 impl Scenario {
     /// Reads, parses and validates a scenario file.
@@ -325,7 +498,7 @@ impl Scenario {
         let file = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
             file: file.clone(),
-            message: format!("cannot read the file: {e}"),
+            kind: ScenarioErrorKind::Read(e.to_string()),
         })?;
         Self::from_toml_str(&text, &file)
     }
@@ -334,11 +507,11 @@ impl Scenario {
     pub fn from_toml_str(text: &str, file: &str) -> Result<Self, ScenarioError> {
         let s: Scenario = toml::from_str(text).map_err(|e| ScenarioError {
             file: file.to_string(),
-            message: describe_toml_error(text, &e),
+            kind: ScenarioErrorKind::Parse(describe_toml_error(text, &e)),
         })?;
-        s.validate().map_err(|message| ScenarioError {
+        s.validate().map_err(|e| ScenarioError {
             file: file.to_string(),
-            message,
+            kind: ScenarioErrorKind::Invalid(e),
         })?;
         Ok(s)
     }
@@ -348,97 +521,31 @@ impl Scenario {
         self.truth.apply(&self.formation)
     }
 
-    /// Checks every value against its allowed range; the message names the key.
-    pub fn validate(&self) -> Result<(), String> {
-        let p = |e: ParamError| e.to_string();
-        self.formation.validate().map_err(p)?;
-        self.truth_params()
-            .validate()
-            .map_err(|e| e.to_string().replacen("formation.", "truth.", 1))?;
-        let c = &self.control;
-        check_range("control.rate_hz", c.rate_hz, 1e-3, 10_000.0).map_err(p)?;
-        if c.rate_hz <= 0.0 {
-            return Err(format!("control.rate_hz = {} must be > 0", c.rate_hz));
-        }
-        check_range("control.r", c.r, f64::MIN_POSITIVE, 1e12).map_err(p)?;
-        if let Some(q) = c.q_diag {
-            const KEYS: [&str; 6] = [
-                "control.q_diag[0]",
-                "control.q_diag[1]",
-                "control.q_diag[2]",
-                "control.q_diag[3]",
-                "control.q_diag[4]",
-                "control.q_diag[5]",
-            ];
-            for (k, v) in KEYS.iter().zip(q) {
-                check_range(k, v, 0.0, 1e15).map_err(p)?;
-            }
-        }
-        check_range("control.mu_min_am2", c.mu_min_am2, 0.0, 1e4).map_err(p)?;
-        check_range("control.mu_max_am2", c.mu_max_am2, 0.0, 1e4).map_err(p)?;
-        let mu_bar = self.formation.mu_bar_am2;
-        if !(c.mu_min_am2 <= mu_bar && mu_bar < c.mu_max_am2) {
-            return Err(format!(
-                "control.mu_min_am2 = {} and control.mu_max_am2 = {} must satisfy mu_min <= formation.mu_bar_am2 = {} < mu_max (SafeHold commands mu_bar)",
-                c.mu_min_am2, c.mu_max_am2, mu_bar
-            ));
-        }
-        if !(1..=1_000_000).contains(&c.safehold_after_bad_cycles) {
-            return Err(format!(
-                "control.safehold_after_bad_cycles = {} is out of range: allowed 1 ..= 1000000",
-                c.safehold_after_bad_cycles
-            ));
-        }
-        for (k, v, lim) in [
-            ("initial.d_theta1_rad", self.initial.d_theta1_rad, 0.5),
-            ("initial.d_theta2_rad", self.initial.d_theta2_rad, 0.5),
-            ("initial.d_rho_m", self.initial.d_rho_m, 0.5),
-            ("initial.d_u1_m_s", self.initial.d_u1_m_s, 1.0),
-            ("initial.d_u2_m_s", self.initial.d_u2_m_s, 1.0),
-            ("initial.d_u3_m_s", self.initial.d_u3_m_s, 1.0),
-        ] {
-            check_range(k, v, -lim, lim).map_err(p)?;
-        }
-        let k = &self.coil;
-        check_range("coil.turns", k.turns, 1.0, 1e6).map_err(p)?;
-        check_range("coil.area_m2", k.area_m2, 1e-6, 100.0).map_err(p)?;
-        check_range("coil.inductance_h", k.inductance_h, 1e-9, 1e3).map_err(p)?;
-        check_range("coil.resistance_ohm", k.resistance_ohm, 1e-6, 1e6).map_err(p)?;
-        check_range("coil.current_max_a", k.current_max_a, 1e-6, 1e4).map_err(p)?;
-        check_range("coil.voltage_max_v", k.voltage_max_v, 1e-6, 1e5).map_err(p)?;
-        check_range("coil.current_noise_a", k.current_noise_a, 0.0, 1e3).map_err(p)?;
-        check_range("coil.current_quantum_a", k.current_quantum_a, 0.0, 1e3).map_err(p)?;
-        check_range("coil.watchdog_timeout_s", k.watchdog_timeout_s, 1e-4, 1e4).map_err(p)?;
-        check_range("coil.watchdog_ramp_am2_s", k.watchdog_ramp_am2_s, 1e-9, 1e6).map_err(p)?;
-        if let Some(v) = k.safe_dipole_am2 {
-            check_range("coil.safe_dipole_am2", v, 0.0, 1e4).map_err(p)?;
-        }
-        let sn = &self.sensor;
-        check_range("sensor.angle_noise_rad", sn.angle_noise_rad, 0.0, 1.0).map_err(p)?;
-        check_range("sensor.rho_noise_m", sn.rho_noise_m, 0.0, 1.0).map_err(p)?;
-        check_range("sensor.velocity_noise_m_s", sn.velocity_noise_m_s, 0.0, 1.0).map_err(p)?;
-        check_range("sensor.dipole_noise_am2", sn.dipole_noise_am2, 0.0, 1e3).map_err(p)?;
-        let pl = &self.plant;
-        check_range("plant.rtol", pl.rtol, 1e-15, 1e-3).map_err(p)?;
-        check_range("plant.atol", pl.atol, 1e-20, 1e-3).map_err(p)?;
-        check_range("plant.sensor_rate_hz", pl.sensor_rate_hz, 1e-3, 100_000.0).map_err(p)?;
+    /// Checks every section (each section's `validate`, in file order) and then the
+    /// rules between sections; the first refusal names the key, value and range.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        self.formation.validate()?;
+        self.truth.validate()?;
+        self.control.validate()?;
+        self.control.validate_limits(self.formation.mu_bar_am2)?;
+        self.initial.validate()?;
+        self.coil.validate()?;
+        self.sensor.validate()?;
+        self.plant.validate()?;
         // In real time the fsw declares the plant lost after 3 control periods without a
         // new state; a plant publishing slower than the control rate would trip that.
-        if self.run.mode == RunMode::Realtime && pl.sensor_rate_hz < c.rate_hz {
-            return Err(format!(
-                "plant.sensor_rate_hz = {} must be >= control.rate_hz = {} in real time (the fsw reads a fresh state every cycle)",
-                pl.sensor_rate_hz, c.rate_hz
-            ));
+        if self.run.mode == RunMode::Realtime && self.plant.sensor_rate_hz < self.control.rate_hz
+        {
+            return Err(ParamError::Relation {
+                key: "plant.sensor_rate_hz",
+                value: self.plant.sensor_rate_hz,
+                op: ">=",
+                other_key: "control.rate_hz",
+                other_value: self.control.rate_hz,
+                why: "in real time the fsw reads a fresh state every cycle",
+            });
         }
-        let r = &self.run;
-        check_range("run.duration_s", r.duration_s, 0.0, 1e7).map_err(p)?;
-        if r.duration_s <= 0.0 {
-            return Err(format!(
-                "run.duration_s = {} must be > 0 (allowed 0 < d <= 1e7)",
-                r.duration_s
-            ));
-        }
-        check_range("run.lockstep_timeout_s", r.lockstep_timeout_s, 1e-3, 3600.0).map_err(p)?;
+        self.run.validate()?;
         Ok(())
     }
 }

@@ -42,7 +42,7 @@
 //! # Ok::<(), plant_sim::PlantError>(())
 //! ```
 
-use crate::error::{check_config, PlantError};
+use crate::error::PlantError;
 use crate::rng::Rng;
 use interfaces::scenario::{CoilConfig, CoilModel};
 
@@ -113,35 +113,12 @@ fn move_toward(from: f64, to: f64, max_step: f64) -> f64 {
     }
 }
 
-/// Checks a coil configuration with the same ranges as the scenario validation.
-pub fn validate_coil_config(cfg: &CoilConfig) -> Result<(), PlantError> {
-    check_config("coil.turns", cfg.turns, 1.0, 1e6)?;
-    check_config("coil.area_m2", cfg.area_m2, 1e-6, 100.0)?;
-    check_config("coil.inductance_h", cfg.inductance_h, 1e-9, 1e3)?;
-    check_config("coil.resistance_ohm", cfg.resistance_ohm, 1e-6, 1e6)?;
-    check_config("coil.current_max_a", cfg.current_max_a, 1e-6, 1e4)?;
-    check_config("coil.voltage_max_v", cfg.voltage_max_v, 1e-6, 1e5)?;
-    check_config("coil.current_noise_a", cfg.current_noise_a, 0.0, 1e3)?;
-    check_config("coil.current_quantum_a", cfg.current_quantum_a, 0.0, 1e3)?;
-    check_config("coil.watchdog_timeout_s", cfg.watchdog_timeout_s, 1e-4, 1e4)?;
-    check_config(
-        "coil.watchdog_ramp_am2_s",
-        cfg.watchdog_ramp_am2_s,
-        1e-9,
-        1e6,
-    )?;
-    if let Some(v) = cfg.safe_dipole_am2 {
-        check_config("coil.safe_dipole_am2", v, 0.0, 1e4)?;
-    }
-    Ok(())
-}
-
 impl Coil {
     /// A coil at rest on its safe dipole (`safe_dipole_am2`, else `mu_bar_am2`) at t = 0,
     /// with the current in steady state there; `seed` fixes its noise sequence.
     pub fn new(cfg: &CoilConfig, mu_bar_am2: f64, seed: u64) -> Result<Self, PlantError> {
-        validate_coil_config(cfg)?;
-        check_config("formation.mu_bar_am2", mu_bar_am2, 0.0, 1e4)?;
+        cfg.validate()?;
+        interfaces::ranges::formation::MU_BAR_AM2.check(mu_bar_am2)?;
         let safe = cfg.safe_dipole_am2.unwrap_or(mu_bar_am2);
         let mut coil = Self {
             cfg: *cfg,

@@ -6,6 +6,7 @@
 //! message names what was wrong; nothing in the library panics on bad input.
 
 use core::fmt;
+use interfaces::ParamError;
 
 /// What went wrong in the plant library, with the value that was refused.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -65,17 +66,9 @@ pub enum PlantError {
         /// End, in seconds.
         t1_s: f64,
     },
-    /// A configuration value is not finite or outside its allowed range.
-    BadConfig {
-        /// The scenario key, e.g. `coil.resistance_ohm`.
-        key: &'static str,
-        /// The value given.
-        value: f64,
-        /// Smallest allowed value.
-        min: f64,
-        /// Largest allowed value.
-        max: f64,
-    },
+    /// A configuration value refused by the scenario's range table
+    /// ([`interfaces::ranges`]): names the key, the value and the allowed range.
+    Config(ParamError),
     /// A time stamp went backwards (coil or plant clock).
     TimeWentBackwards {
         /// The previous time, in nanoseconds.
@@ -123,15 +116,7 @@ impl fmt::Display for PlantError {
                 f,
                 "bad integration interval [{t0_s}, {t1_s}] s (need finite t0 <= t1)"
             ),
-            PlantError::BadConfig {
-                key,
-                value,
-                min,
-                max,
-            } => write!(
-                f,
-                "{key} = {value} is out of range: allowed {min:e} ..= {max:e}"
-            ),
+            PlantError::Config(e) => write!(f, "{e}"),
             PlantError::TimeWentBackwards { last_ns, given_ns } => write!(
                 f,
                 "time went backwards: {given_ns} ns after {last_ns} ns"
@@ -142,21 +127,8 @@ impl fmt::Display for PlantError {
 
 impl std::error::Error for PlantError {}
 
-/// Checks that `value` is finite and within `min ..= max`, naming `key` if not.
-pub(crate) fn check_config(
-    key: &'static str,
-    value: f64,
-    min: f64,
-    max: f64,
-) -> Result<(), PlantError> {
-    if value.is_finite() && value >= min && value <= max {
-        Ok(())
-    } else {
-        Err(PlantError::BadConfig {
-            key,
-            value,
-            min,
-            max,
-        })
+impl From<ParamError> for PlantError {
+    fn from(e: ParamError) -> Self {
+        PlantError::Config(e)
     }
 }

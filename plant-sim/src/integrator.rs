@@ -27,7 +27,8 @@
 // checked against the source by eye; f64 rounds them.
 #![allow(clippy::excessive_precision)]
 
-use crate::error::{check_config, PlantError};
+use crate::error::PlantError;
+use interfaces::ranges::{self, Range};
 use interfaces::scenario::PlantConfig;
 
 /// Counts of what one call to [`Integrator::advance`] did.
@@ -176,8 +177,8 @@ impl<const N: usize> Integrator<N> {
     /// An integrator with relative tolerance `rtol` and absolute tolerance `atol`
     /// (state units, applied to every component).
     pub fn new(rtol: f64, atol: f64) -> Result<Self, PlantError> {
-        check_config("plant.rtol", rtol, 1e-16, 1e-1)?;
-        check_config("plant.atol", atol, 0.0, 1.0)?;
+        ranges::plant::RTOL.check(rtol)?;
+        ranges::plant::ATOL.check(atol)?;
         Ok(Self {
             rtol,
             atol,
@@ -194,7 +195,8 @@ impl<const N: usize> Integrator<N> {
 
     /// Caps the step size, in seconds (e.g. to resolve a short coil transient).
     pub fn with_max_step_s(mut self, h_max_s: f64) -> Result<Self, PlantError> {
-        check_config("integrator.h_max_s", h_max_s, 1e-12, f64::INFINITY)?;
+        // Not a scenario key: a bound of this API, through the same check.
+        Range::closed("integrator.h_max_s", 1e-12, f64::MAX).check(h_max_s)?;
         self.h_max_s = h_max_s;
         Ok(self)
     }

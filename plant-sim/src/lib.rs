@@ -12,7 +12,6 @@
 //! - [`rng`]: the seeded generator behind every noise source;
 //! - [`error`]: [`PlantError`], returned by everything fallible (nothing panics);
 //! - [`equilibria`]: the Fig. 4 roots of the truth model and the run's initial state;
-//! - [`telemetry`]: the `telemetry.csv` writer;
 //! - [`process`]: the `plant-sim` process (CLI, lockstep and real-time loops on
 //!   iceoryx2, exit codes); `src/main.rs` only calls [`process::main_with_args`].
 #![deny(missing_docs)]
@@ -26,7 +25,6 @@ pub mod plant;
 pub mod process;
 pub mod rng;
 pub mod sensor;
-pub mod telemetry;
 pub mod truth;
 #[cfg(test)]
 mod validation;

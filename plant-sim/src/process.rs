@@ -8,7 +8,7 @@
 //! `formation.mu_bar_am2`, found with the truth model, see
 //! [`equilibria`](crate::equilibria)), publishes [`PlantState`] on the
 //! instance, applies [`DipoleCommand`]s and writes `DIR/telemetry.csv`
-//! ([`telemetry`](crate::telemetry)).
+//! ([`interfaces::files::telemetry`]).
 //!
 //! Environment: `RUST_LOG` (log filter, default `info`; logs go to stderr),
 //! `FLUXPIN_WAIT=busy|event` (how the link waits, default `event`),
@@ -80,7 +80,7 @@ use tracing::{error, info, warn};
 use crate::equilibria;
 use crate::error::PlantError;
 use crate::plant::Plant;
-use crate::telemetry::{Row, TelemetryWriter};
+use interfaces::files::telemetry::{Row, TelemetryWriter};
 
 /// The run completed (or ended early because the truth model left its range).
 pub const EXIT_OK: i32 = 0;
@@ -195,26 +195,10 @@ pub fn main_with_args(args: impl IntoIterator<Item = OsString>) -> i32 {
             return EXIT_CONFIG;
         }
     };
-    let (x0, rho0) = match equilibria::initial_state(&scenario) {
-        Ok(v) => v,
+    let Setup { plant, rho0_m: rho0 } = match setup(&scenario) {
+        Ok(s) => s,
         Err(e) => {
             eprintln!("plant-sim: {file}: {e}");
-            return EXIT_CONFIG;
-        }
-    };
-    // The plant flies the truth (dispersed) parameters; the initial state is the
-    // nominal target plus the scenario's offsets, as the FSW believes it.
-    let plant = match Plant::new(
-        scenario.truth_params(),
-        &scenario.coil,
-        &scenario.sensor,
-        &scenario.plant,
-        scenario.run.seed,
-        x0,
-    ) {
-        Ok(p) => p,
-        Err(e) => {
-            eprintln!("plant-sim: {file}: initial state x0 = {x0:?} refused: {e}");
             return EXIT_CONFIG;
         }
     };
@@ -269,6 +253,60 @@ pub fn main_with_args(args: impl IntoIterator<Item = OsString>) -> i32 {
     drop(run);
     drop(node);
     code
+}
+
+/// What the process builds from a scenario before it touches iceoryx2.
+#[derive(Debug)]
+pub struct Setup {
+    /// The plant at t = 0, flying the truth (dispersed) parameters.
+    pub plant: Plant,
+    /// The target equilibrium separation rho0, in metres.
+    pub rho0_m: f64,
+}
+
+/// Why [`setup`] refused a (valid) scenario: physics, never a range (the scenario's
+/// `validate` is the only range table).
+#[derive(Debug, Clone, PartialEq)]
+pub enum SetupError {
+    /// No initial state: no equilibrium of the truth model, or its parameters refused.
+    Initial(equilibria::InitialStateError),
+    /// The plant refused the initial state (outside the model's domain).
+    Plant {
+        /// The initial state, [theta1, theta2, rho, u1, u2, u3].
+        x0: [f64; 6],
+        /// Why.
+        error: PlantError,
+    },
+}
+
+impl std::fmt::Display for SetupError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SetupError::Initial(e) => write!(f, "{e}"),
+            SetupError::Plant { x0, error } => {
+                write!(f, "initial state x0 = {x0:?} refused: {error}")
+            }
+        }
+    }
+}
+
+impl std::error::Error for SetupError {}
+
+/// The plant of a validated scenario at t = 0: x0 = x_bar + `[initial]`, x_bar at
+/// the nominal target root as the FSW believes it; the plant flies the truth
+/// (dispersed) parameters.
+pub fn setup(scenario: &Scenario) -> Result<Setup, SetupError> {
+    let (x0, rho0_m) = equilibria::initial_state(scenario).map_err(SetupError::Initial)?;
+    let plant = Plant::new(
+        scenario.truth_params(),
+        &scenario.coil,
+        &scenario.sensor,
+        &scenario.plant,
+        scenario.run.seed,
+        x0,
+    )
+    .map_err(|error| SetupError::Plant { x0, error })?;
+    Ok(Setup { plant, rho0_m })
 }
 
 fn init_tracing() {

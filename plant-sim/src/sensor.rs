@@ -16,7 +16,7 @@
 //! # Ok::<(), plant_sim::PlantError>(())
 //! ```
 
-use crate::error::{check_config, PlantError};
+use crate::error::PlantError;
 use crate::rng::Rng;
 use interfaces::scenario::SensorConfig;
 
@@ -39,15 +39,7 @@ pub struct Sensor {
 impl Sensor {
     /// A sensor with the noise levels of `cfg` (refused by key if negative or non-finite).
     pub fn new(cfg: &SensorConfig, seed: u64) -> Result<Self, PlantError> {
-        check_config("sensor.angle_noise_rad", cfg.angle_noise_rad, 0.0, 1.0)?;
-        check_config("sensor.rho_noise_m", cfg.rho_noise_m, 0.0, 1.0)?;
-        check_config(
-            "sensor.velocity_noise_m_s",
-            cfg.velocity_noise_m_s,
-            0.0,
-            1.0,
-        )?;
-        check_config("sensor.dipole_noise_am2", cfg.dipole_noise_am2, 0.0, 1e3)?;
+        cfg.validate()?;
         Ok(Self {
             cfg: *cfg,
             rng: Rng::new(seed),

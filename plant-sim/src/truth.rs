@@ -32,7 +32,7 @@
 //! ```
 
 use crate::error::PlantError;
-use interfaces::{FormationParams, ParamError, MU0_H_M};
+use interfaces::{FormationParams, MU0_H_M};
 
 /// cos(theta2) below which Eqs. 4-7 are treated as singular.
 const COS_THETA2_MIN: f64 = 1e-9;
@@ -49,37 +49,6 @@ pub struct Truth {
     frac1: f64,
     /// m2 / M (P1 sits at -m2/M rho from the centre of mass).
     frac2: f64,
-}
-
-/// Turns a parameter-set refusal into the plant's error type, keeping the key and value.
-fn param_error(e: ParamError) -> PlantError {
-    match e {
-        ParamError::NotFinite { key, value } => PlantError::BadConfig {
-            key,
-            value,
-            min: f64::NEG_INFINITY,
-            max: f64::INFINITY,
-        },
-        ParamError::OutOfRange {
-            key,
-            value,
-            min,
-            max,
-        } => PlantError::BadConfig {
-            key,
-            value,
-            min,
-            max,
-        },
-        // ParamError is non_exhaustive: report an unknown kind without a key.
-        #[allow(unreachable_patterns)]
-        _ => PlantError::BadConfig {
-            key: "formation",
-            value: f64::NAN,
-            min: f64::NAN,
-            max: f64::NAN,
-        },
-    }
 }
 
 /// Squared distances of P1 and P2 from the central body and their exact difference.
@@ -121,7 +90,7 @@ pub(crate) fn inv_sqrt_second_order(x: f64) -> f64 {
 impl Truth {
     /// The truth model for `params`, refused with the offending field if they are invalid.
     pub fn new(params: FormationParams) -> Result<Self, PlantError> {
-        params.validate().map_err(param_error)?;
+        params.validate()?;
         let m = params.total_mass_kg();
         let r_cm = params.r_cm_m();
         Ok(Self {

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use interfaces::ipc::{self, FswLink, IpcService, WaitMode};
 use interfaces::scenario::Scenario;
 use interfaces::{DipoleCommand, FswMode, PlantState};
-use plant_sim::telemetry::{COLUMNS, HEADER};
+use interfaces::files::telemetry::{COLUMNS, HEADER};
 use plant_sim::{equilibria, Plant};
 
 const HARD_TIMEOUT: Duration = Duration::from_secs(60);
@@ -201,7 +201,7 @@ fn check_complete_csv(csv: &str) {
     );
     assert!(csv.ends_with('\n'), "last line incomplete");
     for r in rows(csv) {
-        assert_eq!(r.len(), COLUMNS, "{r:?}");
+        assert_eq!(r.len(), COLUMNS.len(), "{r:?}");
     }
 }
 

@@ -27,7 +27,7 @@ use fsw::design::TargetRoot;
 use fsw::runner::{CycleOutcome, FswTransport, Runner};
 use interfaces::ipc::IpcError;
 use interfaces::{DipoleCommand, FormationParams, FswMode, PlantState};
-use plant_sim::telemetry::{Row, TelemetryWriter};
+use interfaces::files::telemetry::{Row, TelemetryWriter};
 
 const QUEUE: usize = 8;
 

@@ -1,0 +1,202 @@
+//! `housekeeping.json`: the fsw's counters and design figures at the end of a run.
+//!
+//! This module owns the keys. The fsw fills a [`HousekeepingFile`] and writes it
+//! ([`HousekeepingFile::write`]); `sil`, the bench and the tests read it back
+//! ([`HousekeepingFile::read`]) into the same type, never by string keys. Every
+//! field is optional on reading, so a file from an older fsw (or a fake one in a
+//! test) reads with what it has; a JSON `null` (a NaN figure) reads as `None`.
+//! Fields are declared in alphabetical order, the order the file has always had.
+//!
+//! ```
+//! use interfaces::files::housekeeping::HousekeepingFile;
+//! let hk = HousekeepingFile { cycles: Some(30_000), rho_target_m: Some(0.7), ..Default::default() };
+//! let text = hk.to_json();
+//! assert!(text.contains("\"cycles\": 30000"));
+//! assert_eq!(HousekeepingFile::from_json(&text).unwrap(), hk);
+//! ```
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::string::String;
+
+use serde::{Deserialize, Serialize};
+
+use super::FileError;
+
+/// The file name inside a run's fsw output directory.
+pub const FILE_NAME: &str = "housekeeping.json";
+
+/// Every key of `housekeeping.json`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct HousekeepingFile {
+    /// Dipole commands sent.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub commands_sent: Option<u64>,
+    /// Control cycles run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cycles: Option<u64>,
+    /// The mode at the end (`standby`, `regulate`, `safehold`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub final_mode: Option<String>,
+    /// Ground commands accepted.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ground_commands_accepted: Option<u64>,
+    /// Ground commands rejected.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ground_commands_rejected: Option<u64>,
+    /// The gain K in force at the end, order [theta1, theta2, rho, u1, u2, u3].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub k: Option<[f64; 6]>,
+    /// Mode changes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mode_changes: Option<u64>,
+    /// Feedforward dipole mu_bar in force at the end, in A m^2.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mu_bar_am2: Option<f64>,
+    /// Cycles whose step overran the period.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub overruns: Option<u64>,
+    /// The formation parameter hash, `0x` and 16 hex digits.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub param_hash: Option<String>,
+    /// Times the plant went silent and came back.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub peer_losses: Option<u64>,
+    /// Plant restarts seen (a new epoch).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub plant_restarts: Option<u64>,
+    /// Rejected states by reason (the `RejectReason` names).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rejects: Option<BTreeMap<String, u64>>,
+    /// Rejected states, all reasons.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rejects_total: Option<u64>,
+    /// Target separation at the end, in metres.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rho_target_m: Option<f64>,
+    /// Cycles without a new state.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub silent_cycles: Option<u64>,
+    /// Plant states received.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub states_received: Option<u64>,
+    /// Largest controller step, in ns.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub step_ns_max: Option<u64>,
+    /// Median controller step, in ns.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub step_ns_p50: Option<u64>,
+    /// 99th percentile controller step, in ns.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub step_ns_p99: Option<u64>,
+    /// Per-cycle timing rows not kept (the buffer was full).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub timing_rows_dropped: Option<u64>,
+    /// Wall-clock time of the run, in seconds.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wall_s: Option<f64>,
+    /// Largest controller step as the core measured it, in ns.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub worst_step_ns: Option<u64>,
+    /// Keys this type does not know (written by a newer fsw), kept on reading.
+    #[serde(flatten)]
+    pub other: BTreeMap<String, serde_json::Value>,
+}
+
+impl HousekeepingFile {
+    /// The file's text: pretty JSON and a final newline.
+    pub fn to_json(&self) -> String {
+        // A struct of numbers, strings and maps with string keys always serializes.
+        serde_json::to_string_pretty(self).unwrap_or_default() + "\n"
+    }
+
+    /// Parses the file's text; the error names the line and what was wrong.
+    pub fn from_json(text: &str) -> Result<Self, String> {
+        serde_json::from_str(text).map_err(|e| e.to_string())
+    }
+
+    /// Writes `dir/housekeeping.json`.
+    pub fn write(&self, dir: &Path) -> Result<(), FileError> {
+        let path = dir.join(FILE_NAME);
+        std::fs::write(&path, self.to_json()).map_err(|error| FileError::Io { path, error })
+    }
+
+    /// Reads `dir/housekeeping.json`.
+    pub fn read(dir: &Path) -> Result<Self, FileError> {
+        let path = dir.join(FILE_NAME);
+        let text = std::fs::read_to_string(&path).map_err(|error| FileError::Io {
+            path: path.clone(),
+            error,
+        })?;
+        Self::from_json(&text).map_err(|message| FileError::Format { path, message })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keys_are_sorted_nan_is_null_and_unknown_keys_survive() {
+        let hk = HousekeepingFile {
+            wall_s: Some(1.5),
+            cycles: Some(3),
+            rho_target_m: Some(f64::NAN),
+            k: Some([0.1, 0.0, -35.0, -1097.0, -97.0, 0.0]),
+            ..Default::default()
+        };
+        let text = hk.to_json();
+        let (c, k, r, w) = (
+            text.find("\"cycles\"").unwrap(),
+            text.find("\"k\"").unwrap(),
+            text.find("\"rho_target_m\": null").unwrap(),
+            text.find("\"wall_s\"").unwrap(),
+        );
+        assert!(c < k && k < r && r < w, "{text}");
+        let back = HousekeepingFile::from_json(&text).unwrap();
+        assert_eq!(back.rho_target_m, None);
+        assert_eq!(back.k, hk.k);
+        let newer = HousekeepingFile::from_json("{\"cycles\": 4, \"realtime\": {\"fifo\": true}}")
+            .unwrap();
+        assert_eq!(newer.cycles, Some(4));
+        assert!(newer.other.contains_key("realtime"));
+        assert!(newer.to_json().contains("\"realtime\""));
+        assert!(HousekeepingFile::from_json("{\"cycles\": \"x\"}").is_err());
+    }
+
+    #[test]
+    fn a_full_file_is_byte_identical_to_the_sorted_json_object_it_replaced() {
+        let hk = HousekeepingFile {
+            commands_sent: Some(1),
+            cycles: Some(2),
+            final_mode: Some("regulate".into()),
+            ground_commands_accepted: Some(3),
+            ground_commands_rejected: Some(4),
+            k: Some([0.12771, 0.0, -35.4715, -1097.54, -97.386, 0.0]),
+            mode_changes: Some(5),
+            mu_bar_am2: Some(0.2212),
+            overruns: Some(6),
+            param_hash: Some("0x0123456789abcdef".into()),
+            peer_losses: Some(7),
+            plant_restarts: Some(8),
+            rejects: Some([("stale".to_string(), 9u64), ("contact".into(), 10)].into()),
+            rejects_total: Some(19),
+            rho_target_m: Some(0.7000141012),
+            silent_cycles: Some(11),
+            states_received: Some(12),
+            step_ns_max: Some(13),
+            step_ns_p50: Some(14),
+            step_ns_p99: Some(15),
+            timing_rows_dropped: Some(16),
+            wall_s: Some(1.25),
+            worst_step_ns: Some(17),
+            other: BTreeMap::new(),
+        };
+        // serde_json's Value keeps an object's keys sorted, as `json!` did.
+        let value = serde_json::to_value(&hk).unwrap();
+        assert_eq!(value.as_object().unwrap().len(), 23);
+        let sorted = serde_json::to_string_pretty(&value).unwrap() + "\n";
+        assert_eq!(hk.to_json(), sorted);
+    }
+}

@@ -1,0 +1,307 @@
+//! `telemetry.csv`: the plant process's reproducible record of a run.
+//!
+//! This module owns the file format, for the writer (plant-sim) and every
+//! reader (`sil`, the campaign, the tests): one header row ([`HEADER`], the
+//! names of [`COLUMNS`]), no comments, one row per control cycle, every number in
+//! Rust's `{}` form for `f64`, which is the shortest text that parses back to
+//! the same bits (0.1 prints as `0.1`, never in exponent form, never with lost
+//! digits). No wall-clock or instance-dependent field is written, so two
+//! lockstep runs of one scenario give byte-identical files. Rows are formatted
+//! into one reused `String` and go through a `BufWriter`: no allocation per row.
+//! Readers find columns by name ([`Table::parse`]), never by position.
+//!
+//! ```
+//! use interfaces::files::telemetry::{Row, Table, TelemetryWriter, HEADER};
+//! let mut buf = Vec::new();
+//! let mut w = TelemetryWriter::new(&mut buf)?;
+//! w.write_row(&Row { t_s: 0.1, mu_cmd_am2: 0.2212, mode: "standby", ..Row::default() })?;
+//! w.flush()?;
+//! drop(w);
+//! let text = String::from_utf8(buf).unwrap();
+//! assert!(text.starts_with(HEADER));
+//! assert!(text.ends_with("\n0.1,0,0,0,0,0,0,0.2212,0,standby,0,0,0,0\n"));
+//! let t = Table::parse(&text).unwrap();
+//! assert_eq!(t.col("mu_cmd_am2"), &[0.2212]);
+//! # Ok::<(), std::io::Error>(())
+//! ```
+
+use core::fmt::Write as _;
+use std::collections::BTreeMap;
+use std::io::{self, BufWriter, Write};
+use std::string::String;
+use std::vec::Vec;
+
+/// One column of the file: its name (the contract) and its unit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Column {
+    /// The header name.
+    pub name: &'static str,
+    /// The unit (`"1"` a count, `"text"` a string, `"bit field"` flags).
+    pub unit: &'static str,
+}
+
+const fn col(name: &'static str, unit: &'static str) -> Column {
+    Column { name, unit }
+}
+
+/// Every column, in file order. The first [`REQUIRED`] are the contract every
+/// reader relies on; the rest are plant extras (more may be added at the end).
+pub const COLUMNS: [Column; 14] = [
+    col("t_s", "s"),
+    col("theta1_rad", "rad"),
+    col("theta2_rad", "rad"),
+    col("rho_m", "m"),
+    col("u1_m_s", "m/s"),
+    col("u2_m_s", "m/s"),
+    col("u3_m_s", "m/s"),
+    col("mu_cmd_am2", "A m^2"),
+    col("mu_applied_am2", "A m^2"),
+    col("mode", "text"),
+    col("seq", "1"),
+    col("coil_current_a", "A"),
+    col("watchdog_tripped", "1"),
+    col("fsw_flags", "bit field"),
+];
+
+/// How many leading [`COLUMNS`] a telemetry file must have for a reader to use it.
+pub const REQUIRED: usize = 10;
+
+/// The header row (without its newline): the names of [`COLUMNS`], comma-separated.
+pub const HEADER: &str = "t_s,theta1_rad,theta2_rad,rho_m,u1_m_s,u2_m_s,u3_m_s,mu_cmd_am2,mu_applied_am2,mode,seq,coil_current_a,watchdog_tripped,fsw_flags";
+
+/// The unit of a column of [`COLUMNS`], or `None` for a name that is not one.
+pub fn unit_of(name: &str) -> Option<&'static str> {
+    COLUMNS.iter().find(|c| c.name == name).map(|c| c.unit)
+}
+
+/// One telemetry row.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Row {
+    /// Time of the state, in seconds.
+    pub t_s: f64,
+    /// The true state [theta1 rad, theta2 rad, rho m, u1 m/s, u2 m/s, u3 m/s] at `t_s`.
+    pub x: [f64; 6],
+    /// The dipole the FSW commanded, in A m^2 (NaN before the first command in real time).
+    pub mu_cmd_am2: f64,
+    /// The dipole the coil applies at `t_s` after taking the command, in A m^2.
+    pub mu_applied_am2: f64,
+    /// The FSW mode of the command (`standby`, `regulate`, `safehold`; `none`, `unknown`).
+    pub mode: &'static str,
+    /// The `seq` of the plant state whose true state this row holds.
+    pub seq: u64,
+    /// Coil current at `t_s`, in amperes.
+    pub coil_current_a: f64,
+    /// The coil watchdog had taken over at `t_s`.
+    pub watchdog_tripped: bool,
+    /// The command's flags (`DipoleCommand::flags`).
+    pub fsw_flags: u32,
+}
+
+/// Writes [`HEADER`] and rows to any writer through a `BufWriter`.
+#[derive(Debug)]
+pub struct TelemetryWriter<W: Write> {
+    out: BufWriter<W>,
+    line: String,
+    rows: u64,
+}
+
+impl<W: Write> TelemetryWriter<W> {
+    /// Writes (and flushes) the header row to `out`.
+    pub fn new(out: W) -> io::Result<Self> {
+        let mut out = BufWriter::with_capacity(1 << 16, out);
+        out.write_all(HEADER.as_bytes())?;
+        out.write_all(b"\n")?;
+        // The header reaches the file at once: a reader never sees an empty file.
+        out.flush()?;
+        Ok(Self {
+            out,
+            line: String::with_capacity(512),
+            rows: 0,
+        })
+    }
+
+    /// Appends one row (whole lines only reach the writer).
+    pub fn write_row(&mut self, r: &Row) -> io::Result<()> {
+        self.line.clear();
+        // Writing into a String cannot fail.
+        let _ = write!(self.line, "{}", r.t_s);
+        for v in r.x {
+            let _ = write!(self.line, ",{v}");
+        }
+        let _ = writeln!(
+            self.line,
+            ",{},{},{},{},{},{},{}",
+            r.mu_cmd_am2,
+            r.mu_applied_am2,
+            r.mode,
+            r.seq,
+            r.coil_current_a,
+            u8::from(r.watchdog_tripped),
+            r.fsw_flags
+        );
+        self.out.write_all(self.line.as_bytes())?;
+        self.rows += 1;
+        Ok(())
+    }
+
+    /// Rows written so far.
+    pub fn rows(&self) -> u64 {
+        self.rows
+    }
+
+    /// Pushes everything buffered to the underlying writer.
+    pub fn flush(&mut self) -> io::Result<()> {
+        self.out.flush()
+    }
+}
+
+/// A telemetry file in memory, by column name.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Table {
+    /// Column names in file order.
+    pub header: Vec<String>,
+    /// Every column parsed as a number (NaN where a cell is not a number).
+    pub numeric: BTreeMap<String, Vec<f64>>,
+    /// The `mode` column as text.
+    pub mode: Vec<String>,
+}
+
+impl Table {
+    /// Parses CSV text: one header row holding at least the [`REQUIRED`] columns
+    /// (in any order), one row per control cycle.
+    ///
+    /// A last row with the wrong number of cells (a writer stopped mid-line)
+    /// is dropped; anywhere else it is an error naming the line.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty())
+            .peekable();
+        let Some((_, head)) = lines.next() else {
+            return Err("empty file (no header row)".into());
+        };
+        let header: Vec<String> = head.split(',').map(|s| s.trim().to_string()).collect();
+        for c in &COLUMNS[..REQUIRED] {
+            if !header.iter().any(|h| h == c.name) {
+                return Err(format!("missing column `{}` (header: {head})", c.name));
+            }
+        }
+        let mode_idx = header.iter().position(|h| h == "mode").unwrap_or(0);
+        let mut numeric: Vec<Vec<f64>> = vec![Vec::new(); header.len()];
+        let mut mode = Vec::new();
+        while let Some((i, line)) = lines.next() {
+            let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+            if cells.len() != header.len() {
+                if lines.peek().is_none() {
+                    break;
+                }
+                return Err(format!(
+                    "line {}: {} cells, header has {}",
+                    i + 1,
+                    cells.len(),
+                    header.len()
+                ));
+            }
+            for (col, cell) in numeric.iter_mut().zip(&cells) {
+                col.push(cell.parse::<f64>().unwrap_or(f64::NAN));
+            }
+            mode.push(cells[mode_idx].to_string());
+        }
+        Ok(Self {
+            numeric: header.iter().cloned().zip(numeric).collect(),
+            header,
+            mode,
+        })
+    }
+
+    /// Reads and parses `path`; the error names the file.
+    pub fn read(path: &std::path::Path) -> Result<Self, super::FileError> {
+        let text = std::fs::read_to_string(path).map_err(|error| super::FileError::Io {
+            path: path.to_path_buf(),
+            error,
+        })?;
+        Self::parse(&text).map_err(|message| super::FileError::Format {
+            path: path.to_path_buf(),
+            message,
+        })
+    }
+
+    /// Number of data rows.
+    pub fn rows(&self) -> usize {
+        self.mode.len()
+    }
+
+    /// A numeric column (empty if absent).
+    pub fn col(&self, name: &str) -> &[f64] {
+        self.numeric.get(name).map_or(&[], Vec::as_slice)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn header_is_the_column_names() {
+        let names: Vec<&str> = COLUMNS.iter().map(|c| c.name).collect();
+        assert_eq!(HEADER, names.join(","));
+        assert_eq!(unit_of("u2_m_s"), Some("m/s"));
+        assert_eq!(unit_of("nope"), None);
+    }
+
+    #[test]
+    fn numbers_round_trip_through_writer_and_reader() {
+        let vals = [0.1, 1.0 / 3.0, 6.7164e-4, 1e-300, -0.0, 0.62 + 0.005, 1e20];
+        let mut buf = Vec::new();
+        let mut w = TelemetryWriter::new(&mut buf).unwrap();
+        for v in vals {
+            w.write_row(&Row {
+                t_s: v,
+                x: [v; 6],
+                mode: "regulate",
+                ..Row::default()
+            })
+            .unwrap();
+        }
+        w.flush().unwrap();
+        assert_eq!(w.rows(), vals.len() as u64);
+        drop(w);
+        let text = String::from_utf8(buf).unwrap();
+        let mut lines = text.lines();
+        assert_eq!(lines.next(), Some(HEADER));
+        for (line, v) in lines.zip(vals) {
+            let cells: Vec<&str> = line.split(',').collect();
+            assert_eq!(cells.len(), COLUMNS.len(), "{line}");
+            for c in &cells[..7] {
+                assert_eq!(c.parse::<f64>().unwrap().to_bits(), v.to_bits(), "{c}");
+            }
+        }
+        assert!(text.contains("\n0.1,0.1,"));
+        let t = Table::parse(&text).unwrap();
+        assert_eq!(t.rows(), vals.len());
+        for (a, b) in t.col("rho_m").iter().zip(vals) {
+            assert_eq!(a.to_bits(), b.to_bits());
+        }
+        assert!(t.mode.iter().all(|m| m == "regulate"));
+    }
+
+    const CSV: &str = "\
+seq,t_s,theta1_rad,theta2_rad,rho_m,u1_m_s,u2_m_s,u3_m_s,mu_cmd_am2,mu_applied_am2,mode,coil_current_a
+0,0.0,0,0,0.650,0,0,0,0.20,0.21,standby,1
+1,0.1,0,0,0.640,0,0,0,0.30,0.25,regulate,1
+";
+
+    #[test]
+    fn reads_by_name_names_a_missing_column_and_drops_a_cut_last_row() {
+        let t = Table::parse(CSV).unwrap();
+        assert_eq!(t.col("rho_m"), &[0.65, 0.64]);
+        assert_eq!(t.mode, ["standby", "regulate"]);
+        let e = Table::parse("t_s,rho_m\n0,1\n").unwrap_err();
+        assert!(e.contains("theta1_rad"), "{e}");
+        assert_eq!(Table::parse(&format!("{CSV}2,0.2,0")).unwrap().rows(), 2);
+        let e = Table::parse(&format!("{CSV}2,0.2,0\n{}", CSV.lines().nth(1).unwrap()))
+            .unwrap_err();
+        assert!(e.contains("line 4"), "{e}");
+    }
+}

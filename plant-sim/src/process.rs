@@ -272,8 +272,9 @@ pub enum SetupError {
     Initial(equilibria::InitialStateError),
     /// The plant refused the initial state (outside the model's domain).
     Plant {
-        /// The initial state, [theta1, theta2, rho, u1, u2, u3].
-        x0: [f64; 6],
+        /// The initial state, [theta1, theta2, rho, u1, u2, u3] (boxed: keeps the
+        /// error small).
+        x0: Box<[f64; 6]>,
         /// Why.
         error: PlantError,
     },
@@ -305,7 +306,10 @@ pub fn setup(scenario: &Scenario) -> Result<Setup, SetupError> {
         scenario.run.seed,
         x0,
     )
-    .map_err(|error| SetupError::Plant { x0, error })?;
+    .map_err(|error| SetupError::Plant {
+        x0: Box::new(x0),
+        error,
+    })?;
     Ok(Setup { plant, rho0_m })
 }
 

@@ -719,8 +719,8 @@ impl Campaign {
             self.name, self.master_seed
         );
         text.push_str(&toml::to_string(&t).map_err(|x| x.to_string())?);
-        let scenario =
-            Scenario::from_toml_str(&text, &format!("run {index}")).map_err(|x| x.kind.to_string())?;
+        let scenario = Scenario::from_toml_str(&text, &format!("run {index}"))
+            .map_err(|x| x.kind.to_string())?;
         // The values the children read are the values drawn, to the bit.
         for (d, v) in self.dispersions.iter().zip(&values) {
             let back = read_back(&scenario, &d.section, &d.field);

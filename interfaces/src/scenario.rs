@@ -534,8 +534,7 @@ impl Scenario {
         self.plant.validate()?;
         // In real time the fsw declares the plant lost after 3 control periods without a
         // new state; a plant publishing slower than the control rate would trip that.
-        if self.run.mode == RunMode::Realtime && self.plant.sensor_rate_hz < self.control.rate_hz
-        {
+        if self.run.mode == RunMode::Realtime && self.plant.sensor_rate_hz < self.control.rate_hz {
             return Err(ParamError::Relation {
                 key: "plant.sensor_rate_hz",
                 value: self.plant.sensor_rate_hz,

@@ -195,7 +195,10 @@ pub fn main_with_args(args: impl IntoIterator<Item = OsString>) -> i32 {
             return EXIT_CONFIG;
         }
     };
-    let Setup { plant, rho0_m: rho0 } = match setup(&scenario) {
+    let Setup {
+        plant,
+        rho0_m: rho0,
+    } = match setup(&scenario) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("plant-sim: {file}: {e}");

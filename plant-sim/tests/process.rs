@@ -8,10 +8,10 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use interfaces::files::telemetry::{COLUMNS, HEADER};
 use interfaces::ipc::{self, FswLink, IpcService, WaitMode};
 use interfaces::scenario::Scenario;
 use interfaces::{DipoleCommand, FswMode, PlantState};
-use interfaces::files::telemetry::{COLUMNS, HEADER};
 use plant_sim::{equilibria, Plant};
 
 const HARD_TIMEOUT: Duration = Duration::from_secs(60);

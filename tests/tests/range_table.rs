@@ -66,7 +66,10 @@ fn every_numeric_key_has_a_range_and_every_range_a_key() {
         if UNRANGED.contains(&key.as_str()) {
             assert_eq!(n, 0, "{key} is listed as unranged but has a range");
         } else {
-            assert_eq!(n, 1, "{key}: {n} ranges in interfaces::ranges (want exactly 1)");
+            assert_eq!(
+                n, 1,
+                "{key}: {n} ranges in interfaces::ranges (want exactly 1)"
+            );
         }
     }
     for r in ranges::ALL {
@@ -191,7 +194,13 @@ fn fsw_refused_by_range(e: &fsw::control::ConfigError) -> bool {
 
 /// Runs `fsw`, `plant-sim` and `sil run` on `sc` and checks that each refuses it with
 /// exit 2 and the one line `want`; returns the number of refusals seen.
-fn refused_alike(sc: &std::path::Path, out: &std::path::Path, inst: &str, what: &str, want: &str) -> usize {
+fn refused_alike(
+    sc: &std::path::Path,
+    out: &std::path::Path,
+    inst: &str,
+    what: &str,
+    want: &str,
+) -> usize {
     let (s, o) = (sc.as_os_str(), out.as_os_str());
     let child: Vec<&OsStr> = vec![
         "--scenario".as_ref(),
@@ -241,7 +250,8 @@ fn every_range_is_refused_and_accepted_alike_by_fsw_plant_sim_and_sil() {
                     };
                     if outside {
                         assert!(
-                            pe.key().starts_with(r.key) && !matches!(pe, ParamError::Relation { .. }),
+                            pe.key().starts_with(r.key)
+                                && !matches!(pe, ParamError::Relation { .. }),
                             "{what}: refused by another check: {e}"
                         );
                         // The line names the key and, for a number, the allowed range.

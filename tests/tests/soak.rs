@@ -25,9 +25,9 @@ use std::time::{Duration, Instant};
 use fsw::control::{Controller, ControllerConfig};
 use fsw::design::TargetRoot;
 use fsw::runner::{CycleOutcome, FswTransport, Runner};
+use interfaces::files::telemetry::{Row, TelemetryWriter};
 use interfaces::ipc::IpcError;
 use interfaces::{DipoleCommand, FormationParams, FswMode, PlantState};
-use interfaces::files::telemetry::{Row, TelemetryWriter};
 
 const QUEUE: usize = 8;
 

@@ -157,8 +157,8 @@ mod tests {
         let back = HousekeepingFile::from_json(&text).unwrap();
         assert_eq!(back.rho_target_m, None);
         assert_eq!(back.k, hk.k);
-        let newer = HousekeepingFile::from_json("{\"cycles\": 4, \"realtime\": {\"fifo\": true}}")
-            .unwrap();
+        let newer =
+            HousekeepingFile::from_json("{\"cycles\": 4, \"realtime\": {\"fifo\": true}}").unwrap();
         assert_eq!(newer.cycles, Some(4));
         assert!(newer.other.contains_key("realtime"));
         assert!(newer.to_json().contains("\"realtime\""));

@@ -300,8 +300,8 @@ seq,t_s,theta1_rad,theta2_rad,rho_m,u1_m_s,u2_m_s,u3_m_s,mu_cmd_am2,mu_applied_a
         let e = Table::parse("t_s,rho_m\n0,1\n").unwrap_err();
         assert!(e.contains("theta1_rad"), "{e}");
         assert_eq!(Table::parse(&format!("{CSV}2,0.2,0")).unwrap().rows(), 2);
-        let e = Table::parse(&format!("{CSV}2,0.2,0\n{}", CSV.lines().nth(1).unwrap()))
-            .unwrap_err();
+        let e =
+            Table::parse(&format!("{CSV}2,0.2,0\n{}", CSV.lines().nth(1).unwrap())).unwrap_err();
         assert!(e.contains("line 4"), "{e}");
     }
 }

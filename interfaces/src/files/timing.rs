@@ -152,7 +152,10 @@ impl TimingFile {
     /// Parses the text by column name; a row with cycle columns is a [`CycleRow`], a
     /// row with a metric a [`Figure`]. The error names the line and the cell.
     pub fn parse(text: &str) -> Result<Self, String> {
-        let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty());
         let Some((_, head)) = lines.next() else {
             return Ok(Self::default());
         };
@@ -170,7 +173,12 @@ impl TimingFile {
             let cell = |c: usize| idx[c].and_then(|j| cells.get(j).copied()).unwrap_or("");
             let int = |c: usize| {
                 cell(c).parse::<u64>().map_err(|_| {
-                    format!("line {}: {} = {:?} is not a count", i + 1, COLUMNS[c], cell(c))
+                    format!(
+                        "line {}: {} = {:?} is not a count",
+                        i + 1,
+                        COLUMNS[c],
+                        cell(c)
+                    )
                 })
             };
             if !cell(0).is_empty() {
@@ -281,7 +289,11 @@ mod tests {
         let back = TimingFile::read(&p).unwrap();
         assert_eq!((back.cycles.len(), back.figures.len()), (1, 1));
         // An older fsw's five columns: rewritten, rows kept.
-        std::fs::write(&p, "cycle,seq,wait_or_late_ns,step_ns,cycle_ns\n0,0,1,2,3\n").unwrap();
+        std::fs::write(
+            &p,
+            "cycle,seq,wait_or_late_ns,step_ns,cycle_ns\n0,0,1,2,3\n",
+        )
+        .unwrap();
         append_figures(&p, &sil).unwrap();
         let text = std::fs::read_to_string(&p).unwrap();
         assert!(text.starts_with(HEADER), "{text}");

@@ -15,7 +15,7 @@
 //! - `activate-gains`: the staged table flies from the next cycle boundary
 //!   (double-buffered, as cFS tables are; the previous table becomes the staged one).
 
-use crate::control::{Controller, GainSet};
+use crate::control::{Controller, GainSet, Scalar};
 use core::fmt::Write;
 use interfaces::{CommandAck, CommandKind, FswMode, GroundCommand};
 
@@ -29,8 +29,8 @@ pub struct CommandCounters {
 }
 
 /// Executes `cmd` on `c` at fsw cycle `cycle` and returns its acknowledgement.
-pub fn execute(
-    c: &mut Controller,
+pub fn execute<S: Scalar>(
+    c: &mut Controller<S>,
     cmd: &GroundCommand,
     cycle: u64,
     counters: &mut CommandCounters,

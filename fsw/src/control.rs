@@ -26,6 +26,20 @@
 //! out of order, a sequence jump, or physically impossible (spheres in contact,
 //! or surface separation beyond `s_max_m`).
 //!
+//! # One law, in the scalar the board computes in
+//!
+//! [`Controller<S>`] is generic over the scalar the per-cycle law runs in
+//! ([`Scalar`]: `f64`, the default, or `f32` for a single-precision FPU such as
+//! the Cortex-M4F's). It holds the **only** Eq. 10, clamp and state checks of
+//! the project. The gain set (K, x_bar, mu_bar) is kept in f64, in one place
+//! ([`Controller::gains`]), and rounded to `S` where the law reads it, every
+//! cycle: a manoeuvre re-design, a gain swap (`activate-gains`) or a new
+//! target (`set-target`) reaches the law in use at the next cycle boundary,
+//! in f32 as in f64. The design itself (equilibria, linearization, CARE) is
+//! always f64 (see [`crate::scalar`] for why). The state checks are made on the
+//! state as received (f64, integer time and sequence); the clamp is in `S`.
+//! `Controller<f64>` commands bit for bit what the f64 core always did.
+//!
 //! ```
 //! use fsw::control::{Controller, ControllerConfig};
 //! use interfaces::{FormationParams, PlantState, FswMode};
@@ -38,12 +52,18 @@
 //! let cmd = c.step(Some(&s), 0);
 //! assert_eq!(cmd.mode(), Ok(FswMode::Regulate));
 //! assert!(cmd.mu_fp_am2 > 0.2212); // pull the formation back in
+//!
+//! // The same controller flying its law in f32 (design still f64).
+//! let mut c32 = Controller::new(&cfg)?.into_law::<f32>();
+//! s.seq += 1;
+//! assert!(c32.step(Some(&s), 0).mu_fp_am2 > 0.2212);
 //! # Ok::<(), fsw::control::ConfigError>(())
 //! ```
 
 use crate::design::{design_point, target_equilibrium, DesignError, TargetRoot};
 use crate::lqr::LqrWeights;
 use crate::model::{mu_bar_am2, omega_rad_s};
+pub use crate::scalar::Scalar;
 use core::fmt;
 use interfaces::{
     check_range, DipoleCommand, FormationParams, FswMode, Housekeeping, ParamError, PlantState,
@@ -281,16 +301,33 @@ impl GainSet {
     }
 }
 
-/// The controller state machine. One instance per coil.
+/// Where the law forms the state error x - x_bar before Eq. 10 (see [`crate::scalar`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ErrorIn {
+    /// In f64 from the f64 state, then rounded to `S` (the default: the error is exact).
+    #[default]
+    F64,
+    /// State and x_bar rounded to `S` first, then x - x_bar in `S` (an f32-only sensor path).
+    S,
+}
+
+/// The controller state machine, its law run in `S` (f64 unless chosen). One instance per
+/// coil.
 #[derive(Debug, Clone)]
-pub struct Controller {
+pub struct Controller<S: Scalar = f64> {
     cfg: ControllerConfig,
+    /// The one gain set: the law reads it (rounded to `S`) every cycle.
     gains: GainSet,
     mode: FswMode,
     hk: Housekeeping,
     last_seq: Option<u64>,
     good_streak: u32,
-    last_mu_am2: f64,
+    /// The last command, in the law's scalar (held in Regulate on a cycle without a state).
+    last_mu_am2: S,
+    error_in: ErrorIn,
+    /// Test hook: the law flies this frozen copy instead of `gains` (the removed wrapper's bug).
+    #[cfg(any(test, feature = "test-hooks"))]
+    frozen_law: Option<GainSet>,
     /// The manoeuvre reference rho_ref(t) (at rest on the design target unless commanded).
     reference: crate::manoeuvre::Reference,
     /// Designs that failed while scheduling K along a manoeuvre (the last good K is kept).
@@ -305,16 +342,30 @@ pub struct Controller {
     seen_state: bool,
 }
 
-impl Controller {
-    /// Validates `cfg` and designs the gains at its target.
+impl Controller<f64> {
+    /// Validates `cfg` and designs the gains at its target; the law in f64.
     pub fn new(cfg: &ControllerConfig) -> Result<Self, ConfigError> {
-        cfg.validate()?;
-        let gains = GainSet::design(&cfg.params, cfg.target, cfg.weights.as_ref())?;
-        Self::with_gains(cfg, gains)
+        Self::new_in(cfg)
     }
 
-    /// Validates `cfg` and flies a given gain set (e.g. loaded from a gain file).
+    /// Validates `cfg` and flies a given gain set (e.g. loaded from a gain file); the law
+    /// in f64.
     pub fn with_gains(cfg: &ControllerConfig, gains: GainSet) -> Result<Self, ConfigError> {
+        Self::with_gains_in(cfg, gains)
+    }
+}
+
+impl<S: Scalar> Controller<S> {
+    /// As [`Controller::new`], the law in `S`: `Controller::<f32>::new_in(&cfg)`. The
+    /// design is f64 whatever `S` is.
+    pub fn new_in(cfg: &ControllerConfig) -> Result<Self, ConfigError> {
+        cfg.validate()?;
+        let gains = GainSet::design(&cfg.params, cfg.target, cfg.weights.as_ref())?;
+        Self::with_gains_in(cfg, gains)
+    }
+
+    /// As [`Controller::with_gains`], the law in `S`.
+    pub fn with_gains_in(cfg: &ControllerConfig, gains: GainSet) -> Result<Self, ConfigError> {
         cfg.validate()?;
         gains.validate_for(&cfg.params)?;
         let hk = Housekeeping {
@@ -324,7 +375,10 @@ impl Controller {
         };
         Ok(Self {
             cfg: *cfg,
-            last_mu_am2: gains.mu_bar_am2,
+            last_mu_am2: S::from_f64(gains.mu_bar_am2),
+            error_in: ErrorIn::F64,
+            #[cfg(any(test, feature = "test-hooks"))]
+            frozen_law: None,
             reference: crate::manoeuvre::Reference::at_rest(gains.rho_ref_m),
             schedule_failures: 0,
             staged: None,
@@ -337,6 +391,64 @@ impl Controller {
             good_streak: 0,
             seen_state: false,
         })
+    }
+
+    /// The same controller (gains, modes, counters, reference) with its law in `T`.
+    /// The command held from the last cycle is carried over, rounded to `T`.
+    pub fn into_law<T: Scalar>(self) -> Controller<T> {
+        Controller {
+            cfg: self.cfg,
+            gains: self.gains,
+            mode: self.mode,
+            hk: self.hk,
+            last_seq: self.last_seq,
+            good_streak: self.good_streak,
+            last_mu_am2: T::from_f64(self.last_mu_am2.to_f64()),
+            error_in: self.error_in,
+            #[cfg(any(test, feature = "test-hooks"))]
+            frozen_law: self.frozen_law,
+            reference: self.reference,
+            schedule_failures: self.schedule_failures,
+            staged: self.staged,
+            activate_staged: self.activate_staged,
+            ground_hold: self.ground_hold,
+            seen_state: self.seen_state,
+        }
+    }
+
+    /// Chooses where the law forms x - x_bar (default [`ErrorIn::F64`]; no effect in f64).
+    pub fn with_error_in(mut self, error_in: ErrorIn) -> Self {
+        self.error_in = error_in;
+        self
+    }
+
+    /// The scalar the law runs in: "f64" or "f32".
+    pub fn law_scalar(&self) -> &'static str {
+        S::NAME
+    }
+
+    /// The last command, in A m^2 (as the law computed it, widened to f64).
+    pub fn last_command_am2(&self) -> f64 {
+        self.last_mu_am2.to_f64()
+    }
+
+    /// Test hook (feature `test-hooks`): from now on the law flies a frozen copy of the
+    /// gain set in use (K, x_bar, mu_bar), whatever later re-designs, gain swaps or targets
+    /// do. This is the stale law of the removed `ScalarController` wrapper, kept so that a
+    /// test can show its check catches one.
+    #[cfg(any(test, feature = "test-hooks"))]
+    pub fn freeze_law_for_test(&mut self) {
+        self.frozen_law = Some(self.gains);
+    }
+
+    /// The gain set the law reads this cycle.
+    #[inline]
+    fn law_gains(&self) -> &GainSet {
+        #[cfg(any(test, feature = "test-hooks"))]
+        if let Some(g) = &self.frozen_law {
+            return g;
+        }
+        &self.gains
     }
 
     /// The reference state x_bar.
@@ -640,7 +752,7 @@ impl Controller {
         }
         // Standby and SafeHold command the nominal mu_bar, whatever a manoeuvre was doing:
         // the near equilibrium is passively stable with it.
-        let mu_bar = self.cfg.params.mu_bar_am2;
+        let mu_bar = S::from_f64(self.cfg.params.mu_bar_am2);
         let mu = match (self.mode, good) {
             (FswMode::Regulate, Some(s)) => self.law(&s.state_array()),
             (FswMode::Regulate, None) => self.last_mu_am2,
@@ -651,6 +763,7 @@ impl Controller {
             flags |= DipoleCommand::FLAG_SATURATED;
         }
         self.last_mu_am2 = mu;
+        let mu = mu.to_f64();
         self.hk.commands_sent += 1;
         self.hk.set_mode(self.mode);
         let seq = match (state, good) {
@@ -705,22 +818,34 @@ impl Controller {
         }
     }
 
-    /// Eq. 10: mu_FP = mu_bar - K (x - x_bar).
-    fn law(&self, x: &[f64; 6]) -> f64 {
-        let kx: f64 = (0..6)
-            .map(|i| self.gains.k[i] * (x[i] - self.gains.x_bar[i]))
-            .sum();
-        self.gains.mu_bar_am2 - kx
+    /// Eq. 10, mu_FP = mu_bar - K (x - x_bar), in `S`, from the gain set in use now.
+    /// For `S = f64` the operations and their order are those the f64 core always ran.
+    #[inline]
+    fn law(&self, x: &[f64; 6]) -> S {
+        let g = self.law_gains();
+        let dx: [S; 6] = match self.error_in {
+            ErrorIn::F64 => core::array::from_fn(|i| S::from_f64(x[i] - g.x_bar[i])),
+            ErrorIn::S => core::array::from_fn(|i| S::from_f64(x[i]) - S::from_f64(g.x_bar[i])),
+        };
+        let kx: S = (0..6).map(|i| S::from_f64(g.k[i]) * dx[i]).sum();
+        S::from_f64(g.mu_bar_am2) - kx
     }
 
-    fn clamp(&self, mu: f64) -> (f64, bool) {
+    /// Clamps to [mu_min, mu_max] (in `S`); a non-finite value becomes mu_bar. True when
+    /// clamped.
+    #[inline]
+    fn clamp(&self, mu: S) -> (S, bool) {
         if !mu.is_finite() {
-            return (self.gains.mu_bar_am2, true);
+            return (S::from_f64(self.law_gains().mu_bar_am2), true);
         }
-        if mu < self.cfg.mu_min_am2 {
-            (self.cfg.mu_min_am2, true)
-        } else if mu > self.cfg.mu_max_am2 {
-            (self.cfg.mu_max_am2, true)
+        let (lo, hi) = (
+            S::from_f64(self.cfg.mu_min_am2),
+            S::from_f64(self.cfg.mu_max_am2),
+        );
+        if mu < lo {
+            (lo, true)
+        } else if mu > hi {
+            (hi, true)
         } else {
             (mu, false)
         }
@@ -761,4 +886,141 @@ pub fn config_from_scenario(
     };
     cfg.validate()?;
     Ok(cfg)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cfg() -> ControllerConfig {
+        ControllerConfig::paper(FormationParams::default(), TargetRoot::Far)
+    }
+
+    fn state(x: [f64; 6], k: u64) -> PlantState {
+        let mut s = PlantState {
+            seq: k,
+            t_ns: k * 100_000_000,
+            param_hash: cfg().params.hash(),
+            ..PlantState::default()
+        };
+        s.set_state_array(x);
+        s
+    }
+
+    #[test]
+    fn f32_law_tracks_the_f64_law_for_small_offsets() {
+        let mut c64 = Controller::new(&cfg()).unwrap();
+        let mut c32 = c64.clone().into_law::<f32>();
+        assert_eq!((c64.law_scalar(), c32.law_scalar()), ("f64", "f32"));
+        let mut x = c64.x_bar();
+        for i in 0..50u64 {
+            x[2] = c64.x_bar()[2] + 1e-6 * i as f64;
+            x[3] = -1e-7 * i as f64;
+            let m64 = c64.step(Some(&state(x, i)), i * 100_000_000).mu_fp_am2;
+            let m32 = c32.step(Some(&state(x, i)), i * 100_000_000).mu_fp_am2;
+            // f32 rounding of mu_bar (~1.5e-8 relative) dominates.
+            assert!((m64 - m32).abs() < 1e-7, "{m64} vs {m32}");
+            assert_eq!(
+                m32,
+                f64::from(m32 as f32),
+                "the f32 law's command is an f32"
+            );
+        }
+    }
+
+    #[test]
+    fn f32_clamp_and_checks() {
+        let mut c = Controller::new(&cfg()).unwrap().into_law::<f32>();
+        let mu_bar32 = f64::from(c.gains().mu_bar_am2 as f32);
+        let mut x = c.x_bar();
+        let cmd = c.step(Some(&state(x, 0)), 0);
+        assert_eq!(cmd.mode(), Ok(FswMode::Regulate));
+        assert_eq!(cmd.mu_fp_am2, mu_bar32);
+        // A huge but finite f64 error overflows f32: the clamp falls back to mu_bar.
+        x[3] = 1e300;
+        let cmd = c.step(Some(&state(x, 1)), 100_000_000);
+        assert_eq!(cmd.mu_fp_am2, mu_bar32);
+        assert_ne!(cmd.flags & DipoleCommand::FLAG_SATURATED, 0);
+        // 1 cm in: the law asks for less than nothing, clamped to mu_min; in contact:
+        // rejected, the last command held.
+        x = c.x_bar();
+        x[2] -= 0.01;
+        let cmd = c.step(Some(&state(x, 2)), 200_000_000);
+        assert_eq!(cmd.mu_fp_am2, 0.0);
+        assert_ne!(cmd.flags & DipoleCommand::FLAG_SATURATED, 0);
+        x[2] = 0.01;
+        let cmd = c.step(Some(&state(x, 3)), 300_000_000);
+        assert_eq!(cmd.mu_fp_am2, 0.0);
+        assert_eq!(c.housekeeping().rejects.get(RejectReason::Contact), 1);
+        x[2] = f64::NAN;
+        c.step(Some(&state(x, 4)), 400_000_000);
+        assert_eq!(c.housekeeping().rejects.get(RejectReason::NonFinite), 1);
+    }
+
+    type Trio = (Controller, Controller<f32>, Controller<f32>);
+
+    /// One cycle of all three at 0.1 mm off their (shared) x_bar: the three commands.
+    fn cycle(c: &mut Trio, k: &mut u64) -> (f64, f64, f64) {
+        let mut x = c.0.gains().x_bar;
+        x[2] += 1e-4;
+        let s = state(x, *k);
+        let t = *k * 100_000_000;
+        *k += 1;
+        (
+            c.0.step(Some(&s), t).mu_fp_am2,
+            c.1.step(Some(&s), t).mu_fp_am2,
+            c.2.step(Some(&s), t).mu_fp_am2,
+        )
+    }
+
+    fn check(what: &str, c: &mut Trio, k: &mut u64) {
+        let (a, b, f) = cycle(c, k);
+        assert!((a - b).abs() < 1e-6, "{what}: f64 {a} vs f32 {b}");
+        assert!(
+            (a - f).abs() > 1e-3,
+            "{what}: a frozen law should differ ({a} vs {f})"
+        );
+    }
+
+    /// Every way the gain set changes reaches the f32 law at the next cycle: the f32 and
+    /// f64 laws agree to f32 rounding after each, and a frozen f32 law does not.
+    #[test]
+    fn redesigns_gain_swaps_and_targets_reach_the_f32_law_at_the_next_cycle() {
+        let p = FormationParams::default();
+        let near = GainSet::design(&p, TargetRoot::Near, Some(&LqrWeights::PAPER_NEAR)).unwrap();
+        let c64 = Controller::new(&cfg()).unwrap();
+        let c32 = c64.clone().into_law::<f32>();
+        let mut frozen = c32.clone();
+        frozen.freeze_law_for_test();
+        let mut c: Trio = (c64, c32, frozen);
+        let mut k = 0u64;
+        let (a, b, f) = cycle(&mut c, &mut k);
+        assert!((a - b).abs() < 1e-6 && (a - f).abs() < 1e-6);
+        // 1. A new target by on-board re-design.
+        c.0.set_target_rho(0.69).unwrap();
+        c.1.set_target_rho(0.69).unwrap();
+        c.2.set_target_rho(0.69).unwrap();
+        check("set_target_rho", &mut c, &mut k);
+        // 2. A staged table activated (flies from the next cycle boundary).
+        c.0.stage_gains(near).unwrap();
+        c.1.stage_gains(near).unwrap();
+        c.2.stage_gains(near).unwrap();
+        assert!(c.0.activate_gains() && c.1.activate_gains() && c.2.activate_gains());
+        check("activate-gains", &mut c, &mut k);
+        // 3. A commanded manoeuvre: x_bar and mu_bar move every cycle, K is re-designed.
+        c.0.command_target(0.63, 1e-5).unwrap();
+        c.1.command_target(0.63, 1e-5).unwrap();
+        c.2.command_target(0.63, 1e-5).unwrap();
+        for _ in 0..2000 {
+            let (a, b, _) = cycle(&mut c, &mut k);
+            assert!((a - b).abs() < 1e-5, "manoeuvre: f64 {a} vs f32 {b}");
+        }
+        assert_ne!(
+            c.0.reference().designed_at_m,
+            near.rho_ref_m,
+            "K was re-designed"
+        );
+        assert_eq!(c.1.gains(), c.0.gains(), "one gain set, the same in both");
+        check("set-target manoeuvre", &mut c, &mut k);
+    }
 }

@@ -16,7 +16,7 @@
 //! against the telemetry.
 
 use crate::commands::{execute, CommandCounters};
-use crate::control::Controller;
+use crate::control::{Controller, Scalar};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use interfaces::ipc::{open_pubsub, IpcService};
@@ -183,7 +183,7 @@ impl Ground {
 
     /// Executes every timeline entry due at `t_ns` and every command that arrived, before
     /// the cycle's step; then logs the reference the step will fly.
-    pub fn poll(&mut self, c: &mut Controller, t_ns: u64) {
+    pub fn poll<S: Scalar>(&mut self, c: &mut Controller<S>, t_ns: u64) {
         let cycle = c.housekeeping().cycles;
         while let Some(tc) = self.timeline.get(self.next) {
             if tc.t_s * 1e9 > t_ns as f64 {
@@ -215,7 +215,7 @@ impl Ground {
     }
 
     /// Records the reference flown at `t_ns` (after the step).
-    pub fn log_reference(&mut self, c: &Controller, t_ns: u64) {
+    pub fn log_reference<S: Scalar>(&mut self, c: &Controller<S>, t_ns: u64) {
         if self.log.len() < self.log.capacity() {
             let g = c.gains();
             self.log.push(RefRow {

@@ -10,7 +10,8 @@
 //! - [`nav`]: the navigation filter (EKF on Eqs. 4-7) from bearing and range measurements.
 //! - [`ccsds`]: CCSDS telemetry and telecommand packets, their table and the XTCE database.
 //! - [`frame`]: the board link's frame codec (COBS, CRC-32, fixed little-endian bodies).
-//! - [`scalar`]: Eq. 10, clamp and state checks in f32 or f64, from f64-designed gains.
+//! - [`control`]: the controller, generic over the scalar its law runs in (the only Eq. 10,
+//!   clamp and state checks); [`scalar`]: that scalar (f32 or f64) and why the design stays f64.
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 #![deny(missing_docs)]
 

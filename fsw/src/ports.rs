@@ -38,8 +38,7 @@
 //! # Ok::<(), fsw::control::ConfigError>(())
 //! ```
 
-use crate::control::Controller;
-use crate::scalar::{Scalar, ScalarController};
+use crate::control::{Controller, Scalar};
 use core::convert::Infallible;
 use core::fmt;
 use interfaces::{DipoleCommand, Housekeeping, PlantState};
@@ -75,7 +74,7 @@ pub trait HousekeepingSink {
     fn publish(&mut self, hk: &Housekeeping) -> Result<(), Self::Error>;
 }
 
-/// What a cycle runs: [`Controller`] (f64) or [`ScalarController`] (f32 or f64).
+/// What a cycle runs: a [`Controller<S>`], its law in f64 or f32.
 pub trait FlightCore {
     /// One control cycle; see [`Controller::step`].
     fn step(&mut self, state: Option<&PlantState>, now_ns: u64) -> DipoleCommand;
@@ -83,23 +82,13 @@ pub trait FlightCore {
     fn housekeeping(&self) -> &Housekeeping;
 }
 
-impl FlightCore for Controller {
+impl<S: Scalar> FlightCore for Controller<S> {
     #[inline]
     fn step(&mut self, state: Option<&PlantState>, now_ns: u64) -> DipoleCommand {
         Controller::step(self, state, now_ns)
     }
     fn housekeeping(&self) -> &Housekeeping {
         Controller::housekeeping(self)
-    }
-}
-
-impl<S: Scalar> FlightCore for ScalarController<S> {
-    #[inline]
-    fn step(&mut self, state: Option<&PlantState>, now_ns: u64) -> DipoleCommand {
-        ScalarController::step(self, state, now_ns)
-    }
-    fn housekeeping(&self) -> &Housekeeping {
-        ScalarController::housekeeping(self)
     }
 }
 

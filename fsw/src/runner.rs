@@ -25,7 +25,7 @@
 //!   node creation reclaims the dead one through iceoryx2's dead-node cleanup
 //!   (`interfaces::ipc::cleanup_dead_nodes`).
 
-use crate::control::Controller;
+use crate::control::{Controller, Scalar};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::service::Service;
 use interfaces::ipc::{FswLink, IpcError, IpcService};
@@ -103,9 +103,9 @@ pub struct RunnerCounters {
 }
 
 /// The fsw process's loop state.
-pub struct Runner<L: FswTransport = FswLink<IpcService>> {
+pub struct Runner<L: FswTransport = FswLink<IpcService>, S: Scalar = f64> {
     /// The controller.
-    pub controller: Controller,
+    pub controller: Controller<S>,
     link: L,
     hk_pub: Option<Publisher<IpcService, Housekeeping, ()>>,
     timing: Vec<TimingRow>,
@@ -126,10 +126,10 @@ pub struct Runner<L: FswTransport = FswLink<IpcService>> {
     rt_start_ns: Option<u64>,
 }
 
-impl<L: FswTransport> Runner<L> {
+impl<L: FswTransport, S: Scalar> Runner<L, S> {
     /// A runner around `controller` and an open link; `max_cycles` sizes the timing buffer.
     pub fn new(
-        controller: Controller,
+        controller: Controller<S>,
         link: L,
         hk_pub: Option<Publisher<IpcService, Housekeeping, ()>>,
         max_cycles: usize,
@@ -397,6 +397,7 @@ impl<L: FswTransport> Runner<L> {
             "mu_bar_am2": self.controller.gains().mu_bar_am2,
             "k": self.controller.gains().k,
             "final_mode": self.controller.mode().as_str(),
+            "law_scalar": self.controller.law_scalar(),
             "param_hash": format!("{:#018x}", hk.param_hash),
             "timing_rows_dropped": self.timing_dropped,
             "states_received": self.counters.states_received,

@@ -51,6 +51,28 @@ pub enum CoilModel {
     Rl,
 }
 
+/// The scalar the flight software's per-cycle law (Eq. 10, clamp) runs in. The gain
+/// design is f64 either way.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LawScalar {
+    /// Double precision (the default; bit-identical to every earlier run).
+    #[default]
+    F64,
+    /// Single precision, as a Cortex-M4F's FPU computes it.
+    F32,
+}
+
+impl LawScalar {
+    /// The name used in scenario files: "f64" or "f32".
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LawScalar::F64 => "f64",
+            LawScalar::F32 => "f32",
+        }
+    }
+}
+
 /// `[control]`: the flight software's law and limits.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -74,6 +96,8 @@ pub struct ControlConfig {
     pub safehold_after_bad_cycles: u32,
     /// Optional gain file written by `fsw-design --gains`, relative to the scenario file.
     pub gain_file: Option<String>,
+    /// The scalar of the per-cycle law: "f64" (default) or "f32".
+    pub law_scalar: LawScalar,
 }
 
 impl Default for ControlConfig {
@@ -88,6 +112,7 @@ impl Default for ControlConfig {
             mu_max_am2: 10.0,
             safehold_after_bad_cycles: 5,
             gain_file: None,
+            law_scalar: LawScalar::F64,
         }
     }
 }

@@ -1,15 +1,16 @@
 //! `fsw --scenario FILE --instance ID [--out DIR] [--gains FILE]`: the flight software process.
 //!
 //! Builds the controller from the scenario (designing the gains at start, or
-//! loading a gain file written by `fsw-design --gains`), opens its end of the
+//! loading a gain file written by `fsw-design --gains`; the law in the scalar of
+//! `[control] law_scalar`, f64 by default), opens its end of the
 //! iceoryx2 link, and runs Eq. 10 in lockstep or in real time until the plant
 //! says the run is over, or SIGINT/SIGTERM. Exit codes: 0 done, 2 bad
 //! configuration, 3 another fsw holds the instance, 1 other errors.
 
-use fsw::control::{config_from_scenario, Controller};
+use fsw::control::{config_from_scenario, Controller, Scalar};
 use fsw::runner::{monotonic_ns, CycleOutcome, Runner};
 use interfaces::ipc::{self, FswLink, IpcError, WaitMode};
-use interfaces::scenario::{RunMode, Scenario};
+use interfaces::scenario::{LawScalar, RunMode, Scenario};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -80,7 +81,7 @@ fn run() -> Result<(), Failure> {
             .map_err(|e| Failure::Config(format!("{}: {e}", args.scenario.display())))?,
     };
     tracing::info!(
-        "fsw on instance {}: target rho = {:.10} m, mu_bar = {} A m^2, K = {:?}, {} at {} Hz",
+        "fsw on instance {}: target rho = {:.10} m, mu_bar = {} A m^2, K = {:?}, {} at {} Hz, law in {}",
         args.instance,
         controller.gains().rho_ref_m,
         controller.gains().mu_bar_am2,
@@ -90,8 +91,21 @@ fn run() -> Result<(), Failure> {
         } else {
             "uncontrolled (mu_bar)"
         },
-        scenario.control.rate_hz
+        scenario.control.rate_hz,
+        scenario.control.law_scalar.as_str()
     );
+    match scenario.control.law_scalar {
+        LawScalar::F64 => fly(controller, &scenario, &args),
+        LawScalar::F32 => fly(controller.into_law::<f32>(), &scenario, &args),
+    }
+}
+
+/// Opens the link and flies `controller` (its law in `S`) until the run ends.
+fn fly<S: Scalar>(
+    controller: Controller<S>,
+    scenario: &Scenario,
+    args: &Args,
+) -> Result<(), Failure> {
     let wait_mode = match std::env::var("FLUXPIN_WAIT").as_deref() {
         Ok("busy") => WaitMode::BusyPoll,
         _ => WaitMode::Event,
@@ -113,8 +127,8 @@ fn run() -> Result<(), Failure> {
     );
     let start = Instant::now();
     let result = match scenario.run.mode {
-        RunMode::Lockstep => lockstep(&mut runner, &scenario),
-        RunMode::Realtime => realtime(&mut runner, &scenario, &node),
+        RunMode::Lockstep => lockstep(&mut runner, scenario),
+        RunMode::Realtime => realtime(&mut runner, scenario, &node),
     };
     let wall_s = start.elapsed().as_secs_f64();
     runner
@@ -132,7 +146,10 @@ fn run() -> Result<(), Failure> {
     result
 }
 
-fn lockstep(runner: &mut Runner, s: &Scenario) -> Result<(), Failure> {
+fn lockstep<S: Scalar>(
+    runner: &mut Runner<FswLink<ipc::IpcService>, S>,
+    s: &Scenario,
+) -> Result<(), Failure> {
     let timeout = Duration::from_secs_f64(s.run.lockstep_timeout_s);
     loop {
         match runner.lockstep_cycle(timeout) {
@@ -147,8 +164,8 @@ fn lockstep(runner: &mut Runner, s: &Scenario) -> Result<(), Failure> {
     }
 }
 
-fn realtime(
-    runner: &mut Runner,
+fn realtime<S: Scalar>(
+    runner: &mut Runner<FswLink<ipc::IpcService>, S>,
     s: &Scenario,
     node: &iceoryx2::node::Node<interfaces::ipc::IpcService>,
 ) -> Result<(), Failure> {

@@ -25,7 +25,6 @@ use fsw::control::{Controller, ControllerConfig};
 use fsw::design::TargetRoot;
 use fsw::ports::{run_cycle, CommandLine, LastHousekeeping, TickClock};
 use fsw::ports_sim::ModelPlant;
-use fsw::scalar::ScalarController;
 use interfaces::{FormationParams, PlantState};
 
 /// Default number of control cycles.
@@ -233,7 +232,7 @@ pub extern "C" fn main(argc: i32, argv: *const *const libc::c_char) -> i32 {
         let f64_step = stack::measure(&mut || {
             core::hint::black_box(probe.step(Some(core::hint::black_box(&s)), 0));
         });
-        let mut probe32 = ScalarController::<f32>::new(ctl.clone());
+        let mut probe32 = ctl.clone().into_law::<f32>();
         let f32_step = stack::measure(&mut || {
             core::hint::black_box(probe32.step(Some(core::hint::black_box(&s)), 0));
         });
@@ -268,7 +267,7 @@ pub extern "C" fn main(argc: i32, argv: *const *const libc::c_char) -> i32 {
     }
 
     let mut c64 = ctl.clone();
-    let mut c32 = ScalarController::<f32>::new(ctl);
+    let mut c32 = ctl.into_law::<f32>();
     let mut p64 = ModelPlant::new(cfg.params, x0, cfg.period_ns, SUBSTEPS);
     let mut p32 = p64.clone();
     let mut hk64 = LastHousekeeping::default();

@@ -825,10 +825,9 @@ fn run() -> Res<()> {
     Ok(())
 }
 
-/// `[control] law_scalar = "f32"` selects the f32 law (key added by the scalar work; absent: f64).
+/// `[control] law_scalar = "f32"` selects the f32 law on the board (default f64).
 fn law_is_f32(sc: &Scenario) -> bool {
-    let _ = sc;
-    false
+    sc.control.law_scalar == interfaces::scenario::LawScalar::F32
 }
 
 /// Size of the ELF's `.text` section, in bytes.

@@ -8,7 +8,6 @@ use fsw::control::{Controller, ControllerConfig};
 use fsw::design::TargetRoot;
 use fsw::ports::{run_cycle, NoHousekeeping, TickClock};
 use fsw::ports_sim::ModelPlant;
-use fsw::scalar::ScalarController;
 use interfaces::FormationParams;
 
 /// Control cycles flown per case (30 s at 10 Hz).
@@ -68,7 +67,7 @@ pub fn fly(case: &Case, mu: &mut [u64; CYCLES]) -> Result<[u64; 6], &'static str
     let mut plant = ModelPlant::new(cfg.params, x0, cfg.period_ns, 10);
     let mut clock = TickClock::new(cfg.period_ns);
     let mut f64_core = ctl.clone();
-    let mut f32_core = ScalarController::<f32>::new(ctl);
+    let mut f32_core = ctl.into_law::<f32>();
     for (i, m) in mu.iter_mut().enumerate() {
         clock.set_tick(i as u64);
         let c = match case.law {

@@ -27,7 +27,6 @@ use fsw::frame::{
 };
 use fsw::lqr::LqrWeights;
 use fsw::ports::{run_cycle, DipoleSink, NoHousekeeping, StateSource, TickClock};
-use fsw::scalar::ScalarController;
 use interfaces::{DipoleCommand, PlantState};
 use panic_semihosting as _;
 
@@ -41,25 +40,20 @@ unsafe fn DefaultHandler(irqn: i16) {
     }
 }
 
-/// The law in use.
+/// The law in use (`[control] law_scalar`): one controller, its law in f64 or f32.
 enum Core {
     F64(Controller),
-    F32(ScalarController<f32>),
+    F32(Controller<f32>),
 }
 
-impl Core {
-    fn ctl(&self) -> &Controller {
-        match self {
-            Core::F64(c) => c,
-            Core::F32(c) => c.controller(),
+/// Runs `$body` with `$c` bound to the controller in use, whatever its law's scalar.
+macro_rules! with_core {
+    ($core:expr, $c:ident => $body:expr) => {
+        match $core {
+            Core::F64($c) => $body,
+            Core::F32($c) => $body,
         }
-    }
-    fn ctl_mut(&mut self) -> &mut Controller {
-        match self {
-            Core::F64(c) => c,
-            Core::F32(c) => c.controller_mut(),
-        }
-    }
+    };
 }
 
 /// This cycle's state, handed to run_cycle once.
@@ -154,7 +148,7 @@ impl Board {
                     ready.mu_bar_am2 = ctl.gains().mu_bar_am2;
                     self.clock = TickClock::new(cfg.period_ns);
                     self.core = Some(if c.law_f32 {
-                        Core::F32(ScalarController::new(ctl))
+                        Core::F32(ctl.into_law::<f32>())
                     } else {
                         Core::F64(ctl)
                     });
@@ -187,26 +181,25 @@ impl Board {
             }
             None => self.last_state_seq,
         };
-        let designed_before = core.ctl().reference().designed_at_m;
+        let designed_before = with_core!(&*core, c => c.reference().designed_at_m);
         let t0 = icount::now();
         self.clock.set_tick(tick);
         let mut src = OneState(state);
         let mut sink = Keep(DipoleCommand::default());
-        let c = match core {
-            Core::F64(c) => {
-                run_cycle(c, &mut self.clock, &mut src, &mut sink, &mut NoHousekeeping).command
-            }
-            Core::F32(c) => {
-                run_cycle(c, &mut self.clock, &mut src, &mut sink, &mut NoHousekeeping).command
-            }
-        };
+        let c = with_core!(&mut *core, c => {
+            run_cycle(c, &mut self.clock, &mut src, &mut sink, &mut NoHousekeeping).command
+        });
         let instructions = icount::instructions_since(t0);
         let mut cmd = c;
         if state.is_none() {
             cmd.seq = NO_STATE_SEQ;
         }
-        let ctl = core.ctl();
-        let redesigned = ctl.reference().designed_at_m.to_bits() != designed_before.to_bits();
+        let (designed_after, rho_ref_m, mu_ref_am2) = with_core!(&*core, c => (
+            c.reference().designed_at_m,
+            c.gains().rho_ref_m,
+            c.gains().mu_bar_am2
+        ));
+        let redesigned = designed_after.to_bits() != designed_before.to_bits();
         if redesigned {
             self.redesign_max = self.redesign_max.max(instructions);
         }
@@ -214,8 +207,8 @@ impl Board {
             cmd,
             instructions,
             redesigned,
-            rho_ref_m: ctl.gains().rho_ref_m,
-            mu_ref_am2: ctl.gains().mu_bar_am2,
+            rho_ref_m,
+            mu_ref_am2,
         };
         let mut b = [0u8; CommandReply::LEN];
         reply.put(&mut b);
@@ -227,9 +220,10 @@ impl Board {
             return;
         };
         let cmd = frame::get_ground(body);
-        let ctl = core.ctl_mut();
-        let cycle = ctl.housekeeping().cycles;
-        let ack = execute(ctl, &cmd, cycle, &mut self.commands);
+        let ack = with_core!(core, c => {
+            let cycle = c.housekeeping().cycles;
+            execute(c, &cmd, cycle, &mut self.commands)
+        });
         let mut b = [0u8; frame::ACK_LEN];
         frame::put_ack(&ack, &mut b);
         self.send(Kind::Ack, answers, &b);
@@ -240,7 +234,7 @@ impl Board {
         let hk = self
             .core
             .as_ref()
-            .map(|c| *c.ctl().housekeeping())
+            .map(|core| with_core!(core, c => *c.housekeeping()))
             .unwrap_or_default();
         let mut link = self.rx;
         link.malformed += u64::from(uart::OVERFLOWS.load(core::sync::atomic::Ordering::Relaxed));

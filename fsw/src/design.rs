@@ -176,9 +176,12 @@ pub fn target_equilibrium(
         TargetRoot::Near => eqs.first(),
         TargetRoot::Far => eqs.last(),
     };
+    // `equilibria` returns at least one root or an error; this only keeps the type total.
     e.copied()
         .ok_or(DesignError::Model(ModelError::NoEquilibrium {
             s_max_m: p.s_max_m,
+            s_min_m: f64::NAN,
+            u1_dot_min_m_s2: f64::NAN,
         }))
 }
 

@@ -43,6 +43,19 @@ pub enum ModelError {
     NoEquilibrium {
         /// The largest surface separation searched, in metres.
         s_max_m: f64,
+        /// The surface separation where u1_dot at rest comes closest to zero, in metres.
+        s_min_m: f64,
+        /// u1_dot at rest there (positive: nothing holds the formation), in m/s^2.
+        u1_dot_min_m_s2: f64,
+    },
+    /// The equilibrium solver could not prove that u1_dot at rest has a single minimum
+    /// (the tide's curvature beats the flux-pinning bracket's, which needs rho comparable
+    /// with r_cm), so it does not guess at the roots.
+    ShapeUncertified {
+        /// Smallest second derivative of the tide T(rho) on the search range, in 1/(m s^2).
+        tide_curvature_per_m_s2: f64,
+        /// Smallest curvature of the flux-pinning term there, in 1/(m s^2).
+        fp_curvature_per_m_s2: f64,
     },
     /// mu_bar(rho) does not exist at this separation (s <= d0, or the tide and the
     /// flux-pinning force point the same way).
@@ -66,9 +79,30 @@ impl fmt::Display for ModelError {
                 f,
                 "rho = {rho_m} m puts the spheres in contact (surface separation {s_m} m <= 0)"
             ),
-            ModelError::NoEquilibrium { s_max_m } => write!(
+            ModelError::NoEquilibrium {
+                s_max_m,
+                s_min_m,
+                u1_dot_min_m_s2,
+            } => {
+                write!(
+                    f,
+                    "no equilibrium separation with 0 < s <= s_max_m = {s_max_m} m for this parameter set: \
+                     u1_dot at rest stays positive, smallest {u1_dot_min_m_s2:e} m/s^2 at s = {s_min_m} m"
+                )?;
+                if s_min_m < s_max_m {
+                    write!(f, " (mu_bar is too weak to hold any separation against the tide)")
+                } else {
+                    write!(f, " (it is still falling there: the range ends before the near root; raise s_max_m)")
+                }
+            }
+            ModelError::ShapeUncertified {
+                tide_curvature_per_m_s2,
+                fp_curvature_per_m_s2,
+            } => write!(
                 f,
-                "no equilibrium separation with 0 < s <= s_max_m = {s_max_m} m for this parameter set"
+                "the equilibrium solver cannot prove u1_dot at rest has a single minimum: the tide's \
+                 curvature {tide_curvature_per_m_s2:e} 1/(m s^2) outweighs the flux-pinning curvature \
+                 {fp_curvature_per_m_s2:e} 1/(m s^2) (separations comparable with the orbit radius)"
             ),
             ModelError::NoHoldingDipole { rho_m, s_m, d0_m } => write!(
                 f,
@@ -279,11 +313,9 @@ pub fn holding_dipole_am2(
     Ok(libm::sqrt(mu2))
 }
 
-/// Maximum number of equilibria reported (the model has two for Table 1).
+/// Capacity of [`Equilibria`]. The solver proves there are at most two roots (see
+/// [`equilibria`]); the capacity is the API's, unchanged.
 pub const MAX_EQUILIBRIA: usize = 8;
-
-/// Grid points used to bracket sign changes of u1_dot.
-pub const EQUILIBRIUM_GRID_POINTS: usize = 20_000;
 
 /// One equilibrium separation of Fig. 4 with the nominal dipole held.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -308,69 +340,369 @@ impl Equilibrium {
 /// Every equilibrium separation with 0 < s <= s_max_m, sorted by rho ascending.
 pub type Equilibria = heapless::Vec<Equilibrium, MAX_EQUILIBRIA>;
 
+/// 1 / (16^(1/5) - 1): the flux-pinning bracket b(s) peaks at s = d0 times this
+/// (b'(s) = 0 where (s + d0)^5 = 16 s^5). A literal, so that no `pow` runs on board;
+/// a test checks it against `powf`.
+const PEAK_OVER_D0: f64 = 1.349_343_516_178_726_8;
+/// 16^(1/5), the ratio (s + d0) / s at the peak of b.
+const FIFTH_ROOT_16: f64 = 1.741_101_126_592_248;
+/// 1 / (16^(1/6) - 1): b''(s) = 0 at s = d0 times this; b is concave below it (it holds
+/// the near root and the minimum of u1_dot), convex above (the far root).
+const INFLECTION_OVER_D0: f64 = 1.702_414_383_919_315;
+
+/// Newton steps (each safeguarded by bisection) before the estimate is handed to the
+/// bit-exact stage; convergence takes 5-12, bisection alone at most ~64.
+const MAX_NEWTON_STEPS: usize = 200;
+
+/// u1_dot of the equilibrium condition in closed forms built for root finding: the tide
+/// without square roots or cancellation, and the flux-pinning bracket with its first two
+/// derivatives. Every f64 operation is software on a Cortex-M4F, so these cost a few
+/// divisions where the general [`u1_dot_at_rest_m_s2`] costs three square roots.
+#[derive(Debug, Clone, Copy)]
+struct Shape {
+    contact_m: f64,
+    d0_m: f64,
+    /// M/(m1 m2) 3 mu0 mu_bar^2 / (2 pi): u1_dot = T(rho) - kf b(s), in m^5/s^2.
+    kf_m5_s2: f64,
+    /// Omega^2, in 1/s^2.
+    om2_per_s2: f64,
+    mu_m3_s2: f64,
+    r_cm_m: f64,
+    /// m2 / M and m1 / M: P1 and P2 sit at r_cm - alpha1 rho and r_cm + alpha2 rho.
+    alpha1: f64,
+    alpha2: f64,
+}
+
+impl Shape {
+    fn new(p: &FormationParams) -> Self {
+        let m = p.total_mass_kg();
+        let r = p.r_cm_m();
+        Shape {
+            contact_m: p.contact_rho_m(),
+            d0_m: p.d0_m,
+            kf_m5_s2: inv_reduced_mass_per_kg(p) * 3.0 * MU0_H_M * p.mu_bar_am2 * p.mu_bar_am2
+                / (2.0 * core::f64::consts::PI),
+            om2_per_s2: p.mu_central_m3_s2 / (r * r * r),
+            mu_m3_s2: p.mu_central_m3_s2,
+            r_cm_m: r,
+            alpha1: p.m2_kg / m,
+            alpha2: p.m1_kg / m,
+        }
+    }
+
+    /// The tide T(rho) = Omega^2 rho + mu (1/r1^2 - 1/r2^2) and its first two derivatives.
+    ///
+    /// At q1 = q2 = 0 the gravity group of Eq. 5 telescopes to mu (1/r1^2 - 1/r2^2), and
+    /// 1/r1^2 - 1/r2^2 = rho (2 r_cm + a2 - a1) / (r1 r2)^2 exactly (a1 + a2 = rho), which
+    /// has no difference of near-equal terms. T > 0, T' > 0 and T'' increasing for all
+    /// rho > 0 with r1 > 0: the facts the root count rests on.
+    fn tide(&self, rho_m: f64) -> (f64, f64, f64) {
+        let (a1, a2) = (self.alpha1 * rho_m, self.alpha2 * rho_m);
+        let (r1, r2) = (self.r_cm_m - a1, self.r_cm_m + a2);
+        let (r1_2, r2_2) = (r1 * r1, r2 * r2);
+        let (r1_3, r2_3) = (r1_2 * r1, r2_2 * r2);
+        let t = self.om2_per_s2 * rho_m
+            + self.mu_m3_s2 * rho_m * (2.0 * self.r_cm_m + a2 - a1) / (r1_2 * r2_2);
+        let t1 = self.om2_per_s2 + 2.0 * self.mu_m3_s2 * (self.alpha1 / r1_3 + self.alpha2 / r2_3);
+        let t2 = 6.0
+            * self.mu_m3_s2
+            * (self.alpha1 * self.alpha1 / (r1_3 * r1) - self.alpha2 * self.alpha2 / (r2_3 * r2));
+        (t, t1, t2)
+    }
+
+    /// The bracket b(s) of Eq. 1 and b'(s), b''(s), in 1/m^4, 1/m^5, 1/m^6.
+    ///
+    /// b' = 1/(4 s^5) - 4/(s + d0)^5 cancels at its zero, the minimum of u1_dot; written as
+    /// (16^(1/5) - 1)(s_peak - s)(x^4 + x^3 y + x^2 y^2 + x y^3 + y^4) / (4 s^5 x^5) with
+    /// x = s + d0, y = 16^(1/5) s it does not.
+    fn bracket(&self, s_m: f64) -> (f64, f64, f64) {
+        let d0 = self.d0_m;
+        let b = fp_bracket_per_m4(s_m, d0);
+        let x = s_m + d0;
+        let y = FIFTH_ROOT_16 * s_m;
+        let (x2, y2) = (x * x, y * y);
+        let x5 = x2 * x2 * x;
+        let s2 = s_m * s_m;
+        let s5 = s2 * s2 * s_m;
+        let b1 = (FIFTH_ROOT_16 - 1.0)
+            * (PEAK_OVER_D0 * d0 - s_m)
+            * (x2 * x2 + x2 * x * y + x2 * y2 + x * y2 * y + y2 * y2)
+            / (4.0 * s5 * x5);
+        let b2 = 20.0 / (x5 * x) - 5.0 / (4.0 * s5 * s_m);
+        (b, b1, b2)
+    }
+
+    /// u1_dot at rest as a function of the surface separation, with its first and second
+    /// derivatives in s.
+    fn u1_dot(&self, s_m: f64) -> (f64, f64, f64) {
+        let (t, t1, t2) = self.tide(self.contact_m + s_m);
+        let (b, b1, b2) = self.bracket(s_m);
+        (
+            t - self.kf_m5_s2 * b,
+            t1 - self.kf_m5_s2 * b1,
+            t2 - self.kf_m5_s2 * b2,
+        )
+    }
+}
+
 /// The zeros of u1_dot at q1 = q2 = 0, u = [0, Omega rho, 0] with mu = mu_bar (Fig. 4).
 ///
-/// Each sign change on a grid of [`EQUILIBRIUM_GRID_POINTS`] points, geometric in s from
-/// 1e-6 s_max to s_max (fine where the force varies fastest), is bracketed and then
-/// bisected to adjacent floating-point numbers. Roots closer together than one grid cell
-/// would be missed; at s = 0.02 m the cell is about 1.4e-5 m wide.
+/// The shape of u1_dot(s) = T(rho) - kf b(s) (s = rho - delta1 - delta2, T the tide,
+/// b the bracket of Eq. 1) gives the brackets, so nothing is scanned:
+/// - for 0 < s <= d0, b <= 0 < T, so u1_dot > 0: no root below d0;
+/// - b rises to its peak at s_peak = 1.349 d0 and falls after, so for s > s_peak
+///   u1_dot' = T' - kf b' > 0;
+/// - on [d0, s_peak] u1_dot is convex (kf |b''| beats the tide's curvature T'': checked,
+///   else [`ModelError::ShapeUncertified`]), so u1_dot' vanishes once there, at s_min.
+///
+/// Hence u1_dot falls to a single minimum at s_min and rises after: at most two roots, the
+/// near one in [d0, s_min] and the far one in [s_min, s_max], however close together.
+/// Each is found by Newton's method safeguarded by bisection on the closed forms of
+/// [`Shape`], then settled on the exact residual [`u1_dot_at_rest_m_s2`]: bisected to two
+/// adjacent floating-point numbers of rho with a sign change between them, and the one of
+/// the two with the smaller |residual| is returned (ties to the smaller rho). That is the
+/// rule the earlier 20 000-point scan ended with, so the roots are the same numbers bit for
+/// bit wherever the residual changes sign once between neighbouring floats (every root of
+/// the paper's set and of the dispersed test set). Two roots closer than two floats of rho
+/// are one tangent root and are reported once.
+///
+/// About 30 residual evaluations in all, no `pow`, no allocation, no panic; a parameter set
+/// without a root in range gives [`ModelError::NoEquilibrium`] with where u1_dot came
+/// closest to zero.
 pub fn equilibria(p: &FormationParams) -> Result<Equilibria, ModelError> {
     p.validate()?;
-    let mut out = Equilibria::new();
-    let s_lo = p.s_max_m * 1e-6;
-    let ratio = libm::pow(p.s_max_m / s_lo, 1.0 / (EQUILIBRIUM_GRID_POINTS - 1) as f64);
-    let g = |s: f64| u1_dot_at_rest_m_s2(p, p.contact_rho_m() + s, p.mu_bar_am2);
-    let mut s_prev = s_lo;
-    let mut g_prev = g(s_prev);
-    for i in 1..EQUILIBRIUM_GRID_POINTS {
-        let s_i = if i == EQUILIBRIUM_GRID_POINTS - 1 {
-            p.s_max_m
-        } else {
-            s_lo * libm::pow(ratio, i as f64)
-        };
-        let g_i = g(s_i);
-        if g_i == 0.0 || (g_prev > 0.0) != (g_i > 0.0) {
-            let s_root = bisect(&g, s_prev, s_i, g_prev);
-            let rho = p.contact_rho_m() + s_root;
-            let eq = Equilibrium {
-                rho_m: rho,
-                s_m: rho - p.contact_rho_m(),
-                u2_m_s: omega_rad_s(p) * rho,
-                mu_bar_am2: p.mu_bar_am2,
-            };
-            if out.push(eq).is_err() {
-                break;
-            }
+    solve_equilibria(p, &|rho_m: f64| u1_dot_at_rest_m_s2(p, rho_m, p.mu_bar_am2))
+}
+
+/// [`equilibria`] on a validated `p` with the exact residual `g(rho)` passed in (a test
+/// counts its calls: they are the cost on board).
+fn solve_equilibria(
+    p: &FormationParams,
+    g: &impl Fn(f64) -> f64,
+) -> Result<Equilibria, ModelError> {
+    let sh = Shape::new(p);
+    let c = sh.contact_m;
+    let d0 = sh.d0_m;
+    let s_max = p.s_max_m;
+    let no_root = |s_m: f64| ModelError::NoEquilibrium {
+        s_max_m: s_max,
+        s_min_m: s_m,
+        u1_dot_min_m_s2: g(c + s_m),
+    };
+    if s_max <= d0 {
+        // u1_dot > 0 on all of (0, s_max]: it falls toward d0, so it is closest to 0 at s_max.
+        return Err(no_root(s_max));
+    }
+    let s_peak = PEAK_OVER_D0 * d0;
+    // Convexity on [d0, s_end]: -b'' falls and T'' rises with s, so the worst case pairs
+    // -b'' at s_end with T'' at d0.
+    let s_end = s_peak.min(s_max);
+    let (t_d0, _, t2_d0) = sh.tide(c + d0);
+    let (_, _, b2_end) = sh.bracket(s_end);
+    let fp_curv = -sh.kf_m5_s2 * b2_end;
+    // Within the validated ranges (rho <= 210 m, r_cm >= 1001 m, d0 <= 1 m) the margin is
+    // at least 2.65 r_cm / d0 > 2000: this branch is a guard, not a path.
+    let margin = fp_curv + t2_d0;
+    if margin.is_nan() || margin <= 0.0 {
+        // Still certain without the shape: T(rho) >= T(c + d0) and b <= b(s_peak) for s >= d0.
+        let (b_peak, _, _) = sh.bracket(s_peak);
+        if t_d0 > sh.kf_m5_s2 * b_peak {
+            return Err(no_root(s_end));
         }
-        s_prev = s_i;
-        g_prev = g_i;
+        return Err(ModelError::ShapeUncertified {
+            tide_curvature_per_m_s2: t2_d0,
+            fp_curvature_per_m_s2: fp_curv,
+        });
+    }
+    let tol = |s_m: f64| (c + s_m) * (4.0 * f64::EPSILON);
+    // The minimum of u1_dot: where u1_dot' (increasing on [d0, s_end]) changes sign.
+    let (_, d_lo, _) = sh.u1_dot(d0);
+    let (_, d_end, _) = sh.u1_dot(s_end);
+    let s_min = if d_lo >= 0.0 {
+        d0
+    } else if d_end <= 0.0 {
+        s_end
+    } else {
+        newton_bracketed(
+            |s| {
+                let (_, d1, d2) = sh.u1_dot(s);
+                (d1, d2)
+            },
+            d0,
+            s_end,
+            d0,
+            tol(s_end),
+        )
+    };
+    let rho_min = c + s_min;
+    let g_min = g(rho_min);
+    if g_min > 0.0 {
+        return Err(no_root(s_min));
+    }
+    let mut out = Equilibria::new();
+    let fval = |s: f64| {
+        let (f0, f1, _) = sh.u1_dot(s);
+        (f0, f1)
+    };
+    // Near root: u1_dot > 0 at d0 (the bracket vanishes there), <= 0 at the minimum.
+    let mut rho_lo = c + d0;
+    let mut g_lo = g(rho_lo);
+    if g_lo.is_nan() || g_lo <= 0.0 {
+        // Only the rounding of c + d0 can bring this about; below d0, b < 0 and u1_dot > T.
+        rho_lo = c + 0.5 * d0;
+        g_lo = g(rho_lo);
+    }
+    if g_lo > 0.0 && rho_lo < rho_min {
+        let s_est = newton_bracketed(
+            |s| {
+                let (f0, f1) = fval(s);
+                (-f0, -f1)
+            },
+            rho_lo - c,
+            s_min,
+            rho_lo - c,
+            tol(s_min),
+        );
+        let rho = settle_root(g, (rho_lo, g_lo), (rho_min, g_min), c + s_est);
+        push_root(&mut out, p, rho);
+    }
+    // Far root: u1_dot <= 0 at the minimum, > 0 at s_max (else the far root is out of range).
+    let rho_top = c + s_max;
+    let g_top = g(rho_top);
+    if g_top > 0.0 && rho_min < rho_top {
+        // Newton from the left where u1_dot is concave (beyond b's inflection) does not
+        // overshoot; the safeguard covers a far root that sits before it.
+        let s0 = (INFLECTION_OVER_D0 * d0).max(s_min).min(s_max);
+        let s_est = newton_bracketed(fval, s_min, s_max, s0, tol(s_max));
+        let rho = settle_root(g, (rho_min, g_min), (rho_top, g_top), c + s_est);
+        if out.last().is_none_or(|e| e.rho_m != rho) {
+            push_root(&mut out, p, rho);
+        }
     }
     if out.is_empty() {
-        return Err(ModelError::NoEquilibrium { s_max_m: p.s_max_m });
+        return Err(no_root(s_min));
     }
     Ok(out)
 }
 
-/// Bisects a sign change of `g` in [lo, hi] until the bracket is two adjacent floats.
-fn bisect(g: &impl Fn(f64) -> f64, mut lo: f64, mut hi: f64, g_lo: f64) -> f64 {
-    let lo_positive = g_lo > 0.0;
-    for _ in 0..2000 {
-        let mid = 0.5 * (lo + hi);
-        if mid <= lo || mid >= hi {
-            break;
+fn push_root(out: &mut Equilibria, p: &FormationParams, rho_m: f64) {
+    let eq = Equilibrium {
+        rho_m,
+        s_m: rho_m - p.contact_rho_m(),
+        u2_m_s: omega_rad_s(p) * rho_m,
+        mu_bar_am2: p.mu_bar_am2,
+    };
+    // Two roots at most (see `equilibria`), far below the capacity.
+    let _ = out.push(eq);
+}
+
+/// A root of `h` (value, derivative) in [lo, hi], where h(lo) <= 0 <= h(hi), from `x0`:
+/// Newton steps, and a bisection whenever a step would leave the bracket or does not at
+/// least halve the one before it (the rule of Numerical Recipes' `rtsafe`). Returns when a
+/// step is below `tol_m`; an estimate only, the bit-exact answer is `settle_root`'s.
+fn newton_bracketed(
+    h: impl Fn(f64) -> (f64, f64),
+    mut lo: f64,
+    mut hi: f64,
+    x0: f64,
+    tol_m: f64,
+) -> f64 {
+    let mut x = x0;
+    let mut dx_old = hi - lo;
+    let mut dx = dx_old;
+    let (mut f, mut df) = h(x);
+    for _ in 0..MAX_NEWTON_STEPS {
+        if f == 0.0 {
+            return x;
         }
+        if f < 0.0 {
+            lo = x;
+        } else {
+            hi = x;
+        }
+        // NaN (a zero or non-finite slope) counts as leaving and as slow: bisect.
+        let ends = ((x - hi) * df - f) * ((x - lo) * df - f);
+        let leaves = ends.is_nan() || ends >= 0.0;
+        let (twice_f, expected) = (libm::fabs(2.0 * f), libm::fabs(dx_old * df));
+        let slow = expected.is_nan() || twice_f > expected;
+        dx_old = dx;
+        if leaves || slow {
+            dx = 0.5 * (hi - lo);
+            x = lo + dx;
+        } else {
+            dx = f / df;
+            x -= dx;
+        }
+        if dx.is_nan() || libm::fabs(dx) <= tol_m {
+            return x;
+        }
+        (f, df) = h(x);
+    }
+    x
+}
+
+/// The root of the exact residual `g` between `lo` and `hi` (rho, with g's value; g changes
+/// sign between them), near the estimate `guess`: gallops from the guess to a sign change a
+/// few floats wide, bisects it on the bit patterns down to two adjacent floats, and returns
+/// the one with the smaller |g| (ties to the lower; an exact zero met on the way at once).
+fn settle_root(g: &impl Fn(f64) -> f64, lo: (f64, f64), hi: (f64, f64), guess: f64) -> f64 {
+    let ((mut lo, mut g_lo), (mut hi, mut g_hi)) = (lo, hi);
+    let lo_pos = g_lo > 0.0;
+    if guess > lo && guess < hi {
+        let gg = g(guess);
+        if gg == 0.0 {
+            return guess;
+        }
+        let up = (gg > 0.0) == lo_pos;
+        if up {
+            (lo, g_lo) = (guess, gg);
+        } else {
+            (hi, g_hi) = (guess, gg);
+        }
+        // Gallop: 1, 4, 16 ... floats away from the guess until the sign flips.
+        let mut step: u64 = 1;
+        while hi.to_bits().saturating_sub(lo.to_bits()) > 1 {
+            let t = if up {
+                f64::from_bits(lo.to_bits().saturating_add(step))
+            } else {
+                f64::from_bits(hi.to_bits().saturating_sub(step))
+            };
+            if t <= lo || t >= hi {
+                break;
+            }
+            let gt = g(t);
+            if gt == 0.0 {
+                return t;
+            }
+            if (gt > 0.0) == lo_pos {
+                (lo, g_lo) = (t, gt);
+                if !up {
+                    break;
+                }
+            } else {
+                (hi, g_hi) = (t, gt);
+                if up {
+                    break;
+                }
+            }
+            step = step.saturating_mul(4);
+        }
+    }
+    // rho > 0, so the bit patterns order as the numbers do and their midpoint is a float
+    // between the two.
+    while hi.to_bits().saturating_sub(lo.to_bits()) > 1 {
+        let mid = f64::from_bits(lo.to_bits() + hi.to_bits().saturating_sub(lo.to_bits()) / 2);
         let gm = g(mid);
         if gm == 0.0 {
             return mid;
         }
-        if (gm > 0.0) == lo_positive {
-            lo = mid;
+        if (gm > 0.0) == lo_pos {
+            (lo, g_lo) = (mid, gm);
         } else {
-            hi = mid;
+            (hi, g_hi) = (mid, gm);
         }
     }
-    // Return the end with the smaller residual.
-    if libm::fabs(g(lo)) <= libm::fabs(g(hi)) {
+    if libm::fabs(g_lo) <= libm::fabs(g_hi) {
         lo
     } else {
         hi
@@ -459,6 +791,107 @@ mod tests {
             let fd = (fp_force_n(&p, rho, 1e-3, mu) - fp_force_n(&p, rho, -1e-3, mu)) / 2e-3;
             assert!((fd - fp_dforce_drhodot_n_s_m(&p)).abs() < 1e-9);
         }
+    }
+
+    #[test]
+    fn shape_constants_are_the_roots_they_name() {
+        let k5 = 16f64.powf(0.2);
+        let k6 = 16f64.powf(1.0 / 6.0);
+        assert!((FIFTH_ROOT_16 - k5).abs() <= f64::EPSILON, "{k5}");
+        assert!((PEAK_OVER_D0 - 1.0 / (k5 - 1.0)).abs() <= 4.0 * f64::EPSILON);
+        assert!((INFLECTION_OVER_D0 - 1.0 / (k6 - 1.0)).abs() <= 4.0 * f64::EPSILON);
+        // b' vanishes at the peak and b'' at the inflection, by the printed formulas.
+        let d0 = 0.02;
+        let s = PEAK_OVER_D0 * d0;
+        let b1_printed = 1.0 / (4.0 * s.powi(5)) - 4.0 / (s + d0).powi(5);
+        assert!(b1_printed.abs() < 1e-9 / s.powi(5), "{b1_printed}");
+        let s = INFLECTION_OVER_D0 * d0;
+        let b2_printed = 20.0 / (s + d0).powi(6) - 5.0 / (4.0 * s.powi(6));
+        assert!(b2_printed.abs() < 1e-9 / s.powi(6), "{b2_printed}");
+    }
+
+    #[test]
+    fn shape_closed_forms_match_the_residual_and_its_differences() {
+        for p in [
+            FormationParams::default(),
+            FormationParams {
+                m1_kg: 30.0,
+                m2_kg: 170.0,
+                d0_m: 0.031,
+                altitude_m: 2.0e6,
+                ..FormationParams::default()
+            },
+        ] {
+            let sh = Shape::new(&p);
+            let c = p.contact_rho_m();
+            for s in [0.5 * p.d0_m, p.d0_m * 1.01, p.d0_m * 1.3, 0.05, 0.1, 0.5] {
+                let (f0, f1, f2) = sh.u1_dot(s);
+                let exact = u1_dot_at_rest_m_s2(&p, c + s, p.mu_bar_am2);
+                let (t, _, _) = sh.tide(c + s);
+                // The two forms agree to the round-off of their largest term.
+                assert!(
+                    (f0 - exact).abs() <= 1e-12 * t.abs().max(exact.abs()),
+                    "{s}: {f0} {exact}"
+                );
+                let h = 1e-6 * s;
+                let fd1 = (sh.u1_dot(s + h).0 - sh.u1_dot(s - h).0) / (2.0 * h);
+                let fd2 = (sh.u1_dot(s + h).1 - sh.u1_dot(s - h).1) / (2.0 * h);
+                assert!(
+                    (fd1 - f1).abs() <= 1e-6 * f1.abs().max(t / s),
+                    "{s}: f' {fd1} {f1}"
+                );
+                assert!(
+                    (fd2 - f2).abs() <= 1e-6 * f2.abs().max(t / (s * s)),
+                    "{s}: f'' {fd2} {f2}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_paper_set_costs_few_residual_evaluations() {
+        // On a Cortex-M4F every residual is software f64 with three square roots: the count
+        // is the on-board cost (the scan this replaces made 20 000 of them plus 20 000 pow).
+        let p = FormationParams::default();
+        let calls = core::cell::Cell::new(0u32);
+        let eq = solve_equilibria(&p, &|rho| {
+            calls.set(calls.get() + 1);
+            u1_dot_at_rest_m_s2(&p, rho, p.mu_bar_am2)
+        })
+        .unwrap();
+        assert_eq!(eq.len(), 2);
+        assert!(calls.get() <= 40, "{} residual evaluations", calls.get());
+    }
+
+    #[test]
+    fn no_root_errors_say_where_and_why() {
+        // Below the smallest holding dipole (about 0.046 A m^2 near 0.627 m, Fig. 3).
+        let weak = FormationParams {
+            mu_bar_am2: 0.04,
+            ..FormationParams::default()
+        };
+        let e = equilibria(&weak).unwrap_err();
+        let ModelError::NoEquilibrium {
+            s_min_m,
+            u1_dot_min_m_s2,
+            ..
+        } = e
+        else {
+            panic!("{e:?}")
+        };
+        assert!(u1_dot_min_m_s2 > 0.0 && s_min_m > weak.d0_m && s_min_m < PEAK_OVER_D0 * weak.d0_m);
+        assert!(e.to_string().contains("too weak"), "{e}");
+        // The range ends before the near root at s = 0.0201 m.
+        let short = FormationParams {
+            s_max_m: 0.02005,
+            ..FormationParams::default()
+        };
+        let e = equilibria(&short).unwrap_err();
+        assert!(
+            matches!(e, ModelError::NoEquilibrium { s_min_m, .. } if (s_min_m - 0.02005).abs() < 1e-15),
+            "{e:?}"
+        );
+        assert!(e.to_string().contains("raise s_max_m"), "{e}");
     }
 
     #[test]

@@ -60,7 +60,7 @@
 //! # Ok::<(), fsw::control::ConfigError>(())
 //! ```
 
-use crate::design::{design_point, target_equilibrium, DesignError, TargetRoot};
+use crate::design::{gain_point, target_equilibrium, DesignError, TargetRoot};
 use crate::lqr::LqrWeights;
 use crate::model::{mu_bar_am2, omega_rad_s};
 pub use crate::scalar::Scalar;
@@ -259,13 +259,13 @@ impl GainSet {
         w: &LqrWeights,
     ) -> Result<Self, DesignError> {
         let u2 = omega_rad_s(p) * rho_m;
-        let d = design_point(p, rho_m, u2, mu_am2, w)?;
+        let gain = gain_point(p, rho_m, u2, mu_am2, w)?;
         Ok(Self {
             param_hash: p.hash(),
             rho_ref_m: rho_m,
             x_bar: [0.0, 0.0, rho_m, 0.0, u2, 0.0],
             mu_bar_am2: mu_am2,
-            k: d.gain.k,
+            k: gain.k,
         })
     }
 
@@ -597,12 +597,10 @@ impl<S: Scalar> Controller<S> {
             // when a re-design is due, not every cycle the reference moves.
             let design = crate::model::mu_bar_am2(&p, rho)
                 .map_err(DesignError::Model)
-                .and_then(|mu_design| {
-                    crate::design::design_point(&p, rho, u2, mu_design, &self.weights())
-                });
+                .and_then(|mu_design| gain_point(&p, rho, u2, mu_design, &self.weights()));
             match design {
-                Ok(d) => {
-                    self.gains.k = d.gain.k;
+                Ok(g) => {
+                    self.gains.k = g.k;
                     self.reference.designed_at_m = rho;
                 }
                 Err(_) => self.schedule_failures += 1,

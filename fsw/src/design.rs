@@ -112,6 +112,21 @@ pub fn design_point(
     finish(rho_m, u2_m_s, mu_am2, lin, w)
 }
 
+/// The gain alone about `x = [0, 0, rho, 0, u2, 0]` with `mu` held: what the flight
+/// software flies. [`design_point`] adds the open- and closed-loop eigenvalues the ground
+/// tool prints; the CARE already refuses a gain that does not stabilize the in-plane
+/// states, so flight skips those two 6x6 Schur decompositions (a third of a re-design).
+pub fn gain_point(
+    p: &FormationParams,
+    rho_m: f64,
+    u2_m_s: f64,
+    mu_am2: f64,
+    w: &LqrWeights,
+) -> Result<Gain, DesignError> {
+    let lin = linearize(p, rho_m, u2_m_s, mu_am2)?;
+    Ok(lqr_in_plane(&lin, w)?)
+}
+
 fn finish(
     rho_m: f64,
     u2_m_s: f64,

@@ -229,8 +229,12 @@ pub fn care4(a: &Mat4, b: &SVector<f64, 4>, q: &Mat4, r: f64) -> Result<CareSolu
     let mut converged = false;
     while iterations < MAX_ITER {
         iterations += 1;
-        let zi = z.try_inverse().ok_or(LqrError::Singular)?;
-        let det = z.determinant().abs();
+        // One LU gives both: nalgebra's `try_inverse` and `determinant` would each factor
+        // Z again (the same pivoting, so the bits are the same), and the sign iteration is
+        // most of the design's time.
+        let lu = z.lu();
+        let zi = lu.try_inverse().ok_or(LqrError::Singular)?;
+        let det = lu.determinant().abs();
         let c = if det.is_finite() && det > 0.0 {
             libm::pow(det, -1.0 / 8.0)
         } else {

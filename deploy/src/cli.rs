@@ -1,9 +1,48 @@
-//! The `sil` command line: verbs, options, usage text.
+//! The `sil` command line: verbs, options, usage text, and the dispatch of a
+//! parsed command to its verb (the one place that knows every verb).
 //!
-//! Hand-rolled on purpose: two verbs and one option do not need a parser
+//! Hand-rolled on purpose: a handful of verbs and options do not need a parser
 //! crate, and every error is one line with exit code 2.
 
+use crate::core::error::{Error, Result};
+use crate::EXIT_USAGE;
 use std::path::PathBuf;
+
+/// Runs `sil` with `args` (without the program name); returns the exit code.
+pub fn main_with_args(args: &[String]) -> i32 {
+    let cmd = match parse(args) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("sil: {e}");
+            return EXIT_USAGE;
+        }
+    };
+    match cmd {
+        Command::Help => {
+            print!("{USAGE}");
+            0
+        }
+        Command::Version => {
+            println!("sil {}", env!("CARGO_PKG_VERSION"));
+            0
+        }
+        Command::Bench(o) => crate::bench::main_with_opts(&o),
+        Command::BenchHelp => {
+            print!("{}", crate::bench::USAGE);
+            0
+        }
+        Command::BenchPeer(a) => crate::bench::wire::peer_main(&a),
+        Command::Cmd(a) => crate::cmd::cmd_verb(&a),
+        Command::Campaign(a) => crate::campaign::campaign_verb(&a),
+        Command::CampaignMerge { dirs, out } => crate::campaign::merge_verb(&dirs, &out),
+        Command::NotYetImplemented(v) => {
+            eprintln!("sil: `{v}` is not yet implemented");
+            EXIT_USAGE
+        }
+        Command::Run { scenarios, out } => crate::run::run_verb(&scenarios, out.as_deref()),
+        Command::Overlay { runs, out } => crate::overlay::overlay_verb(&runs, &out),
+    }
+}
 
 /// Usage text for `sil --help`.
 pub const USAGE: &str = "\
@@ -94,9 +133,9 @@ pub enum Command {
 const RESERVED: [&str; 0] = [];
 
 /// Parses the arguments after the program name; the error is one line.
-pub fn parse(args: &[String]) -> Result<Command, String> {
+pub fn parse(args: &[String]) -> Result<Command> {
     let Some((verb, rest)) = args.split_first() else {
-        return Err("missing verb (try `sil --help`)".into());
+        return Err(Error::missing("", "verb", "try `sil --help`"));
     };
     match verb.as_str() {
         "help" if rest.first().is_some_and(|v| v == "bench") => Ok(Command::BenchHelp),
@@ -122,10 +161,11 @@ pub fn parse(args: &[String]) -> Result<Command, String> {
                 return Ok(Command::Help);
             }
             if pos.is_empty() {
-                return Err(
-                    "run: missing SCENARIO.toml (usage: sil run SCENARIO.toml... [--out DIR])"
-                        .into(),
-                );
+                return Err(Error::missing(
+                    "run",
+                    "SCENARIO.toml",
+                    "usage: sil run SCENARIO.toml... [--out DIR]",
+                ));
             }
             Ok(Command::Run {
                 scenarios: pos.into_iter().map(PathBuf::from).collect(),
@@ -138,14 +178,18 @@ pub fn parse(args: &[String]) -> Result<Command, String> {
                 return Ok(Command::Help);
             }
             if pos.is_empty() {
-                return Err(
-                    "overlay: missing RUN_DIR (usage: sil overlay RUN_DIR... --out DIR)".into(),
-                );
+                return Err(Error::missing(
+                    "overlay",
+                    "RUN_DIR",
+                    "usage: sil overlay RUN_DIR... --out DIR",
+                ));
             }
             let Some(out) = out else {
-                return Err(
-                    "overlay: missing --out DIR (usage: sil overlay RUN_DIR... --out DIR)".into(),
-                );
+                return Err(Error::missing(
+                    "overlay",
+                    "--out DIR",
+                    "usage: sil overlay RUN_DIR... --out DIR",
+                ));
             };
             Ok(Command::Overlay {
                 runs: pos.into_iter().map(PathBuf::from).collect(),
@@ -155,18 +199,21 @@ pub fn parse(args: &[String]) -> Result<Command, String> {
         v if RESERVED.contains(&v) => Ok(Command::NotYetImplemented(
             RESERVED.iter().find(|r| **r == v).copied().unwrap_or("?"),
         )),
-        v if v.starts_with('-') => Err(format!("unknown option `{v}` (try `sil --help`)")),
-        v => Err(format!(
-            "unknown verb `{v}` (verbs: run, overlay, campaign, campaign-merge; try `sil --help`)"
+        v if v.starts_with('-') => Err(Error::unknown(
+            "",
+            format!("option `{v}`"),
+            "--help, --version; try `sil --help`",
+        )),
+        v => Err(Error::unknown(
+            "",
+            format!("verb `{v}`"),
+            "run, overlay, bench, campaign, campaign-merge, cmd; try `sil --help`",
         )),
     }
 }
 
 /// Splits `rest` into positional arguments and `--out`; flags `--help`.
-fn positional_and_out(
-    rest: &[String],
-    verb: &str,
-) -> Result<(Vec<String>, Option<String>, bool), String> {
+fn positional_and_out(rest: &[String], verb: &str) -> Result<(Vec<String>, Option<String>, bool)> {
     let mut pos = Vec::new();
     let mut out = None;
     let mut help = false;
@@ -182,23 +229,27 @@ fn positional_and_out(
             "-h" | "--help" => help = true,
             "--out" | "-o" => {
                 let Some(v) = it.next() else {
-                    return Err(format!("{verb}: --out needs a directory"));
+                    return Err(Error::missing(verb, "the directory of --out", ""));
                 };
                 if out.replace(v.clone()).is_some() {
-                    return Err(format!("{verb}: --out given twice"));
+                    return Err(Error::conflict(verb, "--out", "given twice"));
                 }
             }
             s if s.starts_with("--out=") => {
                 let v = &s["--out=".len()..];
                 if v.is_empty() {
-                    return Err(format!("{verb}: --out needs a directory"));
+                    return Err(Error::missing(verb, "the directory of --out", ""));
                 }
                 if out.replace(v.to_string()).is_some() {
-                    return Err(format!("{verb}: --out given twice"));
+                    return Err(Error::conflict(verb, "--out", "given twice"));
                 }
             }
             s if s.starts_with('-') && s.len() > 1 => {
-                return Err(format!("{verb}: unknown option `{s}` (try `sil --help`)"));
+                return Err(Error::unknown(
+                    verb,
+                    format!("option `{s}`"),
+                    "--out; try `sil --help`",
+                ));
             }
             s => pos.push(s.to_string()),
         }
@@ -210,8 +261,11 @@ fn positional_and_out(
 mod tests {
     use super::*;
 
-    fn p(args: &[&str]) -> Result<Command, String> {
-        parse(&args.iter().map(|s| s.to_string()).collect::<Vec<_>>())
+    fn p(args: &[&str]) -> std::result::Result<Command, String> {
+        parse(&args.iter().map(|s| s.to_string()).collect::<Vec<_>>()).map_err(|e| {
+            assert_eq!(e.exit_code(), EXIT_USAGE, "{e}");
+            e.to_string()
+        })
     }
 
     #[test]

@@ -1,42 +1,28 @@
 //! The `sil` launcher: runs `plant-sim` and `fsw` side by side on a fresh
 //! instance id, supervises both, and turns the run into files a person reads.
 //!
-//! Modules:
-//! - [`cli`]: the argument parser (verbs `run`, `overlay`, `bench`, `campaign`,
-//!   `campaign-merge`, `cmd`).
-//! - [`cmd`]: `sil cmd`, one ground command to a running fsw and its acknowledgement.
-//! - [`bench`], [`bench_wire`]: `sil bench` and the transports it compares.
-//! - [`bins`]: where the child executables are found.
-//! - [`campaign`], [`campaign_exec`], [`campaign_results`], [`campaign_plots`]:
-//!   `sil campaign` and `sil campaign-merge` (Monte Carlo campaigns).
-//! - [`supervise`]: spawning, watching and stopping the two children.
-//! - [`progress`]: the one-line progress display on stderr.
-//! - [`telemetry`]: reading `telemetry.csv` by header name, column units,
-//!   plot decimation.
-//! - [`report`]: `summary.json`, `timing.csv` and the stdout summary.
-//! - [`plots`]: `separation.svg` and `dipole.svg`, single runs and overlays.
-//! - [`run`]: the `run` and `overlay` verbs put together.
+//! Layers (a verb depends on [`core`] and never on another verb):
+//! - [`core`]: instance ids, finding the child programs, the one launcher
+//!   ([`core::launch`]: every child process is started there), progress,
+//!   telemetry reading, the run plots.
+//! - one module per verb: [`run`] (`sil run`), [`overlay`] (`sil overlay`),
+//!   [`bench`] (`sil bench` and its hidden peer), [`campaign`] (`sil campaign`
+//!   and `sil campaign-merge`), [`cmd`] (`sil cmd`).
+//! - [`cli`]: the argument parser and the dispatch to the verbs.
 //!
 //! Output files of one run (in `--out DIR`, default `out/<scenario-stem>`):
 //! `telemetry.csv` (written by plant-sim), `housekeeping.json` (fsw),
 //! `timing.csv`, `summary.json`, `separation.svg`, `dipole.svg`, and the
 //! children's logs `plant-sim.log` and `fsw.log`.
+#![deny(missing_docs)]
 
 pub mod bench;
-pub mod bench_wire;
-pub mod bins;
 pub mod campaign;
-pub mod campaign_exec;
-pub mod campaign_plots;
-pub mod campaign_results;
 pub mod cli;
 pub mod cmd;
-pub mod plots;
-pub mod progress;
-pub mod report;
+pub mod core;
+pub mod overlay;
 pub mod run;
-pub mod supervise;
-pub mod telemetry;
 
 /// Schema version of `summary.json` and of the telemetry column contract it describes.
 pub const SCHEMA_VERSION: u32 = 1;

@@ -2,5 +2,5 @@
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    std::process::exit(fluxpin_deploy::run::main_with_args(&args));
+    std::process::exit(fluxpin_deploy::cli::main_with_args(&args));
 }

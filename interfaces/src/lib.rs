@@ -7,6 +7,8 @@
 //!   `housekeeping.json`, `timing.csv`), one typed definition each;
 //! - [`messages`]: the messages ([`PlantState`], [`DipoleCommand`],
 //!   [`Housekeeping`]) and the service names built from an instance id;
+//! - [`child_args`] (feature `std`): the command line the launcher hands a
+//!   child process and the child parses;
 //! - `ipc` (feature `ipc`): the iceoryx2 transport helpers both processes use.
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 #![deny(missing_docs)]
@@ -18,6 +20,11 @@ pub mod params;
 pub mod ranges;
 #[cfg(feature = "std")]
 pub mod scenario;
+
+#[cfg(feature = "std")]
+pub mod child_args;
+#[cfg(feature = "std")]
+pub use child_args::ChildArgs;
 
 #[cfg(feature = "ipc")]
 pub mod ipc;

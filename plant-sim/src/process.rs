@@ -66,10 +66,11 @@
 //! cycle and every 100 ms of waiting, then flushes the telemetry, publishes an
 //! end-of-run state and exits 128 + signal.
 
+use interfaces::child_args::{ChildArgs, Parsed};
 use std::ffi::OsString;
 use std::fs::File;
 use std::io::{self, IsTerminal, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 use interfaces::ipc::{self, IpcError, IpcService, PlantLink, WaitMode};
@@ -111,63 +112,25 @@ const PROGRESS_LINES: u64 = 100;
 /// The usage text.
 pub const USAGE: &str = "usage: plant-sim --scenario FILE --instance ID [--out DIR]";
 
-/// The command line.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Args {
-    /// The scenario TOML file.
-    pub scenario: PathBuf,
-    /// The instance id (names the iceoryx2 services).
-    pub instance: String,
-    /// Where telemetry.csv goes.
-    pub out: PathBuf,
-}
+/// The command line: the launcher's [`ChildArgs`], read by the one rule both children share.
+pub type Args = ChildArgs;
 
-impl Args {
-    /// Parses the arguments (without the program name); `Ok(None)` for `--help`.
-    pub fn parse(args: impl IntoIterator<Item = OsString>) -> Result<Option<Self>, String> {
-        let mut scenario = None;
-        let mut instance = None;
-        let mut out = None;
-        let mut it = args.into_iter();
-        while let Some(arg) = it.next() {
-            let text = arg.to_string_lossy().into_owned();
-            if text == "-h" || text == "--help" {
-                return Ok(None);
-            }
-            let (key, inline) = match text.split_once('=') {
-                Some((k, v)) if k.starts_with("--") => (k.to_owned(), Some(OsString::from(v))),
-                _ => (text.clone(), None),
-            };
-            let slot = match key.as_str() {
-                "--scenario" => &mut scenario,
-                "--instance" => &mut instance,
-                "--out" => &mut out,
-                _ => return Err(format!("unknown argument {text:?}")),
-            };
-            let value = match inline {
-                Some(v) => v,
-                None => it.next().ok_or_else(|| format!("{key} needs a value"))?,
-            };
-            if slot.replace(value).is_some() {
-                return Err(format!("{key} given twice"));
-            }
+/// Parses the arguments (without the program name); `Ok(None)` for `--help`.
+/// plant-sim takes no gain file: `--gains` is refused.
+pub fn parse_args(args: impl IntoIterator<Item = OsString>) -> Result<Option<Args>, String> {
+    match ChildArgs::parse(args) {
+        Ok(Parsed::Help) => Ok(None),
+        Ok(Parsed::Run(a)) if a.gains.is_some() => {
+            Err("--gains is read by the fsw only; plant-sim takes no gain file".into())
         }
-        let scenario = scenario.ok_or("--scenario FILE is required")?;
-        let instance = instance
-            .ok_or("--instance ID is required")?
-            .into_string()
-            .map_err(|v| format!("--instance {v:?} is not valid UTF-8"))?;
-        Ok(Some(Self {
-            scenario: PathBuf::from(scenario),
-            instance,
-            out: out.map_or_else(|| PathBuf::from("."), PathBuf::from),
-        }))
+        Ok(Parsed::Run(a)) => Ok(Some(a)),
+        Err(e) => Err(e.to_string()),
     }
 }
 
 /// The whole process: parses `args`, runs, and returns the exit code.
 pub fn main_with_args(args: impl IntoIterator<Item = OsString>) -> i32 {
-    let args = match Args::parse(args) {
+    let args = match parse_args(args) {
         Ok(Some(a)) => a,
         Ok(None) => {
             println!("{USAGE}");

@@ -4,14 +4,15 @@
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::ExitStatus;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use deploy::core::launch::{self, GroupChild, Output, Program};
 use interfaces::files::telemetry::{COLUMNS, HEADER};
 use interfaces::ipc::{self, FswLink, IpcService, WaitMode};
 use interfaces::scenario::Scenario;
-use interfaces::{DipoleCommand, FswMode, PlantState};
+use interfaces::{ChildArgs, DipoleCommand, FswMode, PlantState};
 use plant_sim::{equilibria, Plant};
 
 const HARD_TIMEOUT: Duration = Duration::from_secs(60);
@@ -60,9 +61,10 @@ impl Drop for TempDir {
     }
 }
 
-/// The child plant-sim; SIGTERM then SIGKILL on drop if it still runs.
+/// The child plant-sim, started by the one launcher (deploy's `core::launch`);
+/// SIGTERM then SIGKILL on drop if it still runs.
 struct PlantChild {
-    child: Option<Child>,
+    child: Option<GroupChild>,
     stdout: Option<JoinHandle<String>>,
     stderr: Option<JoinHandle<String>>,
 }
@@ -77,21 +79,14 @@ fn reader(mut r: impl Read + Send + 'static) -> JoinHandle<String> {
 
 impl PlantChild {
     fn spawn(scenario: &Path, instance: &str, out: &Path) -> Self {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_plant-sim"))
-            .arg("--scenario")
-            .arg(scenario)
-            .arg("--instance")
-            .arg(instance)
-            .arg("--out")
-            .arg(out)
+        let mut p = Program::new("plant-sim", env!("CARGO_BIN_EXE_plant-sim"))
             .env("RUST_LOG", "info")
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("spawn plant-sim");
-        let stdout = child.stdout.take().map(reader);
-        let stderr = child.stderr.take().map(reader);
+            .stdout(Output::Piped)
+            .stderr(Output::Piped);
+        p.child_args = Some(ChildArgs::new(scenario, instance, out));
+        let mut child = launch::spawn(&p).expect("spawn plant-sim");
+        let stdout = child.take_stdout().map(reader);
+        let stderr = child.take_stderr().map(reader);
         Self {
             child: Some(child),
             stdout,
@@ -99,29 +94,15 @@ impl PlantChild {
         }
     }
 
-    fn pid(&self) -> i32 {
-        self.child.as_ref().unwrap().id() as i32
-    }
-
     fn signal(&self, sig: i32) {
-        // SAFETY: kill(2) on our own child's pid, which we have not reaped yet.
-        unsafe { libc::kill(self.pid(), sig) };
+        self.child.as_ref().unwrap().signal(sig);
     }
 
     /// Waits for exit (at most `timeout`, else panics): status, stdout, stderr.
     fn wait(mut self, timeout: Duration) -> (ExitStatus, String, String) {
-        let start = Instant::now();
-        let status = loop {
-            if let Some(s) = self.child.as_mut().unwrap().try_wait().unwrap() {
-                break s;
-            }
-            assert!(
-                start.elapsed() < timeout,
-                "plant-sim still running after {timeout:?}"
-            );
-            std::thread::sleep(Duration::from_millis(10));
-        };
-        self.child = None;
+        let status = self.child.as_mut().unwrap().wait_for(timeout);
+        let status = status.unwrap_or_else(|| panic!("plant-sim still running after {timeout:?}"));
+        self.child.take().unwrap().reap();
         let out = self.stdout.take().unwrap().join().unwrap();
         let err = self.stderr.take().unwrap().join().unwrap();
         (status, out, err)
@@ -131,17 +112,7 @@ impl PlantChild {
 impl Drop for PlantChild {
     fn drop(&mut self) {
         if let Some(mut c) = self.child.take() {
-            // SAFETY: kill(2) on our unreaped child.
-            unsafe { libc::kill(c.id() as i32, libc::SIGTERM) };
-            let start = Instant::now();
-            while start.elapsed() < Duration::from_secs(3) {
-                if let Ok(Some(_)) = c.try_wait() {
-                    return;
-                }
-                std::thread::sleep(Duration::from_millis(10));
-            }
-            let _ = c.kill();
-            let _ = c.wait();
+            c.stop(Duration::from_secs(3));
         }
     }
 }

@@ -3,6 +3,9 @@
 //! Binaries are looked up beside the running test executable (its `deps/`
 //! parent is the cargo profile directory, wherever `CARGO_TARGET_DIR` put it),
 //! with `FLUXPIN_BIN_DIR` as an override; never a hard-coded `./target`.
+//!
+//! [`procs`] starts the children through deploy's one launcher.
+#![deny(missing_docs)]
 
 pub mod procs;
 

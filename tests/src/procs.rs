@@ -1,31 +1,34 @@
-//! Real child processes for fault tests: `fsw` and `plant-sim` started directly
-//! (`--scenario FILE --instance ID --out DIR`), their stderr collected live, a
-//! hard timeout on every wait, and a Drop guard that kills what is still running.
-//! Plus an observer that listens to an instance's commands and housekeeping
-//! without taking part in the loop.
+//! Real child processes for fault tests: `fsw` and `plant-sim` started through
+//! the one launcher (`deploy::core::launch`: own process group, PDEATHSIG, the
+//! child command line written by `interfaces::ChildArgs`), their stderr
+//! collected live, a hard timeout on every wait, and a guard that kills what is
+//! still running when dropped. Plus an observer that listens to an instance's
+//! commands and housekeeping without taking part in the loop.
 
-use std::io::{BufRead, BufReader};
+use std::ffi::OsStr;
+use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::ExitStatus;
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use deploy::core::launch::{self, GroupChild, Output, Program};
 use interfaces::ipc::iceoryx2::node::Node;
 use interfaces::ipc::iceoryx2::port::subscriber::Subscriber;
 use interfaces::ipc::{self, IpcService};
-use interfaces::{DipoleCommand, Housekeeping};
+use interfaces::{ChildArgs, DipoleCommand, Housekeeping};
 
 /// An instance id unique to this test process and test name.
 pub fn instance(test: &str) -> String {
     format!("ft-{}-{test}", std::process::id())
 }
 
-/// A running `fsw` or `plant-sim`; SIGKILLed and reaped on drop if still running.
+/// A running `fsw` or `plant-sim`; SIGKILLed (with its group) and reaped on drop if still running.
 pub struct Proc {
     /// The program name, for messages.
     pub name: String,
-    child: Option<Child>,
+    child: Option<GroupChild>,
     stderr: Arc<Mutex<String>>,
     reader: Option<JoinHandle<()>>,
 }
@@ -40,27 +43,18 @@ impl Proc {
         extra: &[&str],
         env: &[(&str, &str)],
     ) -> Proc {
-        let mut cmd = Command::new(crate::bin(name));
-        cmd.arg("--scenario")
-            .arg(scenario)
-            .arg("--instance")
-            .arg(instance)
-            .arg("--out")
-            .arg(out)
-            .args(extra)
+        let mut p = Program::new(name, crate::bin(name))
+            .args(extra.iter().copied())
             .env("RUST_LOG", "info")
             .env_remove("RUST_BACKTRACE")
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped());
+            .stderr(Output::Piped);
+        p.child_args = Some(ChildArgs::new(scenario, instance, out));
         for (k, v) in env {
-            cmd.env(k, v);
+            p = p.env(*k, *v);
         }
-        let mut child = cmd
-            .spawn()
-            .unwrap_or_else(|e| panic!("cannot start {name}: {e}"));
+        let mut child = launch::spawn(&p).unwrap_or_else(|e| panic!("cannot start {name}: {e}"));
         let stderr = Arc::new(Mutex::new(String::new()));
-        let pipe = child.stderr.take().expect("stderr piped");
+        let pipe = child.take_stderr().expect("stderr piped");
         let sink = Arc::clone(&stderr);
         let reader = std::thread::spawn(move || {
             for line in BufReader::new(pipe).lines() {
@@ -80,7 +74,7 @@ impl Proc {
 
     /// The process id.
     pub fn pid(&self) -> i32 {
-        self.child.as_ref().map_or(0, |c| c.id() as i32)
+        self.child.as_ref().map_or(0, GroupChild::pid)
     }
 
     /// stderr so far.
@@ -113,48 +107,39 @@ impl Proc {
 
     /// True while the process runs.
     pub fn alive(&mut self) -> bool {
-        match self.child.as_mut() {
-            Some(c) => matches!(c.try_wait(), Ok(None)),
-            None => false,
-        }
+        self.child.as_mut().is_some_and(|c| c.poll().is_none())
     }
 
-    /// kill -9, then reap.
+    /// kill -9 (its whole group), then reap.
     pub fn kill9(&mut self) {
         if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
+            c.kill();
         }
         self.join_reader();
     }
 
-    /// Sends `sig` (e.g. `libc::SIGTERM`).
+    /// Sends `sig` (e.g. `libc::SIGTERM`) to the process.
     pub fn signal(&self, sig: i32) {
         if let Some(c) = &self.child {
-            // SAFETY: kill(2) on our own child, not yet reaped (so the pid is still ours).
-            unsafe { libc::kill(c.id() as i32, sig) };
+            c.signal(sig);
         }
     }
 
     /// Waits for exit at most `timeout` (else kills it and panics): the status and stderr.
     pub fn wait(&mut self, timeout: Duration) -> (ExitStatus, String) {
-        let start = Instant::now();
-        let status = loop {
-            let c = self.child.as_mut().expect("process not yet reaped");
-            if let Some(s) = c.try_wait().expect("try_wait") {
-                break s;
-            }
-            if start.elapsed() > timeout {
-                self.kill9();
-                panic!(
-                    "{} still running after {timeout:?}; stderr:\n{}",
-                    self.name,
-                    self.stderr()
-                );
-            }
-            std::thread::sleep(Duration::from_millis(5));
+        let c = self.child.as_mut().expect("process not yet reaped");
+        let Some(status) = c.wait_for(timeout) else {
+            self.kill9();
+            panic!(
+                "{} still running after {timeout:?}; stderr:\n{}",
+                self.name,
+                self.stderr()
+            );
         };
-        self.child = None;
+        if let Some(mut c) = self.child.take() {
+            // Ends what the process may have left in its group.
+            c.reap();
+        }
         self.join_reader();
         (status, self.stderr())
     }
@@ -173,39 +158,40 @@ impl Drop for Proc {
 }
 
 /// Runs `bin(name)` with `args` to completion (hard timeout 20 s): status, stdout, stderr.
-pub fn run_to_end(name: &str, args: &[&std::ffi::OsStr]) -> (ExitStatus, String, String) {
-    let mut child = Command::new(crate::bin(name))
-        .args(args)
+/// The arguments are given as they are (a test of a bad command line writes its own).
+pub fn run_to_end(name: &str, args: &[&OsStr]) -> (ExitStatus, String, String) {
+    let p = Program::new(name, crate::bin(name))
+        .args(args.iter().copied())
         .env_remove("RUST_BACKTRACE")
         .env("FLUXPIN_PLANT_SIM_BIN", crate::bin("plant-sim"))
         .env("FLUXPIN_FSW_BIN", crate::bin("fsw"))
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap_or_else(|e| panic!("cannot start {name}: {e}"));
-    let out = child.stdout.take().expect("stdout");
-    let err = child.stderr.take().expect("stderr");
-    let read = |mut r: Box<dyn std::io::Read + Send>| {
+        .stdout(Output::Piped)
+        .stderr(Output::Piped);
+    let mut child = launch::spawn(&p).unwrap_or_else(|e| panic!("cannot start {name}: {e}"));
+    let read = |r: Option<Box<dyn Read + Send>>| {
         std::thread::spawn(move || {
             let mut s = String::new();
-            let _ = r.read_to_string(&mut s);
+            if let Some(mut r) = r {
+                let _ = r.read_to_string(&mut s);
+            }
             s
         })
     };
-    let (o, e) = (read(Box::new(out)), read(Box::new(err)));
-    let start = Instant::now();
-    let status = loop {
-        if let Some(s) = child.try_wait().expect("try_wait") {
-            break s;
-        }
-        if start.elapsed() > Duration::from_secs(20) {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("{name} {args:?} still running after 20 s");
-        }
-        std::thread::sleep(Duration::from_millis(2));
+    let o = read(
+        child
+            .take_stdout()
+            .map(|r| Box::new(r) as Box<dyn Read + Send>),
+    );
+    let e = read(
+        child
+            .take_stderr()
+            .map(|r| Box::new(r) as Box<dyn Read + Send>),
+    );
+    let Some(status) = child.wait_for(Duration::from_secs(20)) else {
+        child.kill();
+        panic!("{name} {args:?} still running after 20 s");
     };
+    child.reap();
     (
         status,
         o.join().unwrap_or_default(),

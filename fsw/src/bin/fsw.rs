@@ -9,44 +9,23 @@
 
 use fsw::control::{config_from_scenario, Controller, Scalar};
 use fsw::runner::{monotonic_ns, CycleOutcome, Runner};
+use interfaces::child_args::{ChildArgs, Parsed};
 use interfaces::ipc::{self, FswLink, IpcError, WaitMode};
 use interfaces::scenario::{LawScalar, RunMode, Scenario};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-struct Args {
-    scenario: PathBuf,
-    instance: String,
-    out: PathBuf,
-    gains: Option<PathBuf>,
-}
-
 const USAGE: &str = "usage: fsw --scenario FILE --instance ID [--out DIR] [--gains FILE]";
 
-fn parse_args() -> Result<Args, String> {
-    let mut scenario = None;
-    let mut instance = None;
-    let mut out = PathBuf::from(".");
-    let mut gains = None;
-    let mut it = std::env::args().skip(1);
-    while let Some(a) = it.next() {
-        let mut val = |name: &str| it.next().ok_or(format!("{name} needs a value; {USAGE}"));
-        match a.as_str() {
-            "--scenario" => scenario = Some(PathBuf::from(val("--scenario")?)),
-            "--instance" => instance = Some(val("--instance")?),
-            "--out" => out = PathBuf::from(val("--out")?),
-            "--gains" => gains = Some(PathBuf::from(val("--gains")?)),
-            "-h" | "--help" => return Err(USAGE.into()),
-            _ => return Err(format!("unknown argument {a}; {USAGE}")),
-        }
+/// The command line, by the one rule both children share ([`ChildArgs::parse`]);
+/// `None` after `--help`.
+fn parse_args() -> Result<Option<ChildArgs>, String> {
+    match ChildArgs::parse(std::env::args_os().skip(1)) {
+        Ok(Parsed::Run(a)) => Ok(Some(a)),
+        Ok(Parsed::Help) => Ok(None),
+        Err(e) => Err(format!("{e}; {USAGE}")),
     }
-    Ok(Args {
-        scenario: scenario.ok_or(format!("--scenario is required; {USAGE}"))?,
-        instance: instance.ok_or(format!("--instance is required; {USAGE}"))?,
-        out,
-        gains,
-    })
 }
 
 enum Failure {
@@ -56,11 +35,12 @@ enum Failure {
 }
 
 fn run() -> Result<(), Failure> {
-    let args = parse_args().map_err(Failure::Config)?;
+    let Some(args) = parse_args().map_err(Failure::Config)? else {
+        println!("{USAGE}");
+        return Ok(());
+    };
     let scenario =
         Scenario::from_file(&args.scenario).map_err(|e| Failure::Config(e.to_string()))?;
-    interfaces::validate_instance_id(&args.instance)
-        .map_err(|e| Failure::Config(format!("--instance: {e}")))?;
     let cfg = config_from_scenario(&scenario)
         .map_err(|e| Failure::Config(format!("{}: {e}", args.scenario.display())))?;
     let gain_path = args.gains.clone().or_else(|| {
@@ -104,7 +84,7 @@ fn run() -> Result<(), Failure> {
 fn fly<S: Scalar>(
     controller: Controller<S>,
     scenario: &Scenario,
-    args: &Args,
+    args: &ChildArgs,
 ) -> Result<(), Failure> {
     let wait_mode = match std::env::var("FLUXPIN_WAIT").as_deref() {
         Ok("busy") => WaitMode::BusyPoll,

@@ -1,15 +1,25 @@
-//! The verbs put together: `run` (one or several scenarios) and `overlay`.
+//! `sil run`: one or several scenarios, each a plant-sim/fsw pair through the
+//! launcher, then its summary, timing and plots; several scenarios also get an
+//! overlay.
+//!
+//! This module owns the run plan (every scenario checked before anything is
+//! spawned), the run directory and what `sil run` prints and exits with;
+//! [`report`] owns `summary.json`, `timing.csv` and the stdout summary.
 
-use crate::bins::{self, Child};
-use crate::cli::{self, Command};
-use crate::plots::{self, RunCurves};
-use crate::report::{self, SummaryInput};
-use crate::supervise::{self, Outcome, Record, Request};
-use crate::telemetry::Telemetry;
+pub mod report;
+
+use crate::core::error::{Error, FileOp, IoContext, Result};
+use crate::core::instance::instance_id;
+use crate::core::launch::{self, Outcome, Pair, Program, Record, Who};
+use crate::core::plots::{self, RunCurves};
+use crate::core::programs::{self, Child};
+use crate::core::stem;
+use crate::core::telemetry::Telemetry;
 use crate::{EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE};
 use interfaces::scenario::Scenario;
+use interfaces::ChildArgs;
+use report::SummaryInput;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::Duration;
 
 /// Files of a run directory that a new run replaces (stale ones would be misread).
@@ -24,86 +34,29 @@ const RUN_FILES: [&str; 8] = [
     "fsw.log",
 ];
 
-/// Default grace period; `FLUXPIN_SIL_GRACE_MS` overrides it.
-const DEFAULT_GRACE: Duration = Duration::from_secs(5);
-
-/// Runs `sil` with `args` (without the program name); returns the exit code.
-pub fn main_with_args(args: &[String]) -> i32 {
-    let cmd = match cli::parse(args) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("sil: {e}");
-            return EXIT_USAGE;
-        }
-    };
-    match cmd {
-        Command::Help => {
-            print!("{}", cli::USAGE);
-            0
-        }
-        Command::Version => {
-            println!("sil {}", env!("CARGO_PKG_VERSION"));
-            0
-        }
-        Command::Bench(o) => crate::bench::main_with_opts(&o),
-        Command::BenchHelp => {
-            print!("{}", crate::bench::USAGE);
-            0
-        }
-        Command::BenchPeer(a) => crate::bench_wire::peer_main(&a),
-        Command::Cmd(a) => crate::cmd::cmd_verb(&a),
-        Command::Campaign(a) => crate::campaign::campaign_verb(&a),
-        Command::CampaignMerge { dirs, out } => crate::campaign::merge_verb(&dirs, &out),
-        Command::NotYetImplemented(v) => {
-            eprintln!("sil: `{v}` is not yet implemented");
-            EXIT_USAGE
-        }
-        Command::Run { scenarios, out } => run_verb(&scenarios, out.as_deref()),
-        Command::Overlay { runs, out } => overlay_verb(&runs, &out),
-    }
-}
-
-/// A fresh instance id: `sil-<pid>-<counter>-<nanos>`, only `[A-Za-z0-9_-]`, at most 40 chars.
-pub fn instance_id() -> String {
-    static COUNTER: AtomicU32 = AtomicU32::new(0);
-    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() % 1_000_000_000_000);
-    let mut id = format!("sil-{}-{n}-{nanos}", std::process::id());
-    id.truncate(40);
-    id
-}
-
 fn grace() -> Duration {
     std::env::var("FLUXPIN_SIL_GRACE_MS")
         .ok()
         .and_then(|v| v.parse::<u64>().ok())
-        .map_or(DEFAULT_GRACE, Duration::from_millis)
-}
-
-fn stem(p: &Path) -> String {
-    p.file_stem().map_or_else(
-        || "scenario".to_string(),
-        |s| s.to_string_lossy().into_owned(),
-    )
+        .map_or(launch::DEFAULT_GRACE, Duration::from_millis)
 }
 
 /// Reads and validates the scenario's `control.gain_file` (relative to the scenario
 /// file) against its formation, with the fsw's own checks; Ok when there is none.
-fn check_gain_file(path: &Path, s: &Scenario) -> Result<(), String> {
+fn check_gain_file(path: &Path, s: &Scenario) -> Result<()> {
     let Some(g) = &s.control.gain_file else {
         return Ok(());
     };
     let file = path
         .parent()
         .map_or_else(|| PathBuf::from(g), |d| d.join(g));
-    let cfg =
-        fsw::control::config_from_scenario(s).map_err(|e| format!("{}: {e}", path.display()))?;
-    let gains = fsw::gainfile::read_gain_file(&file, &cfg.params)?;
+    let cfg = fsw::control::config_from_scenario(s).map_err(|e| Error::content(path, "", e))?;
+    // The gain file's own errors name the file, the line and the key.
+    let gains = fsw::gainfile::read_gain_file(&file, &cfg.params)
+        .map_err(|e| Error::content(Path::new(""), "", e))?;
     fsw::control::Controller::with_gains(&cfg, gains)
         .map(|_| ())
-        .map_err(|e| format!("{}: {e}", file.display()))
+        .map_err(|e| Error::content(&file, "", e))
 }
 
 /// One scenario to run.
@@ -114,7 +67,8 @@ struct Planned {
     out_dir: PathBuf,
 }
 
-fn run_verb(paths: &[PathBuf], out: Option<&Path>) -> i32 {
+/// `sil run SCENARIO... [--out DIR]`: returns the exit code.
+pub fn run_verb(paths: &[PathBuf], out: Option<&Path>) -> i32 {
     // Every scenario is checked before anything is spawned.
     let mut plan = Vec::new();
     for p in paths {
@@ -147,8 +101,8 @@ fn run_verb(paths: &[PathBuf], out: Option<&Path>) -> i32 {
             out_dir,
         });
     }
-    let plant_exe = bins::find(Child::PlantSim);
-    let fsw_exe = bins::find(Child::Fsw);
+    let plant_exe = programs::find(Child::PlantSim);
+    let fsw_exe = programs::find(Child::Fsw);
     let (plant_exe, fsw_exe) = match (plant_exe, fsw_exe) {
         (Ok(a), Ok(b)) => (a, b),
         (Err(e), _) | (_, Err(e)) => {
@@ -156,12 +110,12 @@ fn run_verb(paths: &[PathBuf], out: Option<&Path>) -> i32 {
             return EXIT_FAILED;
         }
     };
-    supervise::install_signal_handlers();
+    launch::install_signal_handlers();
 
     let multi = plan.len() > 1;
     let mut curves = Vec::new();
     for (i, p) in plan.iter().enumerate() {
-        if let Some(sig) = supervise::pending_signal() {
+        if let Some(sig) = launch::pending_signal() {
             eprintln!(
                 "sil: interrupted; {} of {} scenarios not run",
                 plan.len() - i,
@@ -206,22 +160,20 @@ fn run_one(p: &Planned, plant_exe: &Path, fsw_exe: &Path) -> Result<RunCurves, i
     for f in RUN_FILES {
         let _ = std::fs::remove_file(p.out_dir.join(f));
     }
-    let req = Request {
-        scenario: p.path.clone(),
-        instance: instance_id(),
-        out_dir: p.out_dir.clone(),
-        plant_exe: plant_exe.to_path_buf(),
-        fsw_exe: fsw_exe.to_path_buf(),
-        label: p.name.clone(),
-        grace: grace(),
-    };
-    let rec = supervise::run(&req);
+    let instance = instance_id();
+    let args = ChildArgs::new(&p.path, &instance, &p.out_dir);
+    let plant = Program::child(Child::PlantSim, plant_exe, &args);
+    let fsw = Program::child(Child::Fsw, fsw_exe, &args);
+    let mut pair = Pair::new(plant, fsw);
+    pair.grace = grace();
+    pair.progress = Some(p.name.clone());
+    let rec = launch::run_pair(&pair);
     let at = match (rec.last_t_s, rec.duration_s) {
         (Some(t), Some(d)) => format!(" at t = {t:.1} of {d:.1} s"),
         _ => " before the first progress line".to_string(),
     };
     match &rec.outcome {
-        Outcome::Completed => match finish(p, &req, &rec) {
+        Outcome::Completed => match finish(p, &instance, &rec) {
             Ok((curves, text)) => {
                 print!("{text}");
                 if let Some(c) = rec.fsw_exit.filter(|c| *c != 0 && !rec.fsw_stopped_by_sil) {
@@ -237,16 +189,20 @@ fn run_one(p: &Planned, plant_exe: &Path, fsw_exe: &Path) -> Result<RunCurves, i
                 Err(EXIT_FAILED)
             }
         },
-        Outcome::Died { who, how } => {
-            let other = match who {
-                Child::PlantSim => Child::Fsw,
-                Child::Fsw => Child::PlantSim,
+        Outcome::Died { who, name, how } => {
+            let (dead, other) = match who {
+                Who::Plant => (&pair.plant, &pair.fsw),
+                Who::Fsw | Who::Helper(_) => (&pair.fsw, &pair.plant),
             };
-            let log = p.out_dir.join(format!("{}.log", who.name()));
+            let log = match who {
+                Who::Helper(i) => pair.helpers[*i].log_path(),
+                _ => dead.log_path(),
+            }
+            .map(Path::to_path_buf)
+            .unwrap_or_default();
             eprintln!(
-                "sil: {} died ({how}){at}; stopped {}; its log: {}",
-                who.name(),
-                other.name(),
+                "sil: {name} died ({how}){at}; stopped {}; its log: {}",
+                other.name,
                 log.display()
             );
             for line in tail(&log, 5) {
@@ -254,8 +210,15 @@ fn run_one(p: &Planned, plant_exe: &Path, fsw_exe: &Path) -> Result<RunCurves, i
             }
             Err(EXIT_FAILED)
         }
-        Outcome::SpawnFailed { who, error } => {
-            eprintln!("sil: cannot start {}: {error}", who.name());
+        Outcome::SpawnFailed { name, error, .. } => {
+            eprintln!("sil: cannot start {name}: {error}");
+            Err(EXIT_FAILED)
+        }
+        Outcome::Timeout { after_s } => {
+            eprintln!(
+                "sil: {}: still running after {after_s} s{at}; stopped plant-sim and fsw",
+                p.name
+            );
             Err(EXIT_FAILED)
         }
         Outcome::Interrupted { signal } => {
@@ -266,7 +229,7 @@ fn run_one(p: &Planned, plant_exe: &Path, fsw_exe: &Path) -> Result<RunCurves, i
             };
             eprintln!("sil: interrupted ({name}){at}; stopped plant-sim and fsw");
             // A partial result is still worth keeping, if the telemetry reads.
-            if let Ok((_, text)) = finish(p, &req, &rec) {
+            if let Ok((_, text)) = finish(p, &instance, &rec) {
                 print!("{text}");
             }
             Err(if *signal == libc::SIGINT {
@@ -279,21 +242,23 @@ fn run_one(p: &Planned, plant_exe: &Path, fsw_exe: &Path) -> Result<RunCurves, i
 }
 
 /// Reads the results of a run and writes summary.json, timing.csv and the plots.
-fn finish(p: &Planned, req: &Request, rec: &Record) -> Result<(RunCurves, String), String> {
+fn finish(p: &Planned, instance: &str, rec: &Record) -> Result<(RunCurves, String)> {
     let tel = Telemetry::read(&p.out_dir.join("telemetry.csv"))?;
     let hk = report::read_housekeeping(&p.out_dir);
     let summary = report::summary(&SummaryInput {
         scenario_path: &p.path,
         scenario_name: &p.name,
         scenario: &p.scenario,
-        instance: &req.instance,
+        instance,
         telemetry: &tel,
         housekeeping: hk.as_ref(),
         record: rec,
     });
     let path = p.out_dir.join("summary.json");
-    let text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())? + "\n";
-    std::fs::write(&path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    let text = serde_json::to_string_pretty(&summary)
+        .map_err(|e| Error::failed(path.display().to_string(), e))?
+        + "\n";
+    std::fs::write(&path, text).at(&path, FileOp::Write)?;
     report::write_timing(&p.out_dir, rec)?;
     let r = report::reference(hk.as_ref(), &p.scenario);
     let curves = RunCurves::new(&p.name, &tel, r.rho0_m, r.mu_bar_am2).with_reference(&p.out_dir);
@@ -309,71 +274,4 @@ fn tail(path: &Path, n: usize) -> Vec<String> {
         .iter()
         .map(|s| s.to_string())
         .collect()
-}
-
-fn overlay_verb(runs: &[PathBuf], out: &Path) -> i32 {
-    let mut curves = Vec::new();
-    for dir in runs {
-        let sp = dir.join("summary.json");
-        let summary: serde_json::Value = match std::fs::read_to_string(&sp)
-            .map_err(|e| e.to_string())
-            .and_then(|t| serde_json::from_str(&t).map_err(|e| e.to_string()))
-        {
-            Ok(v) => v,
-            Err(e) => {
-                eprintln!(
-                    "sil: overlay: {} is not a finished run ({}: {e})",
-                    dir.display(),
-                    sp.display()
-                );
-                return EXIT_USAGE;
-            }
-        };
-        let tel = match Telemetry::read(&dir.join("telemetry.csv")) {
-            Ok(t) => t,
-            Err(e) => {
-                eprintln!("sil: overlay: {e}");
-                return EXIT_FAILED;
-            }
-        };
-        let name = summary
-            .get("scenario_name")
-            .and_then(|v| v.as_str())
-            .map_or_else(|| stem(dir), str::to_string);
-        let f = |k: &str| summary.get(k).and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
-        curves.push(RunCurves::new(&name, &tel, f("rho0_m"), f("mu_bar_am2")));
-    }
-    if let Err(e) = std::fs::create_dir_all(out) {
-        eprintln!("sil: overlay: cannot create {}: {e}", out.display());
-        return EXIT_FAILED;
-    }
-    if let Err(e) = plots::draw_overlay(out, &curves) {
-        eprintln!("sil: overlay: {e}");
-        return EXIT_FAILED;
-    }
-    println!(
-        "overlay of {} runs: {} and {}",
-        curves.len(),
-        out.join("separation.svg").display(),
-        out.join("dipole.svg").display()
-    );
-    0
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn instance_ids_are_fresh_and_clean() {
-        let a = super::instance_id();
-        let b = super::instance_id();
-        assert_ne!(a, b);
-        for id in [a, b] {
-            assert!(id.len() <= 40, "{id}");
-            assert!(
-                id.chars()
-                    .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-'),
-                "{id}"
-            );
-        }
-    }
 }

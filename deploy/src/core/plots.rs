@@ -3,7 +3,8 @@
 //! `fsw::plot` (pure-Rust SVG). Long runs are decimated to
 //! [`MAX_POINTS_PER_CURVE`] points per curve, keeping min and max per bucket.
 
-use crate::telemetry::{decimate, Telemetry};
+use crate::core::error::{Error, Result};
+use crate::core::telemetry::{decimate, Telemetry};
 use fsw::plot::{draw_svg, LinePlot, Series};
 use std::path::Path;
 
@@ -117,7 +118,7 @@ fn hline(v: f64, (t0, t1): (f64, f64)) -> Vec<(f64, f64)> {
 }
 
 /// Draws `dir/separation.svg` and `dir/dipole.svg` of one run.
-pub fn draw_run(dir: &Path, run: &RunCurves) -> Result<(), String> {
+pub fn draw_run(dir: &Path, run: &RunCurves) -> Result<()> {
     let t = span(std::slice::from_ref(run));
     let rho0 = hline(run.rho0_m, t);
     let rho0_label = format!("rho0 = {:.6} m", run.rho0_m);
@@ -139,7 +140,7 @@ pub fn draw_run(dir: &Path, run: &RunCurves) -> Result<(), String> {
             dashed: true,
         });
     }
-    draw_svg(
+    svg(
         &dir.join("separation.svg"),
         &LinePlot {
             title: &format!("Separation rho(t): {}", run.name),
@@ -174,7 +175,7 @@ pub fn draw_run(dir: &Path, run: &RunCurves) -> Result<(), String> {
             dashed: true,
         },
     ];
-    draw_svg(
+    svg(
         &dir.join("dipole.svg"),
         &LinePlot {
             title: &format!("Dipole mu_FP(t): {}", run.name),
@@ -188,7 +189,7 @@ pub fn draw_run(dir: &Path, run: &RunCurves) -> Result<(), String> {
 }
 
 /// Draws `dir/separation.svg` and `dir/dipole.svg` with one curve per run.
-pub fn draw_overlay(dir: &Path, runs: &[RunCurves]) -> Result<(), String> {
+pub fn draw_overlay(dir: &Path, runs: &[RunCurves]) -> Result<()> {
     let t = span(runs);
     let labels = unique_labels(runs);
     let title_names = labels.join(" vs ");
@@ -211,7 +212,7 @@ pub fn draw_overlay(dir: &Path, runs: &[RunCurves]) -> Result<(), String> {
         points: p,
         dashed: true,
     }));
-    draw_svg(
+    svg(
         &dir.join("separation.svg"),
         &LinePlot {
             title: &format!("Separation rho(t): {title_names}"),
@@ -241,7 +242,7 @@ pub fn draw_overlay(dir: &Path, runs: &[RunCurves]) -> Result<(), String> {
         points: p,
         dashed: true,
     }));
-    draw_svg(
+    svg(
         &dir.join("dipole.svg"),
         &LinePlot {
             title: &format!("Dipole mu_FP(t): {title_names}"),
@@ -266,4 +267,9 @@ fn unique_labels(runs: &[RunCurves]) -> Vec<String> {
         });
     }
     out
+}
+
+/// `fsw::plot::draw_svg`, its error typed (it names the file already).
+fn svg(path: &Path, plot: &LinePlot<'_>) -> Result<()> {
+    draw_svg(path, plot).map_err(|e| Error::failed("", e))
 }

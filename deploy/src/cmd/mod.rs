@@ -6,9 +6,11 @@
 //! Exit codes: 0 accepted, 1 rejected (the reason is printed), 2 bad command line,
 //! 3 no acknowledgement within the timeout (no fsw on that instance?).
 
+use crate::core::error::{Error, FileOp, IoContext, Result};
 use interfaces::ipc::iceoryx2::port::update_connections::UpdateConnections;
 use interfaces::ipc::{self, open_pubsub, IpcService};
 use interfaces::{Channel, CommandAck, CommandKind, GroundCommand};
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 /// How long to wait for the acknowledgement.
@@ -17,12 +19,16 @@ pub const ACK_TIMEOUT: Duration = Duration::from_secs(5);
 /// Usage text.
 pub const USAGE: &str = "usage: sil cmd INSTANCE ping | set-target RHO_M [RATE_M_S] | set-mode standby|regulate|safehold | load-gains GAIN_FILE | activate-gains";
 
+const AT: &str = "cmd";
+
 /// Builds the command from the words after the instance id.
-pub fn parse(words: &[String]) -> Result<GroundCommand, String> {
-    let num = |i: usize, what: &str| -> Result<f64, String> {
-        let w = words.get(i).ok_or(format!("{what} is required; {USAGE}"))?;
+pub fn parse(words: &[String]) -> Result<GroundCommand> {
+    let num = |i: usize, what: &str| -> Result<f64> {
+        let w = words
+            .get(i)
+            .ok_or_else(|| Error::missing(AT, what, USAGE))?;
         w.parse::<f64>()
-            .map_err(|_| format!("{what} = {w:?} is not a number"))
+            .map_err(|_| Error::value(AT, what, format!("{w:?}"), "a number"))
     };
     let mut c = GroundCommand::default();
     match words.first().map(String::as_str) {
@@ -39,23 +45,28 @@ pub fn parse(words: &[String]) -> Result<GroundCommand, String> {
         }
         Some("set-mode") => {
             c.kind = CommandKind::SetMode as u32;
-            let m = words.get(1).ok_or(format!("MODE is required; {USAGE}"))?;
+            let m = words
+                .get(1)
+                .ok_or_else(|| Error::missing(AT, "MODE", USAGE))?;
             c.mode = fsw::ground::mode_from_str(m)
-                .ok_or(format!("mode {m:?}: allowed standby, regulate, safehold"))?
+                .ok_or_else(|| {
+                    Error::value(AT, "MODE", format!("{m:?}"), "standby, regulate, safehold")
+                })?
                 .as_u32();
         }
         Some("load-gains") => {
             c.kind = CommandKind::LoadGains as u32;
             let path = words
                 .get(1)
-                .ok_or(format!("GAIN_FILE is required; {USAGE}"))?;
-            let text = std::fs::read_to_string(path).map_err(|e| format!("{path}: {e}"))?;
+                .ok_or_else(|| Error::missing(AT, "GAIN_FILE", USAGE))?;
+            let p = Path::new(path);
+            let text = std::fs::read_to_string(p).at(p, FileOp::Read)?;
             let t: toml::Table =
-                toml::from_str(&text).map_err(|e| format!("{path}: {}", e.message()))?;
-            let f = |k: &str| -> Result<f64, String> {
+                toml::from_str(&text).map_err(|e| Error::content(p, "", e.message()))?;
+            let f = |k: &str| -> Result<f64> {
                 t.get(k)
                     .and_then(|v| v.as_float().or(v.as_integer().map(|i| i as f64)))
-                    .ok_or(format!("{path}: {k} is missing or not a number"))
+                    .ok_or_else(|| Error::content(p, k, "missing or not a number"))
             };
             c.rho_ref_m = f("rho_ref_m")?;
             c.mu_bar_am2 = f("mu_bar_am2")?;
@@ -63,22 +74,29 @@ pub fn parse(words: &[String]) -> Result<GroundCommand, String> {
                 .get("k")
                 .and_then(|v| v.as_array())
                 .filter(|a| a.len() == 6)
-                .ok_or(format!("{path}: k must be an array of 6 numbers"))?;
+                .ok_or_else(|| Error::content(p, "k", "must be an array of 6 numbers"))?;
             for (i, v) in k.iter().enumerate() {
                 c.k[i] = v
                     .as_float()
                     .or(v.as_integer().map(|x| x as f64))
-                    .ok_or(format!("{path}: k[{i}] is not a number"))?;
+                    .ok_or_else(|| Error::content(p, format!("k[{i}]"), "is not a number"))?;
             }
             let h = t
                 .get("param_hash")
                 .and_then(|v| v.as_str())
-                .ok_or(format!("{path}: param_hash is missing"))?;
-            c.param_hash = u64::from_str_radix(h.trim_start_matches("0x"), 16)
-                .map_err(|_| format!("{path}: param_hash = {h:?} is not hexadecimal"))?;
+                .ok_or_else(|| Error::content(p, "param_hash", "is missing"))?;
+            c.param_hash = u64::from_str_radix(h.trim_start_matches("0x"), 16).map_err(|_| {
+                Error::content(p, "param_hash", format!("{h:?} is not hexadecimal"))
+            })?;
         }
-        Some(other) => return Err(format!("unknown ground command {other:?}; {USAGE}")),
-        None => return Err(USAGE.into()),
+        Some(other) => {
+            return Err(Error::unknown(
+                AT,
+                format!("ground command {other:?}"),
+                USAGE,
+            ))
+        }
+        None => return Err(Error::missing(AT, "COMMAND", USAGE)),
     }
     Ok(c)
 }
@@ -127,25 +145,27 @@ pub fn cmd_verb(args: &[String]) -> i32 {
     }
 }
 
-fn send_and_wait(instance: &str, cmd: &GroundCommand) -> Result<Option<CommandAck>, String> {
-    let node =
-        ipc::node(&format!("fluxpin-ground-{}", std::process::id())).map_err(|e| e.to_string())?;
+fn send_and_wait(instance: &str, cmd: &GroundCommand) -> Result<Option<CommandAck>> {
+    let node = ipc::node(&format!("fluxpin-ground-{}", std::process::id()))
+        .map_err(|e| Error::failed("iceoryx2 node", e))?;
     let cmd_service =
         open_pubsub::<IpcService, GroundCommand>(&node, instance, Channel::GroundCommand)
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| Error::failed("ground command service", e))?;
     let ack_service = open_pubsub::<IpcService, CommandAck>(&node, instance, Channel::CommandAck)
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| Error::failed("acknowledgement service", e))?;
     let acks = ack_service
         .subscriber_builder()
         .create()
-        .map_err(|e| format!("acknowledgement subscriber: {e}"))?;
-    let publisher = cmd_service
-        .publisher_builder()
-        .create()
-        .map_err(|e| format!("another ground tool is commanding instance {instance} ({e})"))?;
+        .map_err(|e| Error::failed("acknowledgement subscriber", e))?;
+    let publisher = cmd_service.publisher_builder().create().map_err(|e| {
+        Error::failed(
+            format!("another ground tool is commanding instance {instance}"),
+            e,
+        )
+    })?;
     publisher
         .send_copy(*cmd)
-        .map_err(|e| format!("send: {e}"))?;
+        .map_err(|e| Error::failed("send", e))?;
     let until = Instant::now() + ACK_TIMEOUT;
     while Instant::now() < until {
         while let Ok(Some(a)) = acks.receive() {

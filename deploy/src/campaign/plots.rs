@@ -7,7 +7,8 @@
 //!   target against the drawn value, successful runs as blue dots, failed
 //!   runs as red crosses at the top edge when they have no final offset.
 
-use crate::campaign_results::RunRow;
+use super::rows::RunRow;
+use crate::core::error::{Error, Result};
 use plotters::prelude::*;
 use serde_json::Value;
 use std::path::Path;
@@ -32,8 +33,9 @@ fn file_safe(s: &str) -> String {
 }
 
 /// A histogram of `values` (non-finite ones are counted in the title).
-pub fn histogram(path: &Path, title: &str, x_label: &str, values: &[f64]) -> Result<(), String> {
-    let err = |e: &dyn std::fmt::Display| format!("cannot draw {}: {e}", path.display());
+pub fn histogram(path: &Path, title: &str, x_label: &str, values: &[f64]) -> Result<()> {
+    let err =
+        |e: &dyn std::fmt::Display| Error::failed(format!("cannot draw {}", path.display()), e);
     let finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
     let bins = ((finite.len() as f64).sqrt().ceil() as usize).clamp(5, 40);
     let (lo, hi) = range(&finite);
@@ -77,8 +79,9 @@ pub fn histogram(path: &Path, title: &str, x_label: &str, values: &[f64]) -> Res
 }
 
 /// Final offset from the target against one dispersed value.
-pub fn scatter(path: &Path, key: &str, xs: &[f64], rows: &[RunRow]) -> Result<(), String> {
-    let err = |e: &dyn std::fmt::Display| format!("cannot draw {}: {e}", path.display());
+pub fn scatter(path: &Path, key: &str, xs: &[f64], rows: &[RunRow]) -> Result<()> {
+    let err =
+        |e: &dyn std::fmt::Display| Error::failed(format!("cannot draw {}", path.display()), e);
     let ys: Vec<f64> = rows.iter().map(RunRow::final_minus_target_m).collect();
     let (x0, x1) = range(xs);
     let (y0, y1) = range(&ys);
@@ -135,7 +138,7 @@ pub fn scatter(path: &Path, key: &str, xs: &[f64], rows: &[RunRow]) -> Result<()
 }
 
 /// Every plot of the module doc into `out`.
-pub fn draw_all(out: &Path, _meta: &Value, keys: &[String], rows: &[RunRow]) -> Result<(), String> {
+pub fn draw_all(out: &Path, _meta: &Value, keys: &[String], rows: &[RunRow]) -> Result<()> {
     let col = |f: &dyn Fn(&RunRow) -> f64| rows.iter().map(f).collect::<Vec<f64>>();
     let hists: [(&str, &str, &str, Vec<f64>); 5] = [
         (

@@ -20,8 +20,9 @@
 //! writes that format itself when fsw left no `timing.csv`. A `timing.csv`
 //! of any other format is left exactly as fsw wrote it.
 
-use crate::supervise::{Outcome, Record};
-use crate::telemetry::{unit_of, Stats, Telemetry};
+use crate::core::error::{Error, FileOp, Result};
+use crate::core::launch::{Outcome, Record};
+use crate::core::telemetry::{unit_of, Stats, Telemetry};
 use fsw::design::{target_equilibrium, TargetRoot};
 use interfaces::scenario::{Scenario, Target};
 use serde_json::{json, Map, Value};
@@ -122,8 +123,9 @@ pub fn summary(inp: &SummaryInput<'_>) -> Value {
     let rec = inp.record;
     let outcome = match &rec.outcome {
         Outcome::Completed => "completed".to_string(),
-        Outcome::Died { who, how } => format!("{} {how}", who.name()),
-        Outcome::SpawnFailed { who, error } => format!("cannot start {}: {error}", who.name()),
+        Outcome::Died { name, how, .. } => format!("{name} {how}"),
+        Outcome::SpawnFailed { name, error, .. } => format!("cannot start {name}: {error}"),
+        Outcome::Timeout { after_s } => format!("timed out after {after_s} s"),
         Outcome::Interrupted { signal } => format!("interrupted by signal {signal}"),
     };
     let rejects = hk
@@ -197,9 +199,9 @@ fn timing_rows(rec: &Record) -> Vec<String> {
 }
 
 /// Completes `dir/timing.csv` as described in the module doc.
-pub fn write_timing(dir: &Path, rec: &Record) -> Result<(), String> {
+pub fn write_timing(dir: &Path, rec: &Record) -> Result<()> {
     let path = dir.join("timing.csv");
-    let err = |e: std::io::Error| format!("cannot write {}: {e}", path.display());
+    let err = |e: std::io::Error| Error::file(&path, FileOp::Write, e);
     match std::fs::read_to_string(&path) {
         Ok(text) => {
             if text.lines().next().map(str::trim) != Some(TIMING_HEADER) {

@@ -5,7 +5,7 @@
 //! 1. In process: `Controller::step`, the gain design, one plant period, and the
 //!    closed loop of the far scenario with no IPC at all.
 //! 2. Lockstep pairs (this process = plant, a child `sil __bench-peer` = fsw,
-//!    see [`bench_wire`](crate::bench_wire)) over every transport, and the bare
+//!    see [`wire`]) over every transport, and the bare
 //!    round trip of the same messages over each (the floor).
 //! 3. Contention: two pairs at once, busy-polling against event waits (what a
 //!    parallel campaign on 2 cores sees).
@@ -16,25 +16,32 @@
 //! 6. The scipy baseline (`deploy/bench/scipy_baseline.py`), if python3 and scipy are there.
 //!
 //! No figure is checked against a target here: a slow machine prints slow numbers.
+//! Every child (the peers, the real binaries) is started by the one launcher
+//! ([`crate::core::launch`]): own process group, PDEATHSIG, a wall-clock limit.
 
-use crate::bench_wire::{self, LoopPlant, PeerRole, Rendezvous, TransportKind};
-use crate::bins::{self, Child};
+pub mod wire;
+
+use crate::core::error::{Error, FileOp, IoContext, Result};
+use crate::core::instance::instance_id_with;
+use crate::core::launch::{self, Outcome, Output, Pair, Program, Sched};
+use crate::core::programs::{self, Child};
 use fsw::control::{config_from_scenario, Controller, GainSet};
 use fsw::design::{paper_weights, target_equilibrium, TargetRoot};
 use fsw::linear::linearize_equilibrium;
 use fsw::lqr::lqr_in_plane;
 use interfaces::scenario::Scenario;
+use interfaces::ChildArgs;
 use interfaces::PlantState;
 use serde_json::{json, Map, Value};
 use std::hint::black_box;
 use std::io::Write;
-use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
+use wire::{LoopPlant, PeerRole, Rendezvous, TransportKind};
 
 /// The far scenario the figures are for (shipped in deploy/scenarios).
-const FAR_SCENARIO: &str = include_str!("../scenarios/far-controlled.toml");
+const FAR_SCENARIO: &str = include_str!("../../scenarios/far-controlled.toml");
 
 /// Options of `sil bench`.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -51,6 +58,10 @@ pub struct BenchOpts {
     pub out: Option<PathBuf>,
 }
 
+/// The first line of [`USAGE`].
+const USAGE_LINE: &str =
+    "usage: sil bench [--quick] [--cycles N] [--rt-seconds S] [--no-python] [--out DIR]";
+
 /// Usage of `sil bench`.
 pub const USAGE: &str = "\
 sil bench [--quick] [--cycles N] [--rt-seconds S] [--no-python] [--out DIR]
@@ -62,7 +73,7 @@ sil bench [--quick] [--cycles N] [--rt-seconds S] [--no-python] [--out DIR]
 ";
 
 /// Parses the options after `bench`.
-pub fn parse_opts(rest: &[String]) -> Result<BenchOpts, String> {
+pub fn parse_opts(rest: &[String]) -> Result<BenchOpts> {
     let mut o = BenchOpts {
         quick: false,
         cycles: None,
@@ -75,7 +86,7 @@ pub fn parse_opts(rest: &[String]) -> Result<BenchOpts, String> {
         let mut val = |name: &str| {
             it.next()
                 .cloned()
-                .ok_or(format!("bench: {name} needs a value"))
+                .ok_or_else(|| Error::missing("bench", format!("the value of {name}"), USAGE_LINE))
         };
         match a.as_str() {
             "--quick" => o.quick = true,
@@ -84,26 +95,30 @@ pub fn parse_opts(rest: &[String]) -> Result<BenchOpts, String> {
                 let v = val("--cycles")?;
                 let n: u64 = v
                     .parse()
-                    .map_err(|_| format!("bench: --cycles {v}: need a whole number >= 20"))?;
-                if !(20..=10_000_000).contains(&n) {
-                    return Err(format!("bench: --cycles {n}: allowed 20 ..= 10000000"));
-                }
+                    .ok()
+                    .filter(|n| (20..=10_000_000).contains(n))
+                    .ok_or_else(|| {
+                        Error::value("bench", "--cycles", &v, "a whole number in 20 ..= 10000000")
+                    })?;
                 o.cycles = Some(n);
             }
             "--rt-seconds" => {
                 let v = val("--rt-seconds")?;
                 let s: f64 = v
                     .parse()
-                    .map_err(|_| format!("bench: --rt-seconds {v}: need a number"))?;
-                if !(0.1..=3600.0).contains(&s) {
-                    return Err(format!("bench: --rt-seconds {s}: allowed 0.1 ..= 3600"));
-                }
+                    .ok()
+                    .filter(|s| (0.1..=3600.0).contains(s))
+                    .ok_or_else(|| {
+                        Error::value("bench", "--rt-seconds", &v, "a number in 0.1 ..= 3600")
+                    })?;
                 o.rt_ms = Some((s * 1e3).round() as u64);
             }
             "--out" | "-o" => o.out = Some(PathBuf::from(val("--out")?)),
             s => {
-                return Err(format!(
-                    "bench: unknown option `{s}` (try `sil help bench`)"
+                return Err(Error::unknown(
+                    "bench",
+                    format!("option `{s}`"),
+                    "--quick, --cycles, --rt-seconds, --no-python, --out; try `sil help bench`",
                 ))
             }
         }
@@ -196,20 +211,18 @@ fn say(s: &str) {
     let _ = out.flush();
 }
 
-fn bench(opts: &BenchOpts) -> Result<(), String> {
+fn bench(opts: &BenchOpts) -> Result<()> {
     let (dir, keep_dir) = match &opts.out {
         Some(d) => (d.clone(), true),
         None => (
-            std::env::temp_dir().join(crate::run::instance_id().replace("sil-", "sil-bench-")),
+            std::env::temp_dir().join(instance_id_with("sil-bench")),
             false,
         ),
     };
-    std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    std::fs::create_dir_all(&dir).at(&dir, FileOp::Create)?;
     let far_path = dir.join("far-controlled.toml");
-    std::fs::write(&far_path, FAR_SCENARIO)
-        .map_err(|e| format!("cannot write {}: {e}", far_path.display()))?;
-    let far =
-        Scenario::from_toml_str(FAR_SCENARIO, "far-controlled.toml").map_err(|e| e.to_string())?;
+    std::fs::write(&far_path, FAR_SCENARIO).at(&far_path, FileOp::Write)?;
+    let far = Scenario::from_toml_str(FAR_SCENARIO, "far-controlled.toml")?;
     let full = (far.run.duration_s * far.control.rate_hz).round() as u64;
     let cycles = opts.cycles.unwrap_or(full);
     let mut cx = Ctx {
@@ -229,7 +242,7 @@ fn bench(opts: &BenchOpts) -> Result<(), String> {
         binaries(&mut cx);
         realtime(&mut cx);
         python(&mut cx);
-        Ok::<(), String>(())
+        Ok::<(), Error>(())
     })();
     if !cx.keep_dir {
         let _ = std::fs::remove_dir_all(&cx.dir);
@@ -286,10 +299,10 @@ fn batched(batches: usize, per: u32, mut f: impl FnMut()) -> Vec<f64> {
         .collect()
 }
 
-fn in_process(cx: &mut Ctx) -> Result<(), String> {
+fn in_process(cx: &mut Ctx) -> Result<()> {
     say("\n[1] in process (no IPC)");
-    let cfg = config_from_scenario(&cx.far).map_err(|e| e.to_string())?;
-    let mut ctl = Controller::new(&cfg).map_err(|e| e.to_string())?;
+    let cfg = config_from_scenario(&cx.far).map_err(|e| Error::failed("the far scenario", e))?;
+    let mut ctl = Controller::new(&cfg).map_err(|e| Error::failed("the far controller", e))?;
     let x_bar = ctl.x_bar();
     let mut s = PlantState {
         param_hash: cfg.params.hash(),
@@ -319,8 +332,9 @@ fn in_process(cx: &mut Ctx) -> Result<(), String> {
         scaled(&design, 1e-3).line("us")
     ));
     let w = paper_weights(TargetRoot::Far);
-    let eq = target_equilibrium(&p, TargetRoot::Far).map_err(|e| e.to_string())?;
-    let lin = linearize_equilibrium(&p, &eq).map_err(|e| e.to_string())?;
+    let eq =
+        target_equilibrium(&p, TargetRoot::Far).map_err(|e| Error::failed("far equilibrium", e))?;
+    let lin = linearize_equilibrium(&p, &eq).map_err(|e| Error::failed("linearization", e))?;
     let care = Dist::of(&batched(if cx.opts.quick { 30 } else { 200 }, 50, || {
         black_box(lqr_in_plane(black_box(&lin), black_box(&w))).ok();
     }));
@@ -347,7 +361,7 @@ fn in_process(cx: &mut Ctx) -> Result<(), String> {
         "  plant period (advance_to over 1/rate_hz = 0.1 s, ideal coil, far start): {}",
         scaled(&plant_period, 1e-3).line("us")
     ));
-    let mut ctl = Controller::new(&cfg).map_err(|e| e.to_string())?;
+    let mut ctl = Controller::new(&cfg).map_err(|e| Error::failed("", e))?;
     let t = Instant::now();
     for k in 0..cx.cycles {
         lp.in_process_cycle(&mut ctl, k)?;
@@ -399,10 +413,10 @@ fn run_pair(
     kind: TransportKind,
     role: PeerRole,
     cycles: u64,
-) -> Result<PairRun, String> {
-    let (binding, rv) = bench_wire::bind_plant(kind, dir)?;
-    let exe = std::env::current_exe().map_err(|e| format!("cannot find sil itself: {e}"))?;
-    let mut child = Command::new(exe)
+) -> Result<PairRun> {
+    let (binding, rv) = wire::bind_plant(kind, dir)?;
+    let exe = std::env::current_exe().map_err(|e| Error::failed("cannot find sil itself", e))?;
+    let peer = Program::new("sil __bench-peer", exe)
         .arg("__bench-peer")
         .args(["--transport", kind.name(), "--role", role.name()])
         .arg("--addr")
@@ -410,12 +424,11 @@ fn run_pair(
         .arg("--scenario")
         .arg(far_path)
         .env("RUST_LOG", "warn")
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .spawn()
-        .map_err(|e| format!("cannot start the bench peer: {e}"))?;
-    let r: Result<PairRun, String> = (|| {
-        let mut end = bench_wire::accept_plant(binding)?;
+        .stderr(Output::Inherit);
+    let mut child =
+        launch::spawn(&peer).map_err(|e| Error::failed("cannot start the bench peer", e))?;
+    let r: Result<PairRun> = (|| {
+        let mut end = wire::accept_plant(binding)?;
         let mut lp = LoopPlant::new(far)?;
         let mut times = Vec::with_capacity(cycles as usize);
         let t_all = Instant::now();
@@ -444,25 +457,17 @@ fn run_pair(
             total_s,
         })
     })();
-    let deadline = Instant::now() + Duration::from_secs(3);
-    loop {
-        match child.try_wait() {
-            Ok(Some(_)) => break,
-            Ok(None) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(2)),
-            _ => {
-                let _ = child.kill();
-                let _ = child.wait();
-                break;
-            }
-        }
+    // The peer leaves by itself after the last cycle; one that does not is stopped.
+    if child.wait_for(Duration::from_secs(3)).is_none() {
+        child.kill();
     }
     if let Rendezvous::Path(p) = &rv {
         let _ = std::fs::remove_file(p);
     }
-    r.map_err(|e| format!("{} {}: {e}", kind.name(), role.name()))
+    r.map_err(|e| e.within(format!("{} {}", kind.name(), role.name())))
 }
 
-fn pairs(cx: &mut Ctx) -> Result<(), String> {
+fn pairs(cx: &mut Ctx) -> Result<()> {
     say(&format!(
         "\n[2] two processes, far scenario at {} Hz, {} cycles each (plant = this process, fsw = `sil __bench-peer`)",
         cx.far.control.rate_hz, cx.cycles
@@ -510,10 +515,14 @@ fn pairs(cx: &mut Ctx) -> Result<(), String> {
         res.push((kind, floor, lp));
     }
     let get = |k: TransportKind| res.iter().find(|r| r.0 == k).map(|r| (&r.1, &r.2));
-    let (iox_floor, iox_loop) = get(TransportKind::IoxBusy).ok_or("no iceoryx2 result")?;
-    let (_, uds_loop) = get(TransportKind::UdsBlocking).ok_or("no socket result")?;
-    let (_, ev_loop) = get(TransportKind::IoxEvent).ok_or("no event result")?;
-    let (_, spin_loop) = get(TransportKind::UdsSpin).ok_or("no spin result")?;
+    let (iox_floor, iox_loop) =
+        get(TransportKind::IoxBusy).ok_or_else(|| Error::failed("", "no iceoryx2 result"))?;
+    let (_, uds_loop) =
+        get(TransportKind::UdsBlocking).ok_or_else(|| Error::failed("", "no socket result"))?;
+    let (_, ev_loop) =
+        get(TransportKind::IoxEvent).ok_or_else(|| Error::failed("", "no event result"))?;
+    let (_, spin_loop) =
+        get(TransportKind::UdsSpin).ok_or_else(|| Error::failed("", "no spin result"))?;
     let cycle = iox_loop.cycle_ns.p50;
     let floor = iox_floor.cycle_ns.p50;
     let sock = uds_loop.cycle_ns.p50;
@@ -545,7 +554,7 @@ fn pairs(cx: &mut Ctx) -> Result<(), String> {
 }
 
 /// Two pairs at once (4 processes on this machine's cores): total wall time.
-fn contention(cx: &mut Ctx) -> Result<(), String> {
+fn contention(cx: &mut Ctx) -> Result<()> {
     let n = (cx.cycles / 3).max(20);
     say(&format!(
         "\n[3] contention: two lockstep pairs at once ({n} cycles each), as a parallel campaign runs them"
@@ -553,7 +562,7 @@ fn contention(cx: &mut Ctx) -> Result<(), String> {
     let mut out = Map::new();
     for kind in [TransportKind::IoxBusy, TransportKind::IoxEvent] {
         let t = Instant::now();
-        let results: Vec<Result<PairRun, String>> = std::thread::scope(|s| {
+        let results: Vec<Result<PairRun>> = std::thread::scope(|s| {
             let hs: Vec<_> = (0..2)
                 .map(|_| {
                     s.spawn(|| run_pair(&cx.dir, &cx.far, &cx.far_path, kind, PeerRole::Loop, n))
@@ -562,7 +571,7 @@ fn contention(cx: &mut Ctx) -> Result<(), String> {
             hs.into_iter()
                 .map(|h| {
                     h.join()
-                        .unwrap_or_else(|_| Err("pair thread panicked".into()))
+                        .unwrap_or_else(|_| Err(Error::failed("", "pair thread panicked")))
                 })
                 .collect()
         });
@@ -587,10 +596,10 @@ fn contention(cx: &mut Ctx) -> Result<(), String> {
 }
 
 /// A scenario derived from the far one, as TOML text.
-fn variant(edit: impl FnOnce(&mut toml::Table)) -> Result<String, String> {
-    let mut t: toml::Table = FAR_SCENARIO.parse().map_err(|e| format!("{e}"))?;
+fn variant(edit: impl FnOnce(&mut toml::Table)) -> Result<String> {
+    let mut t: toml::Table = FAR_SCENARIO.parse().map_err(|e| Error::failed("", e))?;
     edit(&mut t);
-    toml::to_string(&t).map_err(|e| e.to_string())
+    toml::to_string(&t).map_err(|e| Error::failed("", e))
 }
 
 fn section<'a>(t: &'a mut toml::Table, name: &str) -> &'a mut toml::Table {
@@ -627,9 +636,17 @@ impl FswTuning {
             FswTuning::Fifo => "SCHED_FIFO 10",
         }
     }
+
+    fn sched(self) -> Sched {
+        match self {
+            FswTuning::AsLaunched => Sched::AsLaunched,
+            FswTuning::TimerSlack1ns => Sched::TimerSlack1ns,
+            FswTuning::Fifo => Sched::Fifo(10),
+        }
+    }
 }
 
-fn run_binaries(cx: &Ctx, name: &str, toml_text: &str, wait: &str) -> Result<BinRun, String> {
+fn run_binaries(cx: &Ctx, name: &str, toml_text: &str, wait: &str) -> Result<BinRun> {
     run_binaries_tuned(cx, name, toml_text, wait, FswTuning::AsLaunched)
 }
 
@@ -639,99 +656,65 @@ fn run_binaries_tuned(
     toml_text: &str,
     wait: &str,
     tuning: FswTuning,
-) -> Result<BinRun, String> {
-    let plant_exe = bins::find(Child::PlantSim)?;
-    let fsw_exe = bins::find(Child::Fsw)?;
+) -> Result<BinRun> {
+    let plant_exe = programs::find(Child::PlantSim)?;
+    let fsw_exe = programs::find(Child::Fsw)?;
     let dir = cx.dir.join(name);
-    std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
+    std::fs::create_dir_all(&dir).at(&dir, FileOp::Create)?;
     let sc = dir.join("scenario.toml");
-    std::fs::write(&sc, toml_text).map_err(|e| e.to_string())?;
-    let parsed = Scenario::from_toml_str(toml_text, name).map_err(|e| e.to_string())?;
-    let instance = crate::run::instance_id().replace("sil-", "bench-");
-    let spawn = |exe: &Path, log: &str, tuning: FswTuning| {
-        let log = std::fs::File::create(dir.join(log)).map_err(|e| e.to_string())?;
-        let mut cmd = Command::new(exe);
-        match tuning {
-            FswTuning::AsLaunched => {}
-            FswTuning::TimerSlack1ns => {
-                // SAFETY: prctl is async-signal-safe and touches no memory of ours;
-                // the timer slack is inherited across execve.
-                unsafe {
-                    cmd.pre_exec(|| {
-                        libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong);
-                        Ok(())
-                    });
-                }
-            }
-            FswTuning::Fifo => {
-                // SAFETY: sched_setscheduler is async-signal-safe; `param` lives on
-                // the child's stack for the call; the policy survives execve.
-                unsafe {
-                    cmd.pre_exec(|| {
-                        let param = libc::sched_param { sched_priority: 10 };
-                        if libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) != 0 {
-                            return Err(std::io::Error::last_os_error());
-                        }
-                        Ok(())
-                    });
-                }
-            }
-        }
-        cmd.arg("--scenario")
-            .arg(&sc)
-            .arg("--instance")
-            .arg(&instance)
-            .arg("--out")
-            .arg(&dir)
+    std::fs::write(&sc, toml_text).at(&sc, FileOp::Write)?;
+    let parsed = Scenario::from_toml_str(toml_text, name)?;
+    let args = ChildArgs::new(&sc, instance_id_with("bench"), &dir);
+    let child = |which: Child, exe: &Path| {
+        let log = dir.join(format!("{}.log", which.name()));
+        Program::child(which, exe, &args)
+            .stdout(Output::Null)
+            .stderr(Output::Log(log))
             .env("FLUXPIN_WAIT", wait)
             .env("RUST_LOG", "warn")
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(log)
-            .spawn()
-            .map_err(|e| format!("cannot start {}: {e}", exe.display()))
     };
-    let t = Instant::now();
-    let mut plant = spawn(&plant_exe, "plant-sim.log", FswTuning::AsLaunched)?;
-    let mut fsw = match spawn(&fsw_exe, "fsw.log", tuning) {
-        Ok(f) => f,
-        Err(e) => {
-            let _ = plant.kill();
-            let _ = plant.wait();
-            return Err(e);
+    let mut pair = Pair::new(
+        child(Child::PlantSim, &plant_exe),
+        child(Child::Fsw, &fsw_exe).sched(tuning.sched()),
+    );
+    pair.timeout = Some(Duration::from_secs_f64(
+        parsed.run.duration_s.min(600.0) + 60.0,
+    ));
+    // Fine polling: the wall time of the pair is one of the figures.
+    pair.poll = Duration::from_micros(500);
+    pair.interruptible = false;
+    let rec = launch::run_pair(&pair);
+    let wall_s = rec.wall_s;
+    match &rec.outcome {
+        Outcome::Completed if rec.fsw_exit == Some(0) => {}
+        Outcome::Timeout { after_s } => {
+            return Err(Error::failed(
+                name,
+                format!("the binaries did not finish within {after_s} s"),
+            ))
         }
-    };
-    let limit = Duration::from_secs_f64(parsed.run.duration_s.min(600.0) + 60.0);
-    let mut codes = [None, None];
-    while codes.iter().any(Option::is_none) {
-        for (i, c) in [&mut plant, &mut fsw].into_iter().enumerate() {
-            if codes[i].is_none() {
-                if let Ok(Some(st)) = c.try_wait() {
-                    codes[i] = Some(st);
-                }
-            }
-        }
-        if t.elapsed() > limit {
-            for c in [&mut plant, &mut fsw] {
-                let _ = c.kill();
-                let _ = c.wait();
-            }
-            return Err(format!(
-                "{name}: the binaries did not finish within {limit:?}"
-            ));
-        }
-        std::thread::sleep(Duration::from_micros(500));
-    }
-    let wall_s = t.elapsed().as_secs_f64();
-    for (who, c) in [("plant-sim", codes[0]), ("fsw", codes[1])] {
-        if !c.is_some_and(|s| s.success()) {
-            return Err(format!(
-                "{name}: {who} ended with {c:?}; see {}",
-                dir.join(format!("{who}.log")).display()
+        Outcome::SpawnFailed {
+            name: who, error, ..
+        } => return Err(Error::failed(format!("cannot start {who}"), error)),
+        o => {
+            let who = match o {
+                Outcome::Died { name, .. } => name.as_str(),
+                _ => "fsw",
+            };
+            return Err(Error::failed(
+                name,
+                format!(
+                    "{who} ended with {:?} (plant-sim {:?}, fsw {:?}); see {}",
+                    o,
+                    rec.plant_exit,
+                    rec.fsw_exit,
+                    dir.join(format!("{who}.log")).display()
+                ),
             ));
         }
     }
-    let timing = std::fs::read_to_string(dir.join("timing.csv")).map_err(|e| e.to_string())?;
+    let timing_path = dir.join("timing.csv");
+    let timing = std::fs::read_to_string(&timing_path).at(&timing_path, FileOp::Read)?;
     let rows = timing
         .lines()
         .skip(1)
@@ -793,7 +776,7 @@ fn binaries(cx: &mut Ctx) {
             }
             Err(e) => {
                 say(&format!("  FLUXPIN_WAIT={wait}: skipped: {e}"));
-                out.insert(wait.into(), json!({"error": e}));
+                out.insert(wait.into(), json!({"error": e.to_string()}));
             }
         }
     }
@@ -866,7 +849,7 @@ fn realtime(cx: &mut Ctx) {
             }
             Err(e) => {
                 say(&format!("  {rate} Hz, fsw {}: skipped: {e}", tuning.name()));
-                out.insert(key, json!({"error": e}));
+                out.insert(key, json!({"error": e.to_string()}));
             }
         }
     }

@@ -5,6 +5,7 @@
 //! side), then `$CARGO_TARGET_DIR/release` and `$CARGO_TARGET_DIR/debug`.
 //! Never a hard-coded `./target`.
 
+use crate::core::error::{Error, Result};
 use std::path::{Path, PathBuf};
 
 /// One of the two child programs.
@@ -25,6 +26,14 @@ impl Child {
         }
     }
 
+    /// The package that builds it.
+    pub fn package(self) -> &'static str {
+        match self {
+            Child::PlantSim => "fluxpin-plant-sim",
+            Child::Fsw => "fluxpin-fsw",
+        }
+    }
+
     /// The environment variable that overrides the path.
     pub fn env_var(self) -> &'static str {
         match self {
@@ -39,7 +48,7 @@ impl Child {
 /// Under `cargo run` (which sets `CARGO` and `CARGO_MANIFEST_DIR`), a child that is
 /// not built yet is built first with the same profile as `sil`, so that the README's
 /// one command works on a fresh clone.
-pub fn find(child: Child) -> Result<PathBuf, String> {
+pub fn find(child: Child) -> Result<PathBuf> {
     match find_built(child) {
         Ok(p) => Ok(p),
         // An explicit path is never second-guessed (and tests, which run under cargo
@@ -47,14 +56,17 @@ pub fn find(child: Child) -> Result<PathBuf, String> {
         Err(e) if std::env::var_os(child.env_var()).is_some() => Err(e),
         Err(e) => match build_with_cargo() {
             Some(Ok(())) => find_built(child),
-            Some(Err(b)) => Err(format!("{e}; building it failed: {b}")),
+            Some(Err(cause)) => Err(Error::Build {
+                first: Box::new(e),
+                cause: Box::new(cause),
+            }),
             None => Err(e),
         },
     }
 }
 
 /// Builds plant-sim and fsw with the cargo that ran us, into the directory `sil` lives in.
-fn build_with_cargo() -> Option<Result<(), String>> {
+fn build_with_cargo() -> Option<Result<()>> {
     let cargo = std::env::var_os("CARGO")?;
     let manifest = PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR")?);
     let exe = std::env::current_exe().ok()?;
@@ -83,7 +95,7 @@ fn build_with_cargo() -> Option<Result<(), String>> {
     cmd.stderr(std::process::Stdio::piped());
     let mut child = match cmd.spawn() {
         Ok(c) => c,
-        Err(e) => return Some(Err(format!("cannot run cargo: {e}"))),
+        Err(e) => return Some(Err(Error::failed("cannot run cargo", e))),
     };
     // Forward cargo's progress, but give up if another cargo holds the build lock (we
     // may be running under `cargo test`, which holds it until we finish: a deadlock).
@@ -93,31 +105,31 @@ fn build_with_cargo() -> Option<Result<(), String>> {
             if line.contains("Blocking waiting for file lock") {
                 let _ = child.kill();
                 let _ = child.wait();
-                return Some(Err(
-                    "another cargo holds the build lock; run `cargo build --release --workspace` first".into(),
-                ));
+                return Some(Err(Error::failed(
+                    "another cargo holds the build lock",
+                    "run `cargo build --release --workspace` first",
+                )));
             }
             eprintln!("{line}");
         }
     }
     Some(match child.wait() {
         Ok(s) if s.success() => Ok(()),
-        Ok(s) => Err(format!("cargo build exited with {s}")),
-        Err(e) => Err(format!("cannot run cargo: {e}")),
+        Ok(s) => Err(Error::failed("cargo build", format!("exited with {s}"))),
+        Err(e) => Err(Error::failed("cannot run cargo", e)),
     })
 }
 
-fn find_built(child: Child) -> Result<PathBuf, String> {
+fn find_built(child: Child) -> Result<PathBuf> {
     if let Some(v) = std::env::var_os(child.env_var()) {
         let p = PathBuf::from(v);
         return if is_executable(&p) {
             Ok(p)
         } else {
-            Err(format!(
-                "{}={} is not an executable file",
-                child.env_var(),
-                p.display()
-            ))
+            Err(Error::NotExecutable {
+                env_var: child.env_var().into(),
+                path: p,
+            })
         };
     }
     let mut tried = Vec::new();
@@ -136,17 +148,12 @@ fn find_built(child: Child) -> Result<PathBuf, String> {
     if let Some(p) = tried.iter().find(|p| is_executable(p)) {
         return Ok(p.clone());
     }
-    let list: Vec<String> = tried.iter().map(|p| p.display().to_string()).collect();
-    Err(format!(
-        "cannot find the {} executable (looked in: {}; set {} or build it with `cargo build -p {}`)",
-        child.name(),
-        if list.is_empty() { "nowhere".to_string() } else { list.join(", ") },
-        child.env_var(),
-        match child {
-            Child::PlantSim => "fluxpin-plant-sim",
-            Child::Fsw => "fluxpin-fsw",
-        }
-    ))
+    Err(Error::ProgramNotFound {
+        program: child.name().into(),
+        env_var: child.env_var().into(),
+        tried,
+        package: child.package().into(),
+    })
 }
 
 fn is_executable(p: &Path) -> bool {

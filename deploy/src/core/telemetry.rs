@@ -1,6 +1,7 @@
 //! `telemetry.csv`: read by header name (never by position), column units,
 //! the figures the summary needs, and decimation for plotting.
 
+use crate::core::error::{Error, FileOp, IoContext, Result};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -70,29 +71,40 @@ pub struct Telemetry {
 
 impl Telemetry {
     /// Reads `path`; the error names the file and what was wrong.
-    pub fn read(path: &Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-        Self::parse(&text).map_err(|e| format!("{}: {e}", path.display()))
+    pub fn read(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).at(path, FileOp::Read)?;
+        Self::parse(&text).map_err(|e| match e {
+            Error::Content { at, what, .. } => Error::Content {
+                path: path.to_path_buf(),
+                at,
+                what,
+            },
+            e => e,
+        })
     }
 
-    /// Parses CSV text: one header row, one row per control cycle.
+    /// Parses CSV text: one header row, one row per control cycle. The error is
+    /// an [`Error::Content`] with an empty path, which [`Telemetry::read`] fills.
     ///
     /// A last row with the wrong number of cells (a writer stopped mid-line)
     /// is dropped; anywhere else it is an error.
-    pub fn parse(text: &str) -> Result<Self, String> {
+    pub fn parse(text: &str) -> Result<Self> {
+        let bad = |at: String, what: String| Error::content(Path::new(""), at, what);
         let mut lines = text
             .lines()
             .enumerate()
             .filter(|(_, l)| !l.trim().is_empty())
             .peekable();
         let Some((_, head)) = lines.next() else {
-            return Err("empty file (no header row)".into());
+            return Err(bad(String::new(), "empty file (no header row)".into()));
         };
         let header: Vec<String> = head.split(',').map(|s| s.trim().to_string()).collect();
         for r in REQUIRED {
             if !header.iter().any(|h| h == r) {
-                return Err(format!("missing column `{r}` (header: {head})"));
+                return Err(bad(
+                    "header".into(),
+                    format!("missing column `{r}` ({head})"),
+                ));
             }
         }
         let mode_idx = header.iter().position(|h| h == "mode").unwrap_or(0);
@@ -104,11 +116,9 @@ impl Telemetry {
                 if lines.peek().is_none() {
                     break;
                 }
-                return Err(format!(
-                    "line {}: {} cells, header has {}",
-                    i + 1,
-                    cells.len(),
-                    header.len()
+                return Err(bad(
+                    format!("line {}", i + 1),
+                    format!("{} cells, header has {}", cells.len(), header.len()),
                 ));
             }
             for (col, cell) in numeric.iter_mut().zip(&cells) {
@@ -254,7 +264,9 @@ seq,t_s,theta1_rad,theta2_rad,rho_m,u1_m_s,u2_m_s,u3_m_s,mu_cmd_am2,mu_applied_a
 
     #[test]
     fn missing_column_is_named() {
-        let e = Telemetry::parse("t_s,rho_m\n0,1\n").unwrap_err();
+        let e = Telemetry::parse("t_s,rho_m\n0,1\n")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("theta1_rad"), "{e}");
     }
 

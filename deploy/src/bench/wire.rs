@@ -14,6 +14,7 @@
 //! a copy, like iceoryx2's `send_copy`); iceoryx2 carries them through
 //! [`PlantLink`] / [`FswLink`], exactly as plant-sim and fsw do.
 
+use crate::core::error::{Error, Result};
 use fsw::control::{config_from_scenario, Controller};
 use interfaces::ipc::{self, iceoryx2, FswLink, IpcService, PlantLink, WaitMode};
 use interfaces::scenario::Scenario;
@@ -117,9 +118,9 @@ fn from_bytes<T: Wire>(b: &[u8]) -> Option<T> {
 /// One end of a connection: sends `Tx`, receives `Rx`.
 pub trait Endpoint<Tx, Rx> {
     /// Sends one message.
-    fn send(&mut self, m: &Tx) -> Result<(), String>;
+    fn send(&mut self, m: &Tx) -> Result<()>;
     /// Receives the next message, waiting at most [`PEER_TIMEOUT`].
-    fn recv(&mut self) -> Result<Rx, String>;
+    fn recv(&mut self) -> Result<Rx>;
 }
 
 /// An iceoryx2 end: the same [`ipc::Link`] plant-sim and fsw use.
@@ -129,26 +130,32 @@ pub struct IoxEnd<L> {
 }
 
 impl Endpoint<PlantState, DipoleCommand> for IoxEnd<PlantLink<IpcService>> {
-    fn send(&mut self, m: &PlantState) -> Result<(), String> {
-        self.link.send(m).map(|_| ()).map_err(|e| e.to_string())
+    fn send(&mut self, m: &PlantState) -> Result<()> {
+        self.link
+            .send(m)
+            .map(|_| ())
+            .map_err(|e| Error::failed("", e))
     }
-    fn recv(&mut self) -> Result<DipoleCommand, String> {
+    fn recv(&mut self) -> Result<DipoleCommand> {
         self.link
             .recv_timeout(PEER_TIMEOUT)
-            .map_err(|e| e.to_string())?
-            .ok_or_else(|| "no command from the peer within 5 s".to_string())
+            .map_err(|e| Error::failed("", e))?
+            .ok_or_else(|| Error::failed("", "no command from the peer within 5 s"))
     }
 }
 
 impl Endpoint<DipoleCommand, PlantState> for IoxEnd<FswLink<IpcService>> {
-    fn send(&mut self, m: &DipoleCommand) -> Result<(), String> {
-        self.link.send(m).map(|_| ()).map_err(|e| e.to_string())
+    fn send(&mut self, m: &DipoleCommand) -> Result<()> {
+        self.link
+            .send(m)
+            .map(|_| ())
+            .map_err(|e| Error::failed("", e))
     }
-    fn recv(&mut self) -> Result<PlantState, String> {
+    fn recv(&mut self) -> Result<PlantState> {
         self.link
             .recv_timeout(PEER_TIMEOUT)
-            .map_err(|e| e.to_string())?
-            .ok_or_else(|| "no state from the driver within 5 s".to_string())
+            .map_err(|e| Error::failed("", e))?
+            .ok_or_else(|| Error::failed("", "no state from the driver within 5 s"))
     }
 }
 
@@ -195,9 +202,9 @@ pub struct SockEnd {
 }
 
 impl SockEnd {
-    fn new(sock: Sock, spin: bool) -> Result<Self, String> {
+    fn new(sock: Sock, spin: bool) -> Result<Self> {
         sock.configure(spin)
-            .map_err(|e| format!("socket setup: {e}"))?;
+            .map_err(|e| Error::failed("socket setup", e))?;
         Ok(Self {
             sock,
             spin,
@@ -205,18 +212,18 @@ impl SockEnd {
         })
     }
 
-    fn send_bytes(&mut self, b: &[u8]) -> Result<(), String> {
+    fn send_bytes(&mut self, b: &[u8]) -> Result<()> {
         loop {
             match self.sock.send(b) {
                 Ok(_) => return Ok(()),
                 Err(e) if e.kind() == ErrorKind::WouldBlock => std::hint::spin_loop(),
                 Err(e) if e.kind() == ErrorKind::Interrupted => {}
-                Err(e) => return Err(format!("socket send: {e}")),
+                Err(e) => return Err(Error::failed("socket send", e)),
             }
         }
     }
 
-    fn recv_bytes(&mut self) -> Result<usize, String> {
+    fn recv_bytes(&mut self) -> Result<usize> {
         let start = Instant::now();
         let mut spins: u32 = 0;
         loop {
@@ -227,7 +234,7 @@ impl SockEnd {
                     spins = spins.wrapping_add(1);
                     if spins.is_multiple_of(64) {
                         if start.elapsed() > PEER_TIMEOUT {
-                            return Err("socket peer silent for 5 s".into());
+                            return Err(Error::failed("", "socket peer silent for 5 s"));
                         }
                         std::thread::yield_now();
                     } else {
@@ -236,21 +243,26 @@ impl SockEnd {
                 }
                 Err(e) if e.kind() == ErrorKind::Interrupted => {}
                 Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
-                    return Err("socket peer silent for 5 s".into())
+                    return Err(Error::failed("", "socket peer silent for 5 s"))
                 }
-                Err(e) => return Err(format!("socket recv: {e}")),
+                Err(e) => return Err(Error::failed("socket recv", e)),
             }
         }
     }
 }
 
 impl<Tx: Wire, Rx: Wire> Endpoint<Tx, Rx> for SockEnd {
-    fn send(&mut self, m: &Tx) -> Result<(), String> {
+    fn send(&mut self, m: &Tx) -> Result<()> {
         self.send_bytes(bytes_of(m))
     }
-    fn recv(&mut self) -> Result<Rx, String> {
+    fn recv(&mut self) -> Result<Rx> {
         let n = self.recv_bytes()?;
-        from_bytes(&self.buf[..n]).ok_or_else(|| format!("datagram of {n} bytes is not a message"))
+        from_bytes(&self.buf[..n]).ok_or_else(|| {
+            Error::failed(
+                "socket recv",
+                format!("datagram of {n} bytes is not a message"),
+            )
+        })
     }
 }
 
@@ -284,31 +296,33 @@ pub enum PlantBinding {
 }
 
 /// Opens the driver's end of `kind` in `dir` (for socket paths) and says where it is.
-pub fn bind_plant(kind: TransportKind, dir: &Path) -> Result<(PlantBinding, Rendezvous), String> {
+pub fn bind_plant(kind: TransportKind, dir: &Path) -> Result<(PlantBinding, Rendezvous)> {
     match kind {
         TransportKind::IoxBusy | TransportKind::IoxEvent => {
-            let instance = crate::run::instance_id().replace("sil-", "bench-");
-            let node =
-                ipc::node(&format!("fluxpin-bench-plant-{instance}")).map_err(|e| e.to_string())?;
+            let instance = crate::core::instance::instance_id_with("bench");
+            let node = ipc::node(&format!("fluxpin-bench-plant-{instance}"))
+                .map_err(|e| Error::failed("", e))?;
             let mode = wait_mode(kind);
-            let link = PlantLink::plant(&node, &instance, mode).map_err(|e| e.to_string())?;
+            let link =
+                PlantLink::plant(&node, &instance, mode).map_err(|e| Error::failed("", e))?;
             Ok((
                 PlantBinding::Iox(Box::new(IoxEnd { link, _node: node })),
                 Rendezvous::Instance(instance),
             ))
         }
         TransportKind::UdsBlocking | TransportKind::UdsSpin => {
-            let path = dir.join(format!("{}.sock", crate::run::instance_id()));
+            let path = dir.join(format!("{}.sock", crate::core::instance::instance_id()));
             let _ = std::fs::remove_file(&path);
-            let s = UnixDatagram::bind(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let s = UnixDatagram::bind(&path)
+                .map_err(|e| Error::failed(path.display().to_string(), e))?;
             Ok((
                 PlantBinding::Sock(Sock::Uds(s), kind == TransportKind::UdsSpin),
                 Rendezvous::Path(path),
             ))
         }
         TransportKind::UdpBlocking => {
-            let s = UdpSocket::bind("127.0.0.1:0").map_err(|e| format!("udp bind: {e}"))?;
-            let port = s.local_addr().map_err(|e| e.to_string())?.port();
+            let s = UdpSocket::bind("127.0.0.1:0").map_err(|e| Error::failed("udp bind", e))?;
+            let port = s.local_addr().map_err(|e| Error::failed("", e))?.port();
             Ok((
                 PlantBinding::Sock(Sock::Udp(s), false),
                 Rendezvous::Port(port),
@@ -334,13 +348,13 @@ pub enum PlantEnd {
 }
 
 impl Endpoint<PlantState, DipoleCommand> for PlantEnd {
-    fn send(&mut self, m: &PlantState) -> Result<(), String> {
+    fn send(&mut self, m: &PlantState) -> Result<()> {
         match self {
             PlantEnd::Iox(e) => e.send(m),
             PlantEnd::Sock(e) => Endpoint::<PlantState, DipoleCommand>::send(e, m),
         }
     }
-    fn recv(&mut self) -> Result<DipoleCommand, String> {
+    fn recv(&mut self) -> Result<DipoleCommand> {
         match self {
             PlantEnd::Iox(e) => e.recv(),
             PlantEnd::Sock(e) => Endpoint::<PlantState, DipoleCommand>::recv(e),
@@ -349,13 +363,16 @@ impl Endpoint<PlantState, DipoleCommand> for PlantEnd {
 }
 
 /// Waits for the peer: iceoryx2 until it subscribes, a socket until its hello arrives.
-pub fn accept_plant(b: PlantBinding) -> Result<PlantEnd, String> {
+pub fn accept_plant(b: PlantBinding) -> Result<PlantEnd> {
     let start = Instant::now();
     match b {
         PlantBinding::Iox(e) => {
             while e.link.subscriber_count() == 0 || !e.link.peer_present() {
                 if start.elapsed() > PEER_TIMEOUT {
-                    return Err("the bench peer did not connect over iceoryx2 within 5 s".into());
+                    return Err(Error::failed(
+                        "",
+                        "the bench peer did not connect over iceoryx2 within 5 s",
+                    ));
                 }
                 std::thread::sleep(Duration::from_millis(1));
             }
@@ -366,22 +383,22 @@ pub fn accept_plant(b: PlantBinding) -> Result<PlantEnd, String> {
             match &sock {
                 Sock::Uds(s) => {
                     s.set_read_timeout(Some(PEER_TIMEOUT))
-                        .map_err(|e| e.to_string())?;
+                        .map_err(|e| Error::failed("", e))?;
                     let (_, from) = s
                         .recv_from(&mut hello)
-                        .map_err(|e| format!("no hello from the bench peer: {e}"))?;
+                        .map_err(|e| Error::failed("no hello from the bench peer", e))?;
                     let path = from
                         .as_pathname()
-                        .ok_or("the bench peer's socket has no path")?;
-                    s.connect(path).map_err(|e| e.to_string())?;
+                        .ok_or_else(|| Error::failed("", "the bench peer's socket has no path"))?;
+                    s.connect(path).map_err(|e| Error::failed("", e))?;
                 }
                 Sock::Udp(s) => {
                     s.set_read_timeout(Some(PEER_TIMEOUT))
-                        .map_err(|e| e.to_string())?;
+                        .map_err(|e| Error::failed("", e))?;
                     let (_, from) = s
                         .recv_from(&mut hello)
-                        .map_err(|e| format!("no hello from the bench peer: {e}"))?;
-                    s.connect(from).map_err(|e| e.to_string())?;
+                        .map_err(|e| Error::failed("no hello from the bench peer", e))?;
+                    s.connect(from).map_err(|e| Error::failed("", e))?;
                 }
             }
             Ok(PlantEnd::Sock(SockEnd::new(sock, spin)?))
@@ -400,8 +417,8 @@ pub struct LoopPlant {
 
 impl LoopPlant {
     /// The scenario's plant at t = 0, as plant-sim builds it.
-    pub fn new(sc: &Scenario) -> Result<Self, String> {
-        let (x0, _) = equilibria::initial_state(sc).map_err(|e| e.to_string())?;
+    pub fn new(sc: &Scenario) -> Result<Self> {
+        let (x0, _) = equilibria::initial_state(sc).map_err(|e| Error::failed("", e))?;
         let plant = Plant::new(
             sc.truth_params(),
             &sc.coil,
@@ -410,7 +427,7 @@ impl LoopPlant {
             sc.run.seed,
             x0,
         )
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| Error::failed("", e))?;
         Ok(Self {
             plant,
             period_ns: (1e9 / sc.control.rate_hz).round() as u64,
@@ -440,7 +457,7 @@ impl LoopPlant {
         &mut self,
         end: &mut impl Endpoint<PlantState, DipoleCommand>,
         k: u64,
-    ) -> Result<f64, String> {
+    ) -> Result<f64> {
         let s = self.state(k);
         end.send(&s)?;
         let cmd = recv_answer(end, k)?;
@@ -448,7 +465,7 @@ impl LoopPlant {
         let _ = self.plant.command(cmd.mu_fp_am2);
         self.plant
             .advance_to((k + 1) * self.period_ns)
-            .map_err(|e| format!("the plant left the model at cycle {k}: {e}"))?;
+            .map_err(|e| Error::failed(format!("the plant left the model at cycle {k}"), e))?;
         Ok(cmd.mu_fp_am2)
     }
 
@@ -458,7 +475,7 @@ impl LoopPlant {
         end: &mut impl Endpoint<PlantState, DipoleCommand>,
         k: u64,
         s: &mut PlantState,
-    ) -> Result<(), String> {
+    ) -> Result<()> {
         s.seq = k;
         s.t_ns = k * self.period_ns;
         end.send(s)?;
@@ -478,24 +495,24 @@ impl LoopPlant {
     }
 
     /// Integrates one period holding `mu_am2` (no transport: the in-process plant period).
-    pub fn advance_only(&mut self, mu_am2: f64) -> Result<(), String> {
+    pub fn advance_only(&mut self, mu_am2: f64) -> Result<()> {
         let _ = self.plant.command(mu_am2);
         let t1 = self.plant.t_ns() + self.period_ns;
         self.plant
             .advance_to(t1)
             .map(|_| ())
-            .map_err(|e| e.to_string())
+            .map_err(|e| Error::failed("", e))
     }
 
     /// One closed-loop cycle k in this process: the same state, step and period, no IPC.
-    pub fn in_process_cycle(&mut self, ctl: &mut Controller, k: u64) -> Result<(), String> {
+    pub fn in_process_cycle(&mut self, ctl: &mut Controller, k: u64) -> Result<()> {
         let s = self.state(k);
         let cmd = ctl.step(Some(&s), k * self.period_ns);
         let _ = self.plant.command(cmd.mu_fp_am2);
         self.plant
             .advance_to((k + 1) * self.period_ns)
             .map(|_| ())
-            .map_err(|e| format!("the plant left the model at cycle {k}: {e}"))
+            .map_err(|e| Error::failed(format!("the plant left the model at cycle {k}"), e))
     }
 
     /// Simulated time, in seconds.
@@ -517,7 +534,7 @@ impl LoopPlant {
 fn recv_answer(
     end: &mut impl Endpoint<PlantState, DipoleCommand>,
     k: u64,
-) -> Result<DipoleCommand, String> {
+) -> Result<DipoleCommand> {
     loop {
         let c = end.recv()?;
         if c.seq == k {
@@ -538,7 +555,7 @@ pub fn peer_main(args: &[String]) -> i32 {
     }
 }
 
-fn peer(args: &[String]) -> Result<(), String> {
+fn peer(args: &[String]) -> Result<()> {
     // Never outlive the bench: SIGKILL when the parent goes.
     // SAFETY: prctl(PR_SET_PDEATHSIG) takes a signal number and touches no memory.
     unsafe {
@@ -550,7 +567,9 @@ fn peer(args: &[String]) -> Result<(), String> {
     let mut scenario = None;
     let mut it = args.iter();
     while let Some(a) = it.next() {
-        let v = it.next().ok_or(format!("{a} needs a value"))?;
+        let v = it
+            .next()
+            .ok_or_else(|| Error::missing("__bench-peer", format!("the value of {a}"), ""))?;
         match a.as_str() {
             "--transport" => transport = TransportKind::parse(v),
             "--role" => {
@@ -562,39 +581,48 @@ fn peer(args: &[String]) -> Result<(), String> {
             }
             "--addr" => addr = Some(v.clone()),
             "--scenario" => scenario = Some(PathBuf::from(v)),
-            _ => return Err(format!("unknown argument {a}")),
+            _ => {
+                return Err(Error::unknown(
+                    "__bench-peer",
+                    format!("argument {a}"),
+                    "--transport, --role, --addr, --scenario",
+                ))
+            }
         }
     }
-    let kind = transport.ok_or("--transport missing or unknown")?;
-    let role = role.ok_or("--role missing or unknown")?;
-    let addr = addr.ok_or("--addr missing")?;
-    let sc =
-        Scenario::from_file(&scenario.ok_or("--scenario missing")?).map_err(|e| e.to_string())?;
-    let cfg = config_from_scenario(&sc).map_err(|e| e.to_string())?;
-    let ctl = Controller::new(&cfg).map_err(|e| e.to_string())?;
+    const AT: &str = "__bench-peer";
+    let kind = transport.ok_or_else(|| Error::missing(AT, "--transport", "a known transport"))?;
+    let role = role.ok_or_else(|| Error::missing(AT, "--role", "ping or loop"))?;
+    let addr = addr.ok_or_else(|| Error::missing(AT, "--addr", ""))?;
+    let sc = Scenario::from_file(&scenario.ok_or_else(|| Error::missing(AT, "--scenario", ""))?)?;
+    let cfg = config_from_scenario(&sc).map_err(|e| Error::failed("", e))?;
+    let ctl = Controller::new(&cfg).map_err(|e| Error::failed("", e))?;
     match kind {
         TransportKind::IoxBusy | TransportKind::IoxEvent => {
-            let node =
-                ipc::node(&format!("fluxpin-bench-fsw-{addr}")).map_err(|e| e.to_string())?;
-            let link = FswLink::fsw(&node, &addr, wait_mode(kind)).map_err(|e| e.to_string())?;
+            let node = ipc::node(&format!("fluxpin-bench-fsw-{addr}"))
+                .map_err(|e| Error::failed("", e))?;
+            let link =
+                FswLink::fsw(&node, &addr, wait_mode(kind)).map_err(|e| Error::failed("", e))?;
             serve(&mut IoxEnd { link, _node: node }, role, ctl, cfg.period_ns)
         }
         TransportKind::UdsBlocking | TransportKind::UdsSpin => {
             let me = PathBuf::from(format!("{addr}.peer"));
             let _ = std::fs::remove_file(&me);
-            let s = UnixDatagram::bind(&me).map_err(|e| format!("{}: {e}", me.display()))?;
-            s.connect(&addr).map_err(|e| format!("{addr}: {e}"))?;
-            s.send(b"hello").map_err(|e| e.to_string())?;
+            let s =
+                UnixDatagram::bind(&me).map_err(|e| Error::failed(me.display().to_string(), e))?;
+            s.connect(&addr)
+                .map_err(|e| Error::failed(addr.to_string(), e))?;
+            s.send(b"hello").map_err(|e| Error::failed("", e))?;
             let mut end = SockEnd::new(Sock::Uds(s), kind == TransportKind::UdsSpin)?;
             let r = serve(&mut end, role, ctl, cfg.period_ns);
             let _ = std::fs::remove_file(&me);
             r
         }
         TransportKind::UdpBlocking => {
-            let s = UdpSocket::bind("127.0.0.1:0").map_err(|e| e.to_string())?;
+            let s = UdpSocket::bind("127.0.0.1:0").map_err(|e| Error::failed("", e))?;
             s.connect(format!("127.0.0.1:{addr}"))
-                .map_err(|e| e.to_string())?;
-            s.send(b"hello").map_err(|e| e.to_string())?;
+                .map_err(|e| Error::failed("", e))?;
+            s.send(b"hello").map_err(|e| Error::failed("", e))?;
             serve(
                 &mut SockEnd::new(Sock::Udp(s), false)?,
                 role,
@@ -611,7 +639,7 @@ fn serve(
     role: PeerRole,
     mut ctl: Controller,
     period_ns: u64,
-) -> Result<(), String> {
+) -> Result<()> {
     let hash = ctl.housekeeping().param_hash;
     let mu_bar = ctl.gains().mu_bar_am2;
     loop {

@@ -1,0 +1,266 @@
+//! Running a campaign's pairs: one plant-sim/fsw pair per run, on a fresh
+//! iceoryx2 instance, several pairs at once, each under a wall-clock limit.
+//!
+//! This module owns the preparation of one run's directory, the worker pool
+//! and its progress line (runs done, failures, ETA). Each pair is run by the
+//! one launcher ([`crate::core::launch::run_pair`]) without a per-run progress
+//! line (parallel runs cannot share one), under the campaign's wall timeout.
+//!
+//! Both children are started with `FLUXPIN_WAIT=event`: they block on
+//! iceoryx2 events between lockstep steps instead of spinning, so that more
+//! pairs than cores never starve each other. Each child runs in its own
+//! process group with `PR_SET_PDEATHSIG`, and every way out of a run (done,
+//! a child died, the wall timeout, Ctrl-C) ends both groups.
+//!
+//! Judging a finished run is [`super::judge`].
+
+use super::file::{Campaign, Keep};
+use super::judge::judge;
+use super::rng::{key_stream_seed, run_seed, SplitMix64};
+use super::rows::RunRow;
+use crate::core::error::{Error, FileOp, IoContext, Result};
+use crate::core::instance::instance_id;
+use crate::core::launch::{self, pending_signal, Outcome, Pair, Program};
+use crate::core::programs::{self, Child};
+use interfaces::ChildArgs;
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// How often a run's supervisor looks at its children.
+const POLL: Duration = Duration::from_millis(5);
+/// Time the fsw gets to leave after the plant finished, and SIGTERM to SIGKILL.
+const GRACE: Duration = Duration::from_secs(3);
+
+/// The two executables.
+#[derive(Debug, Clone)]
+pub struct Exes {
+    /// plant-sim.
+    pub plant: PathBuf,
+    /// fsw.
+    pub fsw: PathBuf,
+}
+
+impl Exes {
+    /// Finds both (see [`crate::core::programs`]).
+    pub fn find() -> Result<Self> {
+        Ok(Self {
+            plant: programs::find(Child::PlantSim)?,
+            fsw: programs::find(Child::Fsw)?,
+        })
+    }
+}
+
+/// How a pair ended.
+#[derive(Debug, Clone, PartialEq)]
+enum End {
+    Completed,
+    Died(String),
+    Timeout(f64),
+    Interrupted,
+}
+
+/// Runs the pair of one run in `dir` (which holds `scenario.toml`) through the launcher.
+fn run_pair(exes: &Exes, dir: &Path, timeout: Duration) -> End {
+    let args = ChildArgs::new(dir.join("scenario.toml"), instance_id(), dir);
+    // Event waits: more pairs than cores must not starve each other by spinning.
+    let child = |which, exe: &Path| Program::child(which, exe, &args).env("FLUXPIN_WAIT", "event");
+    let mut pair = Pair::new(
+        child(Child::PlantSim, &exes.plant),
+        child(Child::Fsw, &exes.fsw),
+    );
+    pair.grace = GRACE;
+    pair.poll = POLL;
+    pair.timeout = Some(timeout);
+    match launch::run_pair(&pair).outcome {
+        Outcome::Completed => End::Completed,
+        Outcome::Died { name, how, .. } => End::Died(format!("{name} {how}")),
+        Outcome::SpawnFailed { name, error, .. } => {
+            End::Died(format!("cannot start {name}: {error}"))
+        }
+        Outcome::Timeout { after_s } => End::Timeout(after_s),
+        Outcome::Interrupted { .. } => End::Interrupted,
+    }
+}
+
+/// Prepares, runs and judges run `index` in `dir` (created; emptied first).
+pub fn execute(c: &Campaign, exes: &Exes, index: u64, dir: &Path, keep: Keep) -> Result<RunRow> {
+    let _ = std::fs::remove_dir_all(dir);
+    std::fs::create_dir_all(dir).at(dir, FileOp::Create)?;
+    let seed = run_seed(c.master_seed, index);
+    let run = match c.draw(index) {
+        Ok(r) => r,
+        Err(e) => {
+            let mut row = RunRow::new(index, seed, Vec::new());
+            row.outcome = "invalid".into();
+            row.reason = e.to_string();
+            // The values that could be drawn, for the record; NaN where the draw failed.
+            row.values = c
+                .dispersions
+                .iter()
+                .map(|d| {
+                    let mut g = SplitMix64::new(key_stream_seed(seed, &d.key));
+                    d.dist.sample(&mut g).unwrap_or(f64::NAN)
+                })
+                .collect();
+            return Ok(row);
+        }
+    };
+    let path = dir.join("scenario.toml");
+    std::fs::write(&path, &run.text).at(&path, FileOp::Write)?;
+    let end = run_pair(exes, dir, Duration::from_secs_f64(c.wall_timeout_s));
+    let mut row = match &end {
+        End::Completed => judge(c, &run, dir),
+        End::Interrupted => return Err(Error::Interrupted),
+        End::Died(why) => {
+            let mut r = judge(c, &run, dir);
+            r.outcome = "died".into();
+            r.reason = why.clone();
+            r
+        }
+        End::Timeout(s) => {
+            let mut r = judge(c, &run, dir);
+            r.outcome = "timeout".into();
+            r.reason =
+                format!("still running after the wall timeout of {s} s; both children stopped");
+            r
+        }
+    };
+    row.reason = row.reason.replace(['\n', '\r'], " ");
+    let drop = match keep {
+        Keep::All => false,
+        Keep::Failed => row.outcome == "ok",
+        Keep::None => true,
+    };
+    if drop {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+    Ok(row)
+}
+
+/// Progress of the whole campaign on stderr.
+struct Bar {
+    total: usize,
+    tty: bool,
+    started: Instant,
+    next_pct: usize,
+}
+
+impl Bar {
+    fn draw(&mut self, done: usize, failed: usize, last: bool) {
+        let el = self.started.elapsed().as_secs_f64();
+        let eta = if done > 0 && done < self.total {
+            let s = el / done as f64 * (self.total - done) as f64;
+            format!("ETA {}m{:02}s", (s / 60.0) as u64, (s % 60.0) as u64)
+        } else {
+            "ETA --".into()
+        };
+        let line = format!(
+            "campaign: {done}/{} runs done, {failed} failed, {:.0} s elapsed, {eta}",
+            self.total, el
+        );
+        let mut err = std::io::stderr().lock();
+        if self.tty {
+            let width = 30;
+            let fill = (done * width).checked_div(self.total).unwrap_or(width);
+            let _ = write!(
+                err,
+                "\r[{}{}] {line}\x1b[K",
+                "#".repeat(fill),
+                ".".repeat(width - fill)
+            );
+            if last {
+                let _ = writeln!(err);
+            }
+            let _ = err.flush();
+        } else {
+            let pct = (done * 100).checked_div(self.total).unwrap_or(100);
+            if pct >= self.next_pct || last {
+                let _ = writeln!(err, "{line}");
+                while self.next_pct <= pct {
+                    self.next_pct += 10;
+                }
+            }
+        }
+    }
+}
+
+/// Runs `indices` on `jobs` workers into `out/runs/<index>`; rows in index order.
+/// Returns Err on Ctrl-C (after stopping every running pair).
+pub fn run_all(
+    c: &Campaign,
+    exes: &Exes,
+    indices: &[u64],
+    out: &Path,
+    jobs: usize,
+    keep: Keep,
+) -> Result<Vec<RunRow>> {
+    launch::install_signal_handlers();
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let failed = AtomicUsize::new(0);
+    let rows: Mutex<Vec<RunRow>> = Mutex::new(Vec::with_capacity(indices.len()));
+    let error: Mutex<Option<Error>> = Mutex::new(None);
+    let jobs = jobs.clamp(1, indices.len().max(1));
+    let mut bar = Bar {
+        total: indices.len(),
+        tty: std::io::stderr().is_terminal(),
+        started: Instant::now(),
+        next_pct: 0,
+    };
+    let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    std::thread::scope(|s| {
+        for _ in 0..jobs {
+            s.spawn(|| loop {
+                if stop.load(Ordering::SeqCst) || pending_signal().is_some() {
+                    return;
+                }
+                let i = next.fetch_add(1, Ordering::SeqCst);
+                let Some(&index) = indices.get(i) else { return };
+                let dir = out.join("runs").join(format!("{index:06}"));
+                match execute(c, exes, index, &dir, keep) {
+                    Ok(row) => {
+                        if row.outcome != "ok" {
+                            failed.fetch_add(1, Ordering::SeqCst);
+                        }
+                        rows.lock().unwrap_or_else(|e| e.into_inner()).push(row);
+                        done.fetch_add(1, Ordering::SeqCst);
+                    }
+                    Err(e) => {
+                        stop.store(true, Ordering::SeqCst);
+                        error
+                            .lock()
+                            .unwrap_or_else(|e| e.into_inner())
+                            .get_or_insert(e.within(format!("run {index}")));
+                        return;
+                    }
+                }
+            });
+        }
+        // The progress line, until every worker is done.
+        loop {
+            let d = done.load(Ordering::SeqCst);
+            if d >= indices.len() || stop.load(Ordering::SeqCst) || pending_signal().is_some() {
+                break;
+            }
+            bar.draw(d, failed.load(Ordering::SeqCst), false);
+            std::thread::sleep(Duration::from_millis(250));
+        }
+    });
+    bar.draw(
+        done.load(Ordering::SeqCst),
+        failed.load(Ordering::SeqCst),
+        true,
+    );
+    if let Some(e) = error.into_inner().unwrap_or_else(|e| e.into_inner()) {
+        return Err(e);
+    }
+    if pending_signal().is_some() {
+        return Err(Error::Interrupted);
+    }
+    let mut rows = rows.into_inner().unwrap_or_else(|e| e.into_inner());
+    rows.sort_by_key(|r| r.index);
+    Ok(rows)
+}

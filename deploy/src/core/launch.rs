@@ -901,7 +901,9 @@ mod tests {
 
     #[test]
     fn spawn_failure_and_progress_lines() {
-        let mut p = pair("exit 0", "exit 0");
+        // A plant that would run on: the launcher must stop it (SIGTERM) when the fsw
+        // cannot start. (A plant that exits at once races the stop: 0 or -15.)
+        let mut p = pair("sleep 30", "exit 0");
         p.fsw.exe = "/nonexistent/fsw".into();
         let r = run_pair(&p);
         assert!(
@@ -909,7 +911,8 @@ mod tests {
             "{:?}",
             r.outcome
         );
-        assert_eq!(r.plant_exit, Some(0));
+        assert_eq!(r.plant_exit, Some(-libc::SIGTERM));
+        assert!(r.wall_s < 5.0, "plant stopped after {} s", r.wall_s);
 
         let dir = tempfile::tempdir().unwrap();
         let log = dir.path().join("plant-sim.log");

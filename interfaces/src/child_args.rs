@@ -1,11 +1,11 @@
-//! The command line of a child process (`plant-sim`, `fsw`): written once, read once.
+//! The command line of a child process (`plant-sim`, `fsw`, `fsw-board`): written once, read once.
 //!
 //! This module owns the arguments the launcher hands a child and the rules by
 //! which the child reads them back: `--scenario FILE --instance ID [--out DIR]
 //! [--gains FILE]`, each flag at most once, its value as the next argument or
 //! inline (`--out=DIR`), `-h`/`--help` anywhere for the usage text. The
 //! launcher builds the arguments with [`ChildArgs::to_args`] or
-//! [`ChildArgs::to_command`]; both children parse them with
+//! [`ChildArgs::to_command`]; every child parses them with
 //! [`ChildArgs::parse`], so a launcher and a child can never disagree on a
 //! flag.
 //!

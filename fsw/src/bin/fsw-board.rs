@@ -37,6 +37,7 @@ use fsw::frame::{
 };
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
+use interfaces::child_args::{ChildArgs, Parsed};
 use interfaces::ipc::{self, open_pubsub, FswLink, IpcError, IpcService, WaitMode};
 use interfaces::scenario::{RunMode, Scenario};
 use interfaces::{Channel, CommandAck, GroundCommand, Housekeeping, PlantState, RejectReason};
@@ -68,30 +69,17 @@ enum Failure {
 
 type Res<T> = Result<T, Failure>;
 
-struct Args {
-    scenario: PathBuf,
-    instance: String,
-    out: PathBuf,
-}
-
-fn parse_args() -> Result<Args, String> {
-    let (mut scenario, mut instance, mut out) = (None, None, PathBuf::from("."));
-    let mut it = std::env::args().skip(1);
-    while let Some(a) = it.next() {
-        let mut val = |n: &str| it.next().ok_or(format!("{n} needs a value; {USAGE}"));
-        match a.as_str() {
-            "--scenario" => scenario = Some(PathBuf::from(val("--scenario")?)),
-            "--instance" => instance = Some(val("--instance")?),
-            "--out" => out = PathBuf::from(val("--out")?),
-            "-h" | "--help" => return Err(USAGE.into()),
-            _ => return Err(format!("unknown argument {a}; {USAGE}")),
-        }
+/// The command line, by the rule every child shares ([`ChildArgs::parse`]); `None`
+/// after `--help`. The board designs its own gains: `--gains` is refused.
+fn parse_args() -> Result<Option<ChildArgs>, String> {
+    match ChildArgs::parse(std::env::args_os().skip(1)) {
+        Ok(Parsed::Help) => Ok(None),
+        Ok(Parsed::Run(a)) if a.gains.is_some() => Err(format!(
+            "--gains is read by the Linux fsw only; the board designs its gains; {USAGE}"
+        )),
+        Ok(Parsed::Run(a)) => Ok(Some(a)),
+        Err(e) => Err(format!("{e}; {USAGE}")),
     }
-    Ok(Args {
-        scenario: scenario.ok_or(format!("--scenario is required; {USAGE}"))?,
-        instance: instance.ok_or(format!("--instance is required; {USAGE}"))?,
-        out,
-    })
 }
 
 /// One injected fault.
@@ -577,10 +565,11 @@ impl Bridge {
 }
 
 fn run() -> Res<()> {
-    let args = parse_args().map_err(Failure::Config)?;
+    let Some(args) = parse_args().map_err(Failure::Config)? else {
+        println!("{USAGE}");
+        return Ok(());
+    };
     let sc = Scenario::from_file(&args.scenario).map_err(|e| Failure::Config(e.to_string()))?;
-    interfaces::validate_instance_id(&args.instance)
-        .map_err(|e| Failure::Config(format!("--instance: {e}")))?;
     if sc.run.mode != RunMode::Lockstep {
         return Err(Failure::Config(format!(
             "{}: run.mode = \"realtime\": processor-in-the-loop flies lockstep scenarios only",

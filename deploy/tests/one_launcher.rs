@@ -6,8 +6,10 @@
 //! `.to_command(`, `fork(`, `posix_spawn`, `execv`); each one outside the
 //! launcher must be on [`ALLOWED`], which names the file, the program it starts
 //! and why that program is none of the three. An allowed entry that no longer
-//! occurs fails too, so the list cannot rot. The scanner is tried on planted
-//! violations first, so this test can fail.
+//! occurs fails too, so the list cannot rot. A spawn that looks like one of the
+//! three fails unless it is on [`CHILD_EXCEPTIONS`] (today: fsw-board's QEMU, the one
+//! known breach, kept visible there). The scanner is tried on planted violations
+//! first, so this test can fail.
 
 use std::path::{Path, PathBuf};
 
@@ -74,6 +76,19 @@ const ALLOWED: &[(&str, &str, &str)] = &[
     ),
 ];
 
+/// The one firmware child started outside the launcher, and why: (file, the text
+/// inside `Command::new(..)`, why). Not a licence: the rule stands, this is a known
+/// exception that must shrink to nothing (it fails when it no longer occurs).
+const CHILD_EXCEPTIONS: &[(&str, &str, &str)] = &[(
+    "fsw/src/bin/fsw-board.rs",
+    "qemu",
+    "the PIL bridge starts QEMU with the firmware itself (fsw cannot depend on deploy, \
+     whose launcher starts fsw-board in the fsw's place); QEMU stays in fsw-board's process \
+     group, which the launcher stops, with PR_SET_PDEATHSIG = SIGKILL. Moving this spawn \
+     into deploy/src/core/launch.rs (QEMU as a helper of the pair, its pid and UART socket \
+     handed to fsw-board) is open on issue 16",
+)];
+
 /// Names that mark a plant-sim, fsw or firmware program in a spawn's argument.
 const CHILD_MARKS: [&str; 5] = ["plant", "fsw", "firmware", "qemu", "CARGO_BIN_EXE"];
 
@@ -117,6 +132,16 @@ fn spawn_sites(src: &str) -> Vec<(usize, String)> {
 
 /// What is wrong with the spawns of `rel` (`src` its text); `used` collects the allowed entries seen.
 fn violations(rel: &str, src: &str, used: &mut Vec<usize>) -> Vec<String> {
+    violations_with(rel, src, used, &mut Vec::new())
+}
+
+/// [`violations`], also collecting the [`CHILD_EXCEPTIONS`] seen in `excepted`.
+fn violations_with(
+    rel: &str,
+    src: &str,
+    used: &mut Vec<usize>,
+    excepted: &mut Vec<usize>,
+) -> Vec<String> {
     // The launcher spawns; this file only names the patterns it looks for.
     if rel == LAUNCHER || rel == "deploy/tests/one_launcher.rs" {
         return Vec::new();
@@ -131,9 +156,15 @@ fn violations(rel: &str, src: &str, used: &mut Vec<usize>) -> Vec<String> {
             .iter()
             .find(|m| lower.contains(&m.to_lowercase()))
         {
-            bad.push(format!(
-                "{rel}:{line}: spawns `{arg}` (looks like a {m} child) outside {LAUNCHER}"
-            ));
+            match CHILD_EXCEPTIONS
+                .iter()
+                .position(|(f, a, _)| *f == rel && *a == arg)
+            {
+                Some(i) => excepted.push(i),
+                None => bad.push(format!(
+                    "{rel}:{line}: spawns `{arg}` (looks like a {m} child) outside {LAUNCHER}"
+                )),
+            }
             continue;
         }
         match ALLOWED.iter().position(|(f, a, _)| *f == rel && *a == arg) {
@@ -199,6 +230,29 @@ fn the_scanner_catches_planted_spawns() {
         .len(),
         1
     );
+    // The QEMU exception holds in fsw-board alone, and for that argument alone.
+    let mut excepted = Vec::new();
+    assert!(violations_with(
+        "fsw/src/bin/fsw-board.rs",
+        "let mut cmd = Command::new(qemu);",
+        &mut used,
+        &mut excepted
+    )
+    .is_empty());
+    assert_eq!(excepted, [0]);
+    assert_eq!(
+        violations("tests/tests/x.rs", "Command::new(qemu)", &mut used).len(),
+        1
+    );
+    assert_eq!(
+        violations(
+            "fsw/src/bin/fsw-board.rs",
+            "Command::new(bin(\"plant-sim\"))",
+            &mut used
+        )
+        .len(),
+        1
+    );
 }
 
 #[test]
@@ -211,6 +265,7 @@ fn no_child_is_spawned_outside_the_launcher() {
     assert!(files.len() > 50, "found only {} Rust files", files.len());
     let mut bad = Vec::new();
     let mut used = Vec::new();
+    let mut excepted = Vec::new();
     let mut launcher_seen = false;
     for f in &files {
         let rel = f
@@ -220,7 +275,7 @@ fn no_child_is_spawned_outside_the_launcher() {
             .replace('\\', "/");
         let src = std::fs::read_to_string(f).unwrap_or_default();
         launcher_seen |= rel == LAUNCHER && src.contains("Command::new(");
-        bad.extend(violations(&rel, &src, &mut used));
+        bad.extend(violations_with(&rel, &src, &mut used, &mut excepted));
     }
     assert!(
         launcher_seen,
@@ -230,6 +285,13 @@ fn no_child_is_spawned_outside_the_launcher() {
         if !used.contains(&i) {
             bad.push(format!(
                 "ALLOWED lists {f}: Command::new({a}) ({why}), which no longer occurs: remove it"
+            ));
+        }
+    }
+    for (i, (f, a, _)) in CHILD_EXCEPTIONS.iter().enumerate() {
+        if !excepted.contains(&i) {
+            bad.push(format!(
+                "CHILD_EXCEPTIONS lists {f}: Command::new({a}), which no longer occurs: remove it"
             ));
         }
     }

@@ -54,10 +54,11 @@
 //! # Ok::<(), fsw::nav::NavError>(())
 //! ```
 
+use crate::control::{Controller, Scalar};
 use crate::linear::{linearize, Mat6, Vec6};
 use crate::model::{omega_rad_s, rhs, ModelError, State};
 use core::fmt;
-use interfaces::{check_range, FormationParams, ParamError};
+use interfaces::{DipoleCommand, FormationParams, ParamError, PlantState};
 use nalgebra::SMatrix;
 
 type Mat3 = SMatrix<f64, 3, 3>;
@@ -78,21 +79,16 @@ pub const DEFAULT_RESTART_AFTER_REJECTIONS: u32 = 10;
 /// 0.15 rad/s: a 0.05 s step leaves a relative error near 1e-13 per step).
 pub const MAX_RK4_STEP_S: f64 = 0.05;
 
-/// Allowed filter noise ranges, `(min, max)`; every one must be > 0.
+/// Allowed ranges of the filter's configuration. The four scenario keys are the range
+/// table's own ([`interfaces::ranges::nav`]: one table, the same refusal at start and in
+/// the core); the two below are the core's, set by the runner rather than a file.
 pub mod ranges {
-    /// nav.angle_noise_rad, in rad: a bearing worse than 0.1 rad (6 degrees) is no sensor.
-    pub const ANGLE_NOISE_RAD: (f64, f64) = (1e-12, 0.1);
-    /// nav.rho_noise_m, in m: beyond 1 cm the range says nothing about a millimetre formation.
-    pub const RHO_NOISE_M: (f64, f64) = (1e-12, 0.01);
-    /// nav.accel_noise_m_s2, in m/s^2: > 0 (without process noise the gain decays to zero
-    /// and the filter stops listening); 1e-3 is 500 times the tide of Table 1.
-    pub const ACCEL_NOISE_M_S2: (f64, f64) = (1e-15, 1e-3);
-    /// nav.gate_nis: below 7.8 (the 95 % point of chi2_3) a good sensor is rejected often.
-    pub const GATE_NIS: (f64, f64) = (7.8, 1e6);
-    /// nav.initial_speed_sd_m_s, in m/s.
-    pub const INITIAL_SPEED_SD_M_S: (f64, f64) = (1e-9, 1.0);
+    pub use interfaces::ranges::nav::{ACCEL_NOISE_M_S2, ANGLE_NOISE_RAD, GATE_NIS, RHO_NOISE_M};
+    use interfaces::ranges::Range;
+    /// The initial one-sigma of each speed, in m/s.
+    pub const INITIAL_SPEED_SD_M_S: Range = Range::closed("nav.initial_speed_sd_m_s", 1e-9, 1.0);
     /// The control period the filter predicts over, in s.
-    pub const PERIOD_S: (f64, f64) = (1e-4, 1000.0);
+    pub const PERIOD_S: Range = Range::closed("nav.period_s", 1e-4, 1000.0);
 }
 
 /// The filter's configuration: the formation it models, the period and its noise model.
@@ -142,25 +138,12 @@ impl NavConfig {
     /// Checks every field against [`ranges`]; the error names the key, value and range.
     pub fn validate(&self) -> Result<(), NavError> {
         self.params.validate()?;
-        let c = |key, v, (lo, hi): (f64, f64)| check_range(key, v, lo, hi);
-        c("nav.period_s", self.period_s, ranges::PERIOD_S)?;
-        c(
-            "nav.angle_noise_rad",
-            self.angle_noise_rad,
-            ranges::ANGLE_NOISE_RAD,
-        )?;
-        c("nav.rho_noise_m", self.rho_noise_m, ranges::RHO_NOISE_M)?;
-        c(
-            "nav.accel_noise_m_s2",
-            self.accel_noise_m_s2,
-            ranges::ACCEL_NOISE_M_S2,
-        )?;
-        c("nav.gate_nis", self.gate_nis, ranges::GATE_NIS)?;
-        c(
-            "nav.initial_speed_sd_m_s",
-            self.initial_speed_sd_m_s,
-            ranges::INITIAL_SPEED_SD_M_S,
-        )?;
+        ranges::PERIOD_S.check(self.period_s)?;
+        ranges::ANGLE_NOISE_RAD.check(self.angle_noise_rad)?;
+        ranges::RHO_NOISE_M.check(self.rho_noise_m)?;
+        ranges::ACCEL_NOISE_M_S2.check(self.accel_noise_m_s2)?;
+        ranges::GATE_NIS.check(self.gate_nis)?;
+        ranges::INITIAL_SPEED_SD_M_S.check(self.initial_speed_sd_m_s)?;
         Ok(())
     }
 }
@@ -459,6 +442,12 @@ impl NavFilter {
 
     /// Uses one measurement: starts the filter, updates it, or rejects the measurement.
     pub fn update(&mut self, z: &Measurement) -> Outcome {
+        let out = self.use_measurement(z);
+        self.last = out;
+        out
+    }
+
+    fn use_measurement(&mut self, z: &Measurement) -> Outcome {
         if !z.is_finite() {
             return self.reject(f64::INFINITY);
         }
@@ -556,6 +545,154 @@ pub fn propagate(
         }
     }
     Ok(x)
+}
+
+/// One cycle of the filter as the controller used it: a row of `estimate.csv`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NavRecord {
+    /// Time the cycle was judged at, in ns.
+    pub t_ns: u64,
+    /// Sequence number of the sample of this cycle (or the last one seen).
+    pub seq: u64,
+    /// The estimate the command of this cycle used, `[theta1, theta2, rho, u1, u2, u3]`.
+    pub x: [f64; 6],
+    /// One-sigma of rho, in m.
+    pub rho_sd_m: f64,
+    /// One-sigma of u1, in m/s.
+    pub u1_sd_m_s: f64,
+    /// NIS of this cycle's update (`None`: no update this cycle).
+    pub nis: Option<f64>,
+    /// Measurements rejected so far (gate or non-finite).
+    pub rejected: u64,
+    /// The filter had started (false: no estimate yet; the row is not written).
+    pub valid: bool,
+}
+
+/// The filter between the state source and Eq. 10: each sample's theta1, theta2 and rho
+/// go through [`NavFilter`], and the controller is handed the estimate in their place.
+///
+/// - The sample is judged first by [`Controller::check`] (time, sequence, parameter
+///   hash, range) with the filter's speeds in place of the absent ones, so a duplicate or
+///   stale sample is never used twice by the filter and is counted by its reason as today.
+/// - A good sample updates the filter; one beyond the gate is counted by the filter and
+///   the controller flies on the prediction (a good estimate, not a bad state).
+/// - No sample: a stale cycle for the controller (SafeHold after
+///   `safehold_after_bad_cycles`, as today); the filter predicts over the gap.
+/// - A new plant epoch (a restart) restarts the filter from the next measurement.
+/// - The prediction uses the command of the previous cycle: the dipole held over the period.
+#[derive(Debug, Clone)]
+pub struct NavStage {
+    filter: NavFilter,
+    epoch: Option<u64>,
+    last_mu_am2: Option<f64>,
+    record: NavRecord,
+    errors: u64,
+}
+
+impl NavStage {
+    /// A stage with a filter waiting for its first measurement.
+    pub fn new(cfg: &NavConfig) -> Result<Self, NavError> {
+        Ok(Self {
+            filter: NavFilter::new(cfg)?,
+            epoch: None,
+            last_mu_am2: None,
+            record: NavRecord::default(),
+            errors: 0,
+        })
+    }
+
+    /// The filter.
+    pub fn filter(&self) -> &NavFilter {
+        &self.filter
+    }
+
+    /// What the last cycle did.
+    pub fn record(&self) -> &NavRecord {
+        &self.record
+    }
+
+    /// Predictions that failed (each restarted the filter).
+    pub fn errors(&self) -> u64 {
+        self.errors
+    }
+
+    /// One control cycle: the filter, then [`Controller::step`] on the estimate.
+    pub fn step<S: Scalar>(
+        &mut self,
+        ctl: &mut Controller<S>,
+        state: Option<&PlantState>,
+        now_ns: u64,
+    ) -> DipoleCommand {
+        if let Some(s) = state {
+            if self.epoch.is_some_and(|e| e != s.epoch) {
+                self.filter.reset();
+            }
+            self.epoch = Some(s.epoch);
+        }
+        let mu_held = self.last_mu_am2.unwrap_or(ctl.gains().mu_bar_am2);
+        if self.filter.predict(mu_held).is_err() {
+            self.errors += 1;
+            self.filter.restart_from_error();
+        }
+        let mut nis = None;
+        let cmd = match state {
+            None => ctl.step(None, now_ns),
+            Some(s) => {
+                // The filter's speeds stand in for the absent ones while the sample is judged.
+                let mut probe = *s;
+                let x = if self.filter.is_initialized() {
+                    self.filter.state()
+                } else {
+                    let u2 = omega_rad_s(&self.filter.cfg.params) * s.rho_m;
+                    [s.theta1_rad, s.theta2_rad, s.rho_m, 0.0, u2, 0.0]
+                };
+                probe.u1_m_s = x[3];
+                probe.u2_m_s = x[4];
+                probe.u3_m_s = x[5];
+                if ctl.check(&probe, now_ns).is_some() {
+                    ctl.step(Some(&probe), now_ns)
+                } else {
+                    let z = Measurement {
+                        theta1_rad: s.theta1_rad,
+                        theta2_rad: s.theta2_rad,
+                        rho_m: s.rho_m,
+                    };
+                    nis = self.filter.update(&z).nis();
+                    probe.set_state_array(self.filter.state());
+                    ctl.step(Some(&probe), now_ns)
+                }
+            }
+        };
+        self.last_mu_am2 = Some(cmd.mu_fp_am2);
+        let sd = self.filter.sd();
+        self.record = NavRecord {
+            t_ns: now_ns,
+            seq: state.map_or(self.record.seq, |s| s.seq),
+            x: self.filter.state(),
+            rho_sd_m: sd[2],
+            u1_sd_m_s: sd[3],
+            nis,
+            rejected: self.filter.rejected(),
+            valid: self.filter.is_initialized(),
+        };
+        cmd
+    }
+}
+
+/// The filter's configuration from a scenario, `None` when `[nav] filter = "none"`.
+#[cfg(feature = "std")]
+pub fn config_from_scenario(s: &interfaces::scenario::Scenario) -> Option<NavConfig> {
+    use interfaces::scenario::NavFilterKind;
+    if s.nav.filter == NavFilterKind::None {
+        return None;
+    }
+    let (angle, rho, accel) = s.nav.noise(&s.sensor, &s.truth);
+    let period_s = libm::round(1e9 / s.control.rate_hz) * 1e-9;
+    let mut cfg = NavConfig::new(s.formation, period_s, angle, rho, accel);
+    if let Some(g) = s.nav.gate_nis {
+        cfg.gate_nis = g;
+    }
+    Some(cfg)
 }
 
 #[cfg(test)]
@@ -746,5 +883,53 @@ mod tests {
         assert_eq!(f.restarts(), 1);
         assert_eq!(f.rejected(), u64::from(DEFAULT_RESTART_AFTER_REJECTIONS));
         assert!((f.state()[2] - moved.rho_m).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_stage_flies_the_controller_on_the_estimate_of_a_relative_sample() {
+        use crate::control::ControllerConfig;
+        use crate::design::TargetRoot;
+        use interfaces::FswMode;
+        let (p, e) = far();
+        let ccfg = ControllerConfig::paper(p, TargetRoot::Far);
+        let mut ctl = Controller::new(&ccfg).unwrap();
+        let mut st = NavStage::new(&NavConfig::new(p, 0.1, 1e-5, 1e-5, 1e-6)).unwrap();
+        let sample = |k: u64, epoch: u64| {
+            let mut s = PlantState {
+                seq: k,
+                t_ns: k * ccfg.period_ns,
+                param_hash: p.hash(),
+                epoch,
+                flags: PlantState::FLAG_SPEEDS_ABSENT,
+                ..PlantState::default()
+            };
+            s.set_state_array([0.0, 0.0, e.rho_m + 1e-4, f64::NAN, f64::NAN, f64::NAN]);
+            s
+        };
+        for k in 0..20 {
+            let cmd = st.step(&mut ctl, Some(&sample(k, 1)), k * ccfg.period_ns);
+            assert_eq!(cmd.mode(), Ok(FswMode::Regulate), "{k}");
+            assert!(cmd.mu_fp_am2.is_finite());
+        }
+        assert_eq!(st.filter().updates(), 19);
+        assert!(st.record().valid && st.record().nis.is_some());
+        // A duplicate is counted by the controller and not used by the filter.
+        let n = st.filter().updates();
+        st.step(&mut ctl, Some(&sample(19, 1)), 20 * ccfg.period_ns);
+        assert_eq!(st.filter().updates(), n);
+        assert!(st.record().nis.is_none());
+        assert_eq!(
+            ctl.housekeeping()
+                .rejects
+                .get(interfaces::RejectReason::Duplicate),
+            1
+        );
+        // A plant restart (new epoch) restarts the filter from its first sample.
+        ctl.resync();
+        let mut first = sample(0, 2);
+        first.t_ns = 21 * ccfg.period_ns;
+        st.step(&mut ctl, Some(&first), 21 * ccfg.period_ns);
+        assert_eq!(st.filter().restarts(), 1);
+        assert_eq!(st.filter().last_outcome(), Outcome::Initialized);
     }
 }

@@ -130,6 +130,17 @@ pub enum ParamError {
         /// Why the rule exists (one clause).
         why: &'static str,
     },
+    /// A word-valued key (a mode, a filter) whose value is not allowed with the others.
+    Choice {
+        /// The scenario key refused, e.g. `sensor.mode`.
+        key: &'static str,
+        /// The value that was given, as written in the file, e.g. `relative`.
+        value: &'static str,
+        /// What is allowed instead (one clause).
+        allowed: &'static str,
+        /// Why (one clause).
+        why: &'static str,
+    },
 }
 
 impl ParamError {
@@ -139,17 +150,20 @@ impl ParamError {
             ParamError::NotFinite { key, .. }
             | ParamError::OutOfRange { key, .. }
             | ParamError::NotAboveMin { key, .. }
-            | ParamError::Relation { key, .. } => key,
+            | ParamError::Relation { key, .. }
+            | ParamError::Choice { key, .. } => key,
         }
     }
 
-    /// The value that was refused.
+    /// The value that was refused (NaN for a [`ParamError::Choice`], whose value is a word).
     pub fn value(&self) -> f64 {
         match *self {
             ParamError::NotFinite { value, .. }
             | ParamError::OutOfRange { value, .. }
             | ParamError::NotAboveMin { value, .. }
             | ParamError::Relation { value, .. } => value,
+            // A word has no number: NaN compares unequal to every value.
+            ParamError::Choice { .. } => f64::NAN,
         }
     }
 }
@@ -189,6 +203,12 @@ impl fmt::Display for ParamError {
                 f,
                 "{key} = {value} is out of range: allowed {op} {other_key} = {other_value} ({why})"
             ),
+            ParamError::Choice {
+                key,
+                value,
+                allowed,
+                why,
+            } => write!(f, "{key} = \"{value}\" is refused: allowed {allowed} ({why})"),
         }
     }
 }

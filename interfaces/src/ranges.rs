@@ -169,6 +169,9 @@ table! {
         DAMPING_N_S_M = super::formation::DAMPING_N_S_M.renamed("truth.damping_n_s_m");
         /// Truth orbit altitude, in m.
         ALTITUDE_M = super::formation::ALTITUDE_M.renamed("truth.altitude_m");
+        /// Standard deviation of the held random relative acceleration per axis, in
+        /// m/s^2 (0: none; 1e-3 is 500 times the tide of Table 1).
+        ACCEL_NOISE_M_S2 = Range::closed("truth.accel_noise_m_s2", 0.0, 1e-3);
     }
     /// `[control]`.
     control {
@@ -235,6 +238,22 @@ table! {
         VELOCITY_NOISE_M_S = Range::closed("sensor.velocity_noise_m_s", 0.0, 1.0);
         /// Measured dipole noise, in A m^2.
         DIPOLE_NOISE_AM2 = Range::closed("sensor.dipole_noise_am2", 0.0, 1e3);
+    }
+    /// `[nav]`: the fsw's filter noise model. Each noise must be > 0: a filter without
+    /// measurement noise divides by zero, one without process noise stops listening to
+    /// its sensors. The flight core checks its own configuration with these
+    /// (`fsw::nav::NavConfig::validate`).
+    nav {
+        /// The filter's bearing noise, in rad: worse than 0.1 rad (6 degrees) is no sensor.
+        ANGLE_NOISE_RAD = Range::closed("nav.angle_noise_rad", 1e-12, 0.1);
+        /// The filter's range noise, in m: beyond 1 cm the range says nothing about a
+        /// millimetre formation.
+        RHO_NOISE_M = Range::closed("nav.rho_noise_m", 1e-12, 0.01);
+        /// The filter's held acceleration noise per axis, in m/s^2.
+        ACCEL_NOISE_M_S2 = Range::closed("nav.accel_noise_m_s2", 1e-15, 1e-3);
+        /// Innovation gate on the NIS (3 degrees of freedom): below 7.8 (the 95 % point
+        /// of chi2_3) good measurements are rejected often.
+        GATE_NIS = Range::closed("nav.gate_nis", 7.8, 1e6);
     }
     /// `[plant]`: the truth integrator and the real-time sensor rate.
     plant {

@@ -41,6 +41,40 @@ pub enum RunMode {
     Realtime,
 }
 
+/// `[sensor] mode`: what the plant's sensors send the fsw.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SensorMode {
+    /// The whole state theta1, theta2, rho, u1, u2, u3, each with its noise (today's default).
+    #[default]
+    State,
+    /// Bearing (theta1, theta2) and range (rho) only, plus the coil's measured dipole; the
+    /// speeds are sent absent (NaN, with `PlantState::FLAG_SPEEDS_ABSENT`).
+    Relative,
+}
+
+impl SensorMode {
+    /// The name used in scenario files: "state" or "relative".
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SensorMode::State => "state",
+            SensorMode::Relative => "relative",
+        }
+    }
+}
+
+/// `[nav] filter`: how the fsw gets the state Eq. 10 acts on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum NavFilterKind {
+    /// Eq. 10 acts on the received state as it is (today's path).
+    #[default]
+    None,
+    /// Eq. 10 acts on the estimate of the navigation filter (`fsw::nav`), which uses only
+    /// theta1, theta2 and rho of each sample.
+    Kalman,
+}
+
 /// The electromagnet model the plant applies commands through.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -208,6 +242,8 @@ impl Default for CoilConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SensorConfig {
+    /// What the sensors send: the whole state, or bearing and range only.
+    pub mode: SensorMode,
     /// Standard deviation of the angle noise on theta1, theta2, in radians.
     pub angle_noise_rad: f64,
     /// Standard deviation of the range noise on rho, in metres.
@@ -286,6 +322,11 @@ pub struct TruthOverrides {
     pub damping_n_s_m: Option<f64>,
     /// Truth orbit altitude, in metres.
     pub altitude_m: Option<f64>,
+    /// Standard deviation of a random relative acceleration along each of b1, b2, b3,
+    /// drawn once per control period and held over it, added to u1_dot..u3_dot of
+    /// Eqs. 5-7, in m/s^2 (0: none). Truth only: the fsw reads it only as the default of
+    /// `[nav] accel_noise_m_s2`.
+    pub accel_noise_m_s2: f64,
 }
 
 impl TruthOverrides {
@@ -301,6 +342,37 @@ impl TruthOverrides {
             altitude_m: self.altitude_m.unwrap_or(nominal.altitude_m),
             ..*nominal
         }
+    }
+}
+
+/// `[nav]`: the fsw's navigation filter and its noise model.
+///
+/// The noise keys default to the scenario's own `[sensor]` and `[truth]` values (a filter
+/// that knows its sensors); set them apart to study a mistuned filter.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NavSection {
+    /// `"none"` (default) or `"kalman"`.
+    pub filter: NavFilterKind,
+    /// The filter's acceleration noise, in m/s^2; absent: `truth.accel_noise_m_s2`.
+    pub accel_noise_m_s2: Option<f64>,
+    /// The filter's range noise, in m; absent: `sensor.rho_noise_m`.
+    pub rho_noise_m: Option<f64>,
+    /// The filter's bearing noise, in rad; absent: `sensor.angle_noise_rad`.
+    pub angle_noise_rad: Option<f64>,
+    /// Innovation gate on the NIS (3 degrees of freedom); absent: 25.
+    pub gate_nis: Option<f64>,
+}
+
+impl NavSection {
+    /// The filter's (angle rad, rho m, accel m/s^2) noise model: its own keys, else the
+    /// scenario's `[sensor]` and `[truth]` values.
+    pub fn noise(&self, sensor: &SensorConfig, truth: &TruthOverrides) -> (f64, f64, f64) {
+        (
+            self.angle_noise_rad.unwrap_or(sensor.angle_noise_rad),
+            self.rho_noise_m.unwrap_or(sensor.rho_noise_m),
+            self.accel_noise_m_s2.unwrap_or(truth.accel_noise_m_s2),
+        )
     }
 }
 
@@ -320,6 +392,8 @@ pub struct Scenario {
     pub coil: CoilConfig,
     /// `[sensor]`.
     pub sensor: SensorConfig,
+    /// `[nav]`.
+    pub nav: NavSection,
     /// `[plant]`.
     pub plant: PlantConfig,
     /// `[run]`.
@@ -440,6 +514,7 @@ impl TruthOverrides {
                 range.check(v)?;
             }
         }
+        r::ACCEL_NOISE_M_S2.check(self.accel_noise_m_s2)?;
         Ok(())
     }
 }
@@ -556,6 +631,8 @@ impl Scenario {
         self.initial.validate()?;
         self.coil.validate()?;
         self.sensor.validate()?;
+        self.nav.validate()?;
+        self.validate_nav_rules()?;
         self.plant.validate()?;
         // In real time the fsw declares the plant lost after 3 control periods without a
         // new state; a plant publishing slower than the control rate would trip that.
@@ -570,6 +647,86 @@ impl Scenario {
             });
         }
         self.run.validate()?;
+        Ok(())
+    }
+}
+
+impl NavSection {
+    /// Checks every given `[nav]` key against [`ranges::nav`](crate::ranges::nav)
+    /// (a given key is checked whatever the filter; a default only when it flies, in
+    /// [`Scenario::validate`]).
+    pub fn validate(&self) -> Result<(), ParamError> {
+        use crate::ranges::nav as r;
+        for (range, v) in [
+            (r::ANGLE_NOISE_RAD, self.angle_noise_rad),
+            (r::RHO_NOISE_M, self.rho_noise_m),
+            (r::ACCEL_NOISE_M_S2, self.accel_noise_m_s2),
+            (r::GATE_NIS, self.gate_nis),
+        ] {
+            if let Some(v) = v {
+                range.check(v)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Scenario {
+    /// The rules of `[sensor] mode`, `[nav]` and the noise defaults between sections.
+    ///
+    /// - `mode = "relative"` needs `filter = "kalman"`: no speed reaches the fsw.
+    /// - `mode = "relative"` with a velocity noise: that noise would never be drawn,
+    ///   a key that silently does nothing, so it is refused.
+    /// - `filter = "kalman"` with a noise key absent takes the `[sensor]`/`[truth]` value,
+    ///   which must then lie in the filter's range (> 0): the refusal names both keys.
+    /// - `filter = "kalman"` with `mode = "state"` is allowed: the filter then uses only
+    ///   theta1, theta2 and rho of each full-state sample (the same truth flown once on
+    ///   the measured speeds and once on the estimate).
+    fn validate_nav_rules(&self) -> Result<(), ParamError> {
+        use crate::ranges::nav as r;
+        let sn = &self.sensor;
+        let nav = &self.nav;
+        if sn.mode == SensorMode::Relative && nav.filter == NavFilterKind::None {
+            return Err(ParamError::Choice {
+                key: "sensor.mode",
+                value: sn.mode.as_str(),
+                allowed: "\"state\" while nav.filter = \"none\" (or set nav.filter = \"kalman\")",
+                why: "no speed reaches the fsw, so Eq. 10 would have nothing to act on",
+            });
+        }
+        if sn.mode == SensorMode::Relative && sn.velocity_noise_m_s != 0.0 {
+            return Err(ParamError::OutOfRange {
+                key: "sensor.velocity_noise_m_s (with sensor.mode = \"relative\", no speed is sent)",
+                value: sn.velocity_noise_m_s,
+                min: 0.0,
+                max: 0.0,
+            });
+        }
+        if nav.filter == NavFilterKind::Kalman {
+            let defaults = [
+                (
+                    nav.angle_noise_rad,
+                    sn.angle_noise_rad,
+                    r::ANGLE_NOISE_RAD.renamed("nav.angle_noise_rad (absent: sensor.angle_noise_rad)"),
+                ),
+                (
+                    nav.rho_noise_m,
+                    sn.rho_noise_m,
+                    r::RHO_NOISE_M.renamed("nav.rho_noise_m (absent: sensor.rho_noise_m)"),
+                ),
+                (
+                    nav.accel_noise_m_s2,
+                    self.truth.accel_noise_m_s2,
+                    r::ACCEL_NOISE_M_S2
+                        .renamed("nav.accel_noise_m_s2 (absent: truth.accel_noise_m_s2)"),
+                ),
+            ];
+            for (given, default, range) in defaults {
+                if given.is_none() {
+                    range.check(default)?;
+                }
+            }
+        }
         Ok(())
     }
 }

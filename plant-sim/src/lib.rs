@@ -7,6 +7,7 @@
 //! - [`inertial`]: an independent two-point-mass inertial model to cross-check Eqs. 5-7;
 //! - [`coil`]: the coil driver and electromagnet (ideal or R-L, limits, noise,
 //!   quantization, watchdog);
+//! - [`disturbance`]: the truth's random relative acceleration, held over each control period;
 //! - [`sensor`]: what the FSW reads, with optional seeded noise;
 //! - [`plant`]: all of the above on an integer nanosecond clock, one control period at a time;
 //! - [`rng`]: the seeded generator behind every noise source;
@@ -17,6 +18,7 @@
 #![deny(missing_docs)]
 
 pub mod coil;
+pub mod disturbance;
 pub mod equilibria;
 pub mod error;
 pub mod inertial;

@@ -20,6 +20,7 @@
 //! ```
 
 use crate::coil::Coil;
+use crate::disturbance::Disturbance;
 use crate::error::PlantError;
 use crate::integrator::{Integrator, Stats};
 use crate::rng::derive_seed;
@@ -31,6 +32,7 @@ use interfaces::FormationParams;
 /// Stream salts: the coil and the sensor draw independent noise from one run seed.
 const SALT_COIL: u64 = 0xC011;
 const SALT_SENSOR: u64 = 0x5E45;
+const SALT_ACCEL: u64 = 0xACCE1;
 
 /// The simulated formation with its hardware.
 #[derive(Debug, Clone)]
@@ -39,6 +41,8 @@ pub struct Plant {
     integrator: Integrator<6>,
     coil: Coil,
     sensor: Sensor,
+    /// The truth's held random acceleration (`[truth] accel_noise_m_s2`; off by default).
+    disturbance: Option<Disturbance>,
     x: [f64; 6],
     t_ns: u64,
 }
@@ -61,9 +65,28 @@ impl Plant {
             integrator: Integrator::from_config(plant)?,
             coil: Coil::new(coil, params.mu_bar_am2, derive_seed(seed, SALT_COIL))?,
             sensor: Sensor::new(sensor, derive_seed(seed, SALT_SENSOR))?,
+            disturbance: None,
             x: x0,
             t_ns: 0,
         })
+    }
+
+    /// Adds the truth's random relative acceleration along b1, b2, b3 (see
+    /// [`crate::disturbance`]), drawn from its own stream of `seed`; a zero one changes
+    /// nothing, not even the integration steps.
+    pub fn with_disturbance(
+        mut self,
+        accel_noise_m_s2: f64,
+        control_period_ns: u64,
+        seed: u64,
+    ) -> Result<Self, PlantError> {
+        let d = Disturbance::new(
+            accel_noise_m_s2,
+            control_period_ns,
+            derive_seed(seed, SALT_ACCEL),
+        )?;
+        self.disturbance = (!d.is_off()).then_some(d);
+        Ok(self)
     }
 
     /// A fresh dipole command, stamped with the plant's current time.
@@ -86,12 +109,34 @@ impl Plant {
         let mut x = self.x;
         let mut integ = self.integrator;
         let truth = &self.truth;
-        let stats = integ.advance(
-            &mut x,
-            self.t_ns as f64 * 1e-9,
-            t1_ns as f64 * 1e-9,
-            |t, x| truth.deriv(x, seg.dipole_am2(t)),
-        )?;
+        let stats = match &self.disturbance {
+            None => integ.advance(
+                &mut x,
+                self.t_ns as f64 * 1e-9,
+                t1_ns as f64 * 1e-9,
+                |t, x| truth.deriv(x, seg.dipole_am2(t)),
+            )?,
+            // The acceleration is piecewise constant on the control-period grid: integrate
+            // each piece apart, so that no step straddles a jump.
+            Some(d) => {
+                let mut total = Stats::default();
+                d.for_each_piece(self.t_ns, t1_ns, |a_ns, b_ns, acc| {
+                    let s =
+                        integ.advance(&mut x, a_ns as f64 * 1e-9, b_ns as f64 * 1e-9, |t, x| {
+                            let mut dx = truth.deriv(x, seg.dipole_am2(t))?;
+                            for (d, a) in dx[3..].iter_mut().zip(acc) {
+                                *d += a;
+                            }
+                            Ok(dx)
+                        })?;
+                    total.accepted += s.accepted;
+                    total.rejected += s.rejected;
+                    total.evaluations += s.evaluations;
+                    Ok::<(), PlantError>(())
+                })?;
+                total
+            }
+        };
         self.coil = coil;
         self.integrator = integ;
         self.x = x;

@@ -272,11 +272,25 @@ pub fn setup(scenario: &Scenario) -> Result<Setup, SetupError> {
         scenario.run.seed,
         x0,
     )
+    // The truth's held acceleration, one draw per control period (the command's hold).
+    .and_then(|p| {
+        p.with_disturbance(
+            scenario.truth.accel_noise_m_s2,
+            control_period_ns(scenario),
+            scenario.run.seed,
+        )
+    })
     .map_err(|error| SetupError::Plant {
         x0: Box::new(x0),
         error,
     })?;
     Ok(Setup { plant, rho0_m })
+}
+
+/// The control period of a scenario, in ns: `round(1e9 / control.rate_hz)`, at least 1
+/// (the lockstep step and the hold of the truth's random acceleration alike).
+pub fn control_period_ns(sc: &Scenario) -> u64 {
+    ((1e9 / sc.control.rate_hz).round() as u64).max(1)
 }
 
 fn init_tracing() {
@@ -382,7 +396,7 @@ impl Run {
             .map_or(0, |d| d.as_nanos() as u64);
         let epoch = (u64::from(std::process::id()) << 32) ^ wall_ns;
         let param_hash = sc.formation.hash();
-        let period_ns = ((1e9 / sc.control.rate_hz).round() as u64).max(1);
+        let period_ns = control_period_ns(&sc);
         let cycles = (sc.run.duration_s * sc.control.rate_hz).round() as u64;
         let na_m2 = sc.coil.turns * sc.coil.area_m2;
         Self {
@@ -445,6 +459,9 @@ impl Run {
         self.msg.set_state_array(m.state);
         self.msg.mu_measured_am2 = m.dipole_am2;
         self.msg.coil_current_a = coil.current_a();
+        if self.sc.sensor.mode == interfaces::scenario::SensorMode::Relative {
+            flags |= PlantState::FLAG_SPEEDS_ABSENT;
+        }
         self.msg.flags = flags;
         self.link.send(&self.msg)?;
         self.next_seq = seq + 1;

@@ -7,7 +7,7 @@
 //! scenario's telemetry is reproducible bit for bit.
 //!
 //! ```
-//! use interfaces::scenario::SensorConfig;
+//! use interfaces::scenario::{SensorConfig, SensorMode};
 //! use plant_sim::sensor::Sensor;
 //! let mut sensor = Sensor::new(&SensorConfig::default(), 1)?;
 //! let x = [0.0, 0.0, 0.62, 0.0, 6.7e-4, 0.0];
@@ -18,12 +18,13 @@
 
 use crate::error::PlantError;
 use crate::rng::Rng;
-use interfaces::scenario::SensorConfig;
+use interfaces::scenario::{SensorConfig, SensorMode};
 
 /// One measurement, in the truth state's order and units.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Measurement {
-    /// [theta1 rad, theta2 rad, rho m, u1 m/s, u2 m/s, u3 m/s].
+    /// [theta1 rad, theta2 rad, rho m, u1 m/s, u2 m/s, u3 m/s]; in `relative` mode the
+    /// three speeds are absent (NaN).
     pub state: [f64; 6],
     /// Measured coil dipole, in A m^2.
     pub dipole_am2: f64,
@@ -70,6 +71,13 @@ impl Sensor {
         for (v, s) in state.iter_mut().zip(sig) {
             *v = self.noisy(*v, s);
         }
+        if c.mode == SensorMode::Relative {
+            // Bearing and range only: no speed is measured (and none is drawn, so the
+            // bearing/range noise is the same sequence as in state mode without velocity noise).
+            for v in &mut state[3..] {
+                *v = f64::NAN;
+            }
+        }
         let dipole_am2 = self.noisy(dipole_am2, c.dipole_noise_am2);
         Measurement { state, dipole_am2 }
     }
@@ -99,6 +107,15 @@ mod tests {
         }
         let sd = (sum2 / n as f64).sqrt();
         assert!((sd - 1e-3).abs() < 3e-5, "{sd}");
+        // Relative mode: bearing and range only, speeds absent.
+        let rel = SensorConfig {
+            mode: SensorMode::Relative,
+            ..cfg
+        };
+        let m = Sensor::new(&rel, 3).unwrap().measure(&x, 0.2);
+        assert!(m.state[3..].iter().all(|v| v.is_nan()));
+        assert_eq!(m.state[..2], x[..2]);
+        assert!((m.state[2] - 0.62).abs() < 1e-2);
         let bad = SensorConfig {
             rho_noise_m: -1.0,
             ..SensorConfig::default()

@@ -61,6 +61,9 @@ impl PlantState {
     pub const FLAG_COIL_SATURATED: u32 = 1 << 2;
     /// Bit 3: this is the last state of the run; the plant will not publish another one.
     pub const FLAG_END_OF_RUN: u32 = 1 << 3;
+    /// Bit 4: the sensors measure bearing and range only (`[sensor] mode = "relative"`):
+    /// `u1_m_s`, `u2_m_s`, `u3_m_s` are absent and hold NaN, so nothing can fly on them.
+    pub const FLAG_SPEEDS_ABSENT: u32 = 1 << 4;
 
     /// The state vector `[theta1, theta2, rho, u1, u2, u3]` (rad, rad, m, m/s, m/s, m/s), the order of Eqs. 2-3.
     pub const fn state_array(&self) -> [f64; 6] {

@@ -208,7 +208,10 @@ impl fmt::Display for ParamError {
                 value,
                 allowed,
                 why,
-            } => write!(f, "{key} = \"{value}\" is refused: allowed {allowed} ({why})"),
+            } => write!(
+                f,
+                "{key} = \"{value}\" is refused: allowed {allowed} ({why})"
+            ),
         }
     }
 }

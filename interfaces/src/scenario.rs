@@ -696,7 +696,8 @@ impl Scenario {
         }
         if sn.mode == SensorMode::Relative && sn.velocity_noise_m_s != 0.0 {
             return Err(ParamError::OutOfRange {
-                key: "sensor.velocity_noise_m_s (with sensor.mode = \"relative\", no speed is sent)",
+                key:
+                    "sensor.velocity_noise_m_s (with sensor.mode = \"relative\", no speed is sent)",
                 value: sn.velocity_noise_m_s,
                 min: 0.0,
                 max: 0.0,
@@ -707,7 +708,8 @@ impl Scenario {
                 (
                     nav.angle_noise_rad,
                     sn.angle_noise_rad,
-                    r::ANGLE_NOISE_RAD.renamed("nav.angle_noise_rad (absent: sensor.angle_noise_rad)"),
+                    r::ANGLE_NOISE_RAD
+                        .renamed("nav.angle_noise_rad (absent: sensor.angle_noise_rad)"),
                 ),
                 (
                     nav.rho_noise_m,

@@ -21,8 +21,8 @@
 //! ```
 
 use crate::error::PlantError;
-use interfaces::ranges::truth::ACCEL_NOISE_M_S2;
 use crate::rng::{derive_seed, Rng};
+use interfaces::ranges::truth::ACCEL_NOISE_M_S2;
 
 /// A held random relative acceleration, one draw per control period.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -26,12 +26,15 @@ struct Flight {
     diverged: bool,
 }
 
-/// Flies `n` cycles from `x0`; `events(k, ctl)` may command targets.
+/// Flies `n` cycles from `x0`; `events(k, ctl)` may command targets. Tracking errors
+/// count from cycle `settle` on, the NIS from cycle 600 (the filter's own start is over
+/// long before the loop's).
 fn fly(
     mut ctl: Controller,
     coil: CoilModel,
     x0: [f64; 6],
     n: u64,
+    settle: u64,
     mut events: impl FnMut(u64, &mut Controller),
 ) -> Flight {
     let cfg = *ctl.config();
@@ -64,7 +67,10 @@ fn fly(
     for k in 0..n {
         events(k, &mut ctl);
         let m = plant.measure();
-        assert!(m.state[3..].iter().all(|v| v.is_nan()), "no speed reaches the fsw");
+        assert!(
+            m.state[3..].iter().all(|v| v.is_nan()),
+            "no speed reaches the fsw"
+        );
         let mut st = PlantState {
             seq: k,
             t_ns: k * cfg.period_ns,
@@ -79,10 +85,12 @@ fn fly(
             f.regulate_cycles += 1;
         }
         let rho = plant.state()[2];
-        if k > 600 {
+        if k > settle {
             let err = (rho - ctl.reference().rho_ref_m).abs();
             f.max_err_m = f.max_err_m.max(err);
             se += err * err;
+        }
+        if k > 600 {
             if let Some(v) = nav.record().nis {
                 nis_sum += v;
                 n_nis += 1;
@@ -96,7 +104,7 @@ fn fly(
         f.cycles = k + 1;
     }
     f.final_rho_m = plant.state()[2];
-    f.rms_err_m = (se / (f.cycles.saturating_sub(601)).max(1) as f64).sqrt();
+    f.rms_err_m = (se / (f.cycles.saturating_sub(settle + 1)).max(1) as f64).sqrt();
     f.mean_nis = nis_sum / n_nis.max(1) as f64;
     f.rejected = nav.filter().rejected();
     f
@@ -110,13 +118,15 @@ fn the_far_equilibrium_is_held_on_bearing_range_and_acceleration_noise() {
     // The canonical start: 5 mm off the unstable far root, speeds unknown to the fsw.
     let mut x0 = ctl.x_bar();
     x0[2] += 0.005;
-    let f = fly(ctl, CoilModel::Ideal, x0, 6_000, |_, _| {});
+    // The paper's far gain brings a 5 mm start in within about 180 s (1800 cycles).
+    let f = fly(ctl, CoilModel::Ideal, x0, 6_000, 2_000, |_, _| {});
     eprintln!("far, relative sensors: {f:?}");
     assert!(!f.diverged, "{f:?}");
     assert_eq!(f.cycles, 6_000);
     assert!(f.regulate_cycles >= 5_990, "{f:?}");
-    // Held: after the 60 s transient, within 0.5 mm of the root at every cycle.
-    assert!(f.max_err_m < 5e-4, "{f:?}");
+    // Held: after the 200 s transient, within 0.1 mm of the root at every cycle (the
+    // estimate's own error is near 1 um; what remains is the disturbance the loop rejects).
+    assert!(f.max_err_m < 1e-4, "{f:?}");
     assert!((f.final_rho_m - 0.7).abs() < 2e-4, "{f:?}");
     // The filter stays consistent on plant-sim's truth: mean NIS near 3 (95 % interval
     // of 5400 updates is 3 +- 0.065; a little wider for the EKF on another model).
@@ -131,7 +141,7 @@ fn the_manoeuvre_is_flown_in_relative_mode_within_1_mm() {
     let ctl = Controller::new(&cfg).unwrap();
     let x0 = ctl.x_bar();
     // near -> far -> near as deploy/scenarios/manoeuvre-near-far-near.toml, R-L coil.
-    let f = fly(ctl, CoilModel::Rl, x0, 80_000, |k, c| {
+    let f = fly(ctl, CoilModel::Rl, x0, 80_000, 600, |k, c| {
         if k == 100 {
             c.command_target(0.7000, 3e-5).unwrap();
         }
@@ -144,4 +154,85 @@ fn the_manoeuvre_is_flown_in_relative_mode_within_1_mm() {
     assert!(f.max_err_m < 1e-3, "tracking {f:?}");
     assert!((f.final_rho_m - 0.6201).abs() < 1e-4, "{f:?}");
     assert!((f.mean_nis - 3.0).abs() < 0.1, "{f:?}");
+}
+
+#[test]
+fn a_100_sigma_range_outlier_is_rejected_counted_and_the_loop_does_not_jump() {
+    // Through the stage the runner flies: the outlier is gated, counted in the record
+    // (the `rejected` column of estimate.csv), the cycle has no NIS, the estimate moves by
+    // its prediction only and the command stays in Regulate.
+    let p = FormationParams::default();
+    let cfg = ControllerConfig::paper(p, TargetRoot::Far);
+    let mut ctl = Controller::new(&cfg).unwrap();
+    let mut x0 = ctl.x_bar();
+    x0[2] += 0.005;
+    let sensor = SensorConfig {
+        mode: SensorMode::Relative,
+        angle_noise_rad: ANGLE_SD_RAD,
+        rho_noise_m: RHO_SD_M,
+        ..SensorConfig::default()
+    };
+    let mut plant = Plant::new(
+        p,
+        &CoilConfig::default(),
+        &sensor,
+        &PlantConfig::default(),
+        4,
+        x0,
+    )
+    .unwrap()
+    .with_disturbance(ACCEL_SD_M_S2, cfg.period_ns, 4)
+    .unwrap();
+    let nav_cfg = NavConfig::new(
+        p,
+        cfg.period_ns as f64 * 1e-9,
+        ANGLE_SD_RAD,
+        RHO_SD_M,
+        ACCEL_SD_M_S2,
+    );
+    let mut nav = NavStage::new(&nav_cfg).unwrap();
+    let k_out = 3_000;
+    let mut before = (0.0, 0);
+    for k in 0..k_out + 200 {
+        let m = plant.measure();
+        let mut st = PlantState {
+            seq: k,
+            t_ns: k * cfg.period_ns,
+            param_hash: p.hash(),
+            flags: PlantState::FLAG_SPEEDS_ABSENT,
+            ..PlantState::default()
+        };
+        st.set_state_array(m.state);
+        if k == k_out {
+            st.rho_m += 100.0 * RHO_SD_M;
+        }
+        let cmd = nav.step(&mut ctl, Some(&st), k * cfg.period_ns);
+        let r = *nav.record();
+        if k == k_out - 1 {
+            before = (r.x[2], r.rejected);
+        }
+        if k == k_out {
+            assert_eq!(r.rejected, before.1 + 1, "counted");
+            assert!(r.nis.is_none(), "no update on a rejected sample: {r:?}");
+            let jump = r.x[2] - before.0;
+            eprintln!(
+                "outlier: estimate moved {jump:e} m (sd {:e} m), truth offset {:e} m",
+                r.rho_sd_m,
+                r.x[2] - plant.state()[2]
+            );
+            assert!(
+                jump.abs() < 3.0 * r.rho_sd_m,
+                "jump {jump} sd {}",
+                r.rho_sd_m
+            );
+            assert!((r.x[2] - plant.state()[2]).abs() < 4.0 * r.rho_sd_m);
+        }
+        if k > 100 {
+            assert_eq!(cmd.mode(), Ok(FswMode::Regulate), "cycle {k}");
+        }
+        plant.command(cmd.mu_fp_am2).unwrap();
+        plant.advance_to((k + 1) * cfg.period_ns).unwrap();
+    }
+    assert_eq!(nav.filter().rejected(), before.1 + 1);
+    assert!((plant.state()[2] - 0.7).abs() < 5e-4);
 }

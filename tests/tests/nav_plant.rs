@@ -66,9 +66,9 @@ fn the_acceleration_is_held_over_each_control_period_and_enters_u_dot() {
         q.advance_to(PERIOD_NS).unwrap();
         noisy.advance_to((k + 1) * PERIOD_NS).unwrap();
         let a = d.accel_m_s2(k);
-        for i in 0..3 {
+        for (i, a_i) in a.iter().enumerate() {
             let du = noisy.state()[3 + i] - q.state()[3 + i];
-            let want = a[i] * 0.1;
+            let want = a_i * 0.1;
             assert!(
                 (du - want).abs() < 0.02 * want.abs() + 1e-12,
                 "period {k} axis {i}: du {du:e} vs a T {want:e}"

@@ -36,6 +36,11 @@ fn full_scenario() -> toml::Table {
     s.truth.d0_m = Some(f.d0_m);
     s.truth.damping_n_s_m = Some(f.damping_n_s_m);
     s.truth.altitude_m = Some(f.altitude_m);
+    s.truth.accel_noise_m_s2 = 1e-6;
+    s.nav.angle_noise_rad = Some(1e-5);
+    s.nav.rho_noise_m = Some(1e-5);
+    s.nav.accel_noise_m_s2 = Some(1e-6);
+    s.nav.gate_nis = Some(25.0);
     let text = toml::to_string(&s).expect("a scenario serializes");
     toml::from_str(&text).expect("and parses back")
 }

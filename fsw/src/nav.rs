@@ -679,6 +679,26 @@ impl NavStage {
     }
 }
 
+/// A [`Controller`] behind a [`NavStage`]: the flight core with `[nav] filter = "kalman"`,
+/// flown through [`crate::ports::run_cycle`] like the bare controller (by the in-memory
+/// sim, a board, or any runner written against the ports).
+#[derive(Debug, Clone)]
+pub struct Navigated<S: Scalar = f64> {
+    /// The controller, Eq. 10 on the estimate.
+    pub controller: Controller<S>,
+    /// The filter in front of it.
+    pub nav: NavStage,
+}
+
+impl<S: Scalar> crate::ports::FlightCore for Navigated<S> {
+    fn step(&mut self, state: Option<&PlantState>, now_ns: u64) -> DipoleCommand {
+        self.nav.step(&mut self.controller, state, now_ns)
+    }
+    fn housekeeping(&self) -> &interfaces::Housekeeping {
+        self.controller.housekeeping()
+    }
+}
+
 /// The filter's configuration from a scenario, `None` when `[nav] filter = "none"`.
 #[cfg(feature = "std")]
 pub fn config_from_scenario(s: &interfaces::scenario::Scenario) -> Option<NavConfig> {
@@ -883,6 +903,40 @@ mod tests {
         assert_eq!(f.restarts(), 1);
         assert_eq!(f.rejected(), u64::from(DEFAULT_RESTART_AFTER_REJECTIONS));
         assert!((f.state()[2] - moved.rho_m).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_navigated_core_flies_through_the_ports_on_bearing_and_range_only() {
+        use crate::control::ControllerConfig;
+        use crate::design::TargetRoot;
+        use crate::ports::{run_cycle, NoHousekeeping, TickClock};
+        use crate::ports_sim::ModelPlant;
+        let (p, _) = far();
+        let ccfg = ControllerConfig::paper(p, TargetRoot::Far);
+        let controller = Controller::new(&ccfg).unwrap();
+        let mut x0 = controller.x_bar();
+        x0[2] += 0.005;
+        let nav = NavStage::new(&NavConfig::new(p, 0.1, 1e-9, 1e-9, 1e-9)).unwrap();
+        let mut core = Navigated { controller, nav };
+        let mut plant = ModelPlant::new(p, x0, ccfg.period_ns, 10);
+        let mut clock = TickClock::new(ccfg.period_ns);
+        for k in 0..3000 {
+            clock.set_tick(k);
+            let c = run_cycle(
+                &mut core,
+                &mut clock,
+                &mut &plant,
+                &mut &plant,
+                &mut NoHousekeeping,
+            );
+            assert!(c.fault.is_none() && c.command.mu_fp_am2.is_finite());
+            plant.advance().unwrap();
+        }
+        // The model plant sends its speeds too; the stage used only theta1, theta2, rho,
+        // and the loop closed on the estimate brought the 5 mm start onto the far root.
+        assert_eq!(core.nav.filter().updates(), 2999);
+        assert!((plant.state()[2] - core.controller.x_bar()[2]).abs() < 1e-5);
+        assert_eq!(core.controller.mode(), interfaces::FswMode::Regulate);
     }
 
     #[test]

@@ -21,13 +21,19 @@
 //! - **Plant restarted.** A new `PlantState::epoch` resynchronises the
 //!   sequence check ([`Controller::resync`]) and is logged once; Regulate
 //!   resumes after `regulate_after_good_cycles` good states.
+//! - **Navigation.** With `[nav] filter = "kalman"` the runner flies the
+//!   controller behind [`NavStage`] (the filter between the received sample and
+//!   Eq. 10, the same stage every runner flies) and keeps one `estimate.csv` row
+//!   per cycle in a buffer reserved at start, written with the reports.
 //! - The runner never removes iceoryx2 resources itself: a restarted peer's
 //!   node creation reclaims the dead one through iceoryx2's dead-node cleanup
 //!   (`interfaces::ipc::cleanup_dead_nodes`).
 
 use crate::control::{Controller, Scalar};
+use crate::nav::NavStage;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::service::Service;
+use interfaces::files::estimate;
 use interfaces::ipc::{FswLink, IpcError, IpcService};
 use interfaces::{DipoleCommand, FswMode, Housekeeping, PlantState, RejectReason};
 use std::io::Write;
@@ -124,6 +130,11 @@ pub struct Runner<L: FswTransport = FswLink<IpcService>, S: Scalar = f64> {
     pub ground: Option<crate::ground::Ground>,
     /// Real time: the first cycle's clock, the origin of timeline times.
     rt_start_ns: Option<u64>,
+    /// The navigation filter in front of the controller (`[nav] filter = "kalman"`).
+    nav: Option<NavStage>,
+    /// One estimate row per cycle with an estimate (reserved at start).
+    estimates: Vec<estimate::Row>,
+    estimates_dropped: u64,
 }
 
 impl<L: FswTransport, S: Scalar> Runner<L, S> {
@@ -150,7 +161,54 @@ impl<L: FswTransport, S: Scalar> Runner<L, S> {
             param_mismatch: None,
             ground: None,
             rt_start_ns: None,
+            nav: None,
+            estimates: Vec::new(),
+            estimates_dropped: 0,
         }
+    }
+
+    /// Flies the controller behind `nav`; reserves room for `max_cycles` estimate rows.
+    pub fn with_nav(mut self, nav: NavStage, max_cycles: usize) -> Self {
+        self.nav = Some(nav);
+        self.estimates = Vec::with_capacity(max_cycles);
+        self
+    }
+
+    /// The navigation stage, if the runner flies one.
+    pub fn nav(&self) -> Option<&NavStage> {
+        self.nav.as_ref()
+    }
+
+    /// The estimate rows so far.
+    pub fn estimates(&self) -> &[estimate::Row] {
+        &self.estimates
+    }
+
+    /// One step of the flight core: the controller, behind the filter when there is one.
+    fn core_step(&mut self, state: Option<&PlantState>, now_ns: u64) -> DipoleCommand {
+        let Some(nav) = self.nav.as_mut() else {
+            return self.controller.step(state, now_ns);
+        };
+        let cmd = nav.step(&mut self.controller, state, now_ns);
+        let r = nav.record();
+        if r.valid {
+            let row = estimate::Row {
+                t_s: r.t_ns as f64 * 1e-9,
+                seq: r.seq,
+                x: r.x,
+                rho_sd_m: r.rho_sd_m,
+                u1_sd_m_s: r.u1_sd_m_s,
+                nis: r.nis,
+                rejected: r.rejected,
+            };
+            // Never grow in the loop: a run longer than the reservation drops rows, counted.
+            if self.estimates.len() < self.estimates.capacity() {
+                self.estimates.push(row);
+            } else {
+                self.estimates_dropped += 1;
+            }
+        }
+        cmd
     }
 
     /// Ground commands due at run time `t_ns` are executed before the step.
@@ -289,14 +347,14 @@ impl<L: FswTransport, S: Scalar> Runner<L, S> {
                 self.last_seq = s.seq;
                 let now_ns = s.seq.saturating_mul(self.period_ns);
                 self.poll_ground(now_ns);
-                let cmd = self.controller.step(Some(&s), now_ns);
+                let cmd = self.core_step(Some(&s), now_ns);
                 self.log_reference(now_ns);
                 (cmd, CycleOutcome::Answered)
             }
             None => {
                 logged = self.note_silence(true, timeout.as_secs_f64());
                 let now_ns = self.last_seq.saturating_mul(self.period_ns);
-                let mut cmd = self.controller.step(None, now_ns);
+                let mut cmd = self.core_step(None, now_ns);
                 cmd.seq = NO_STATE_SEQ;
                 (cmd, CycleOutcome::Timeout)
             }
@@ -323,13 +381,13 @@ impl<L: FswTransport, S: Scalar> Runner<L, S> {
             Some(s) => {
                 self.note_state(&s);
                 end = s.flags & PlantState::FLAG_END_OF_RUN != 0;
-                self.controller.step(Some(&s), now_ns)
+                self.core_step(Some(&s), now_ns)
             }
             None => {
                 let lost = self.silent_streak + 1 >= PEER_LOST_CYCLES;
                 let period_s = self.period_ns as f64 * 1e-9;
                 logged = self.note_silence(lost, f64::from(self.silent_streak + 1) * period_s);
-                self.controller.step(None, now_ns)
+                self.core_step(None, now_ns)
             }
         };
         let step_ns = t0.elapsed().as_nanos() as u64;
@@ -380,7 +438,7 @@ impl<L: FswTransport, S: Scalar> Runner<L, S> {
         if let Some(g) = &self.ground {
             g.write_reference(dir)?;
         }
-        let doc = serde_json::json!({
+        let mut doc = serde_json::json!({
             "ground_commands_accepted": cmd_ok,
             "ground_commands_rejected": cmd_bad,
             "cycles": hk.cycles,
@@ -406,6 +464,28 @@ impl<L: FswTransport, S: Scalar> Runner<L, S> {
             "plant_restarts": self.counters.plant_restarts,
             "wall_s": wall_s,
         });
+        if let (Some(nav), Some(map)) = (&self.nav, doc.as_object_mut()) {
+            let f = nav.filter();
+            let (sum, n) = self
+                .estimates
+                .iter()
+                .filter_map(|r| r.nis)
+                .fold((0.0, 0u64), |(s, n), v| (s + v, n + 1));
+            let mean = if n > 0 { sum / n as f64 } else { f64::NAN };
+            map.insert("nav_updates".into(), f.updates().into());
+            map.insert("nav_rejected".into(), f.rejected().into());
+            map.insert("nav_restarts".into(), f.restarts().into());
+            map.insert("nav_prediction_errors".into(), nav.errors().into());
+            map.insert("nav_mean_nis".into(), mean.into());
+            map.insert(
+                "estimate_rows_dropped".into(),
+                self.estimates_dropped.into(),
+            );
+            let path = dir.join(estimate::FILE_NAME);
+            std::fs::File::create(&path)
+                .and_then(|f| estimate::write_rows(f, &self.estimates))
+                .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        }
         let path = dir.join("housekeeping.json");
         std::fs::write(
             &path,

@@ -173,3 +173,73 @@ fn bad_nav_input_is_refused_by_key_value_and_range() {
     assert_eq!(s.nav.noise(&s.sensor, &s.truth).2, 1e-7);
     assert_eq!(Scenario::default().sensor.mode, SensorMode::State);
 }
+
+#[test]
+fn fsw_plant_sim_and_sil_refuse_bad_nav_input_alike() {
+    use fluxpin_tests::procs::{panicked, run_to_end};
+    use std::ffi::OsStr;
+    let dir = fluxpin_tests::out_dir("nav-bad-input");
+    let cases = [
+        (
+            "[sensor]\nmode = \"relative\"\nrho_noise_m = 1e-5\nangle_noise_rad = 1e-5\n",
+            "sensor.mode = \"relative\" is refused",
+        ),
+        ("[sensor]\nmode = \"sonar\"\n", "mode"),
+        ("[nav]\nfilter = \"particle\"\n", "filter"),
+        (
+            "[nav]\nfilter = \"kalman\"\n",
+            "nav.angle_noise_rad (absent: sensor.angle_noise_rad) = 0 is out of range",
+        ),
+        (
+            "[sensor]\nmode = \"relative\"\nvelocity_noise_m_s = 1e-6\n[nav]\nfilter = \"kalman\"\n",
+            "sensor.velocity_noise_m_s",
+        ),
+        ("[truth]\naccel_noise_m_s2 = -1e-6\n", "truth.accel_noise_m_s2 = -0.000001 is out of range"),
+        ("[nav]\nrho_noise_m = nan\n", "nav.rho_noise_m = NaN is not a finite number"),
+    ];
+    for (i, (text, want)) in cases.iter().enumerate() {
+        let sc = dir.join(format!("bad-{i}.toml"));
+        std::fs::write(&sc, text).unwrap();
+        let out = dir.join(format!("out-{i}"));
+        let inst = format!("navbad-{}-{i}", std::process::id());
+        let child: Vec<&OsStr> = vec![
+            "--scenario".as_ref(),
+            sc.as_os_str(),
+            "--instance".as_ref(),
+            inst.as_ref(),
+            "--out".as_ref(),
+            out.as_os_str(),
+        ];
+        let mut lines = Vec::new();
+        for (bin, args) in [
+            ("fsw", child.clone()),
+            ("plant-sim", child.clone()),
+            (
+                "sil",
+                vec![
+                    "run".as_ref(),
+                    sc.as_os_str(),
+                    "--out".as_ref(),
+                    out.as_os_str(),
+                ],
+            ),
+        ] {
+            let (st, _, err) = run_to_end(bin, &args);
+            assert_eq!(st.code(), Some(2), "{bin} on {text:?}: {err}");
+            assert!(!panicked(&err), "{bin}: {err}");
+            let line = err.trim();
+            assert_eq!(line.lines().count(), 1, "{bin}: {err}");
+            assert!(line.contains(want), "{bin} on {text:?}: {line}");
+            lines.push(
+                line.strip_prefix(&format!("{bin}: "))
+                    .unwrap_or(line)
+                    .to_string(),
+            );
+        }
+        assert!(
+            lines.iter().all(|l| l == &lines[0]),
+            "the same line: {lines:?}"
+        );
+        assert!(!out.join("telemetry.csv").exists());
+    }
+}

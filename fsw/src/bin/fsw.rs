@@ -3,7 +3,8 @@
 //! Builds the controller from the scenario (designing the gains at start, or
 //! loading a gain file written by `fsw-design --gains`; the law in the scalar of
 //! `[control] law_scalar`, f64 by default), opens its end of the
-//! iceoryx2 link, and runs Eq. 10 in lockstep or in real time until the plant
+//! iceoryx2 link, and runs Eq. 10 (on the navigation filter's estimate with
+//! `[nav] filter = "kalman"`) in lockstep or in real time until the plant
 //! says the run is over, or SIGINT/SIGTERM. Exit codes: 0 done, 2 bad
 //! configuration, 3 another fsw holds the instance, 1 other errors.
 
@@ -101,6 +102,19 @@ fn fly<S: Scalar>(
     let timeline = fsw::ground::parse_timeline(&scenario.events)
         .map_err(|e| Failure::Config(format!("{}: {e}", args.scenario.display())))?;
     let mut runner = Runner::new(controller, link, hk_pub, cycles + 16);
+    // `[nav] filter = "kalman"`: Eq. 10 acts on the filter's estimate.
+    if let Some(nav_cfg) = fsw::nav::config_from_scenario(scenario) {
+        let nav = fsw::nav::NavStage::new(&nav_cfg)
+            .map_err(|e| Failure::Config(format!("{}: {e}", args.scenario.display())))?;
+        tracing::info!(
+            "navigation: Kalman filter on bearing and range (sigma theta {} rad, sigma rho {} m, sigma a {} m/s^2, gate NIS {})",
+            nav_cfg.angle_noise_rad,
+            nav_cfg.rho_noise_m,
+            nav_cfg.accel_noise_m_s2,
+            nav_cfg.gate_nis
+        );
+        runner = runner.with_nav(nav, cycles + 16);
+    }
     runner.ground = Some(
         fsw::ground::Ground::new(timeline, Some((&node, &args.instance)), cycles + 16)
             .map_err(Failure::Other)?,

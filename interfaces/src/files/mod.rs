@@ -5,12 +5,15 @@
 //!   (written by plant-sim, read by `sil`, the campaign and the tests);
 //! - [`housekeeping`]: `housekeeping.json`, the fsw's counters at the end of a run
 //!   (written by fsw, read by `sil`, the bench and the tests);
+//! - [`estimate`]: `estimate.csv`, the fsw's navigation estimate per control cycle
+//!   (written by fsw with `[nav] filter = "kalman"`, read by `sil` and the tests);
 //! - [`timing`]: `timing.csv`, wall-clock figures: the fsw's per-cycle rows and the
 //!   summary figures of the fsw and of the launcher, in one table.
 //!
 //! Column names and JSON keys are contracts relied on outside the repo: they are
 //! kept exactly; new ones are added, never renamed.
 
+pub mod estimate;
 pub mod housekeeping;
 pub mod telemetry;
 pub mod timing;

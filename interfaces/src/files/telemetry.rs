@@ -173,6 +173,14 @@ impl Table {
     /// A last row with the wrong number of cells (a writer stopped mid-line)
     /// is dropped; anywhere else it is an error naming the line.
     pub fn parse(text: &str) -> Result<Self, String> {
+        let required: Vec<&str> = COLUMNS[..REQUIRED].iter().map(|c| c.name).collect();
+        Self::parse_with(text, &required)
+    }
+
+    /// [`parse`](Self::parse) for another CSV file of a run with the same rules
+    /// (`estimate.csv`): `required` names the columns it must have. A file without a
+    /// `mode` column keeps its first column's text in `mode`.
+    pub fn parse_with(text: &str, required: &[&str]) -> Result<Self, String> {
         let mut lines = text
             .lines()
             .enumerate()
@@ -182,9 +190,9 @@ impl Table {
             return Err("empty file (no header row)".into());
         };
         let header: Vec<String> = head.split(',').map(|s| s.trim().to_string()).collect();
-        for c in &COLUMNS[..REQUIRED] {
-            if !header.iter().any(|h| h == c.name) {
-                return Err(format!("missing column `{}` (header: {head})", c.name));
+        for c in required {
+            if !header.iter().any(|h| h == c) {
+                return Err(format!("missing column `{c}` (header: {head})"));
             }
         }
         let mode_idx = header.iter().position(|h| h == "mode").unwrap_or(0);

@@ -270,6 +270,21 @@ fn consistency(target: &str, seed: u64) {
     let sc = write_scenario(&dir, target, &scenario(target, seed, ""));
     let run = dir.join("run");
     sil_run(&sc, &run);
+    // What sil made of the run: the navigation keys of summary.json and the two plots.
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    for key in ["nav_rho_err_rms_m", "nav_u1_err_rms_m_s", "nav_mean_nis"] {
+        assert!(
+            summary[key].as_f64().is_some_and(f64::is_finite),
+            "summary.json {key}: {summary}"
+        );
+    }
+    for plot in ["estimate_rho.svg", "estimate_u1.svg"] {
+        assert!(
+            run.join(plot).metadata().is_ok_and(|m| m.len() > 1000),
+            "{plot}"
+        );
+    }
     let (x_bar, post) = prediction(target);
     let (pred_rho, pred_u1) = (post[2][2].sqrt(), post[3][3].sqrt());
     let f = figures(&run, x_bar[2]);

@@ -71,6 +71,8 @@ pub fn target_of(key: &str) -> Result<(String, String)> {
     let ok = |s: &str| Ok((s.to_string(), field.to_string()));
     match section {
         "formation" | "truth" if TRUTH_KEYS.contains(&field) => ok("truth"),
+        // The truth's held random acceleration: truth only, no formation key of that name.
+        "truth" if field == "accel_noise_m_s2" => ok("truth"),
         "formation" | "truth" => Err(Error::unknown(
             &at,
             format!("truth parameter (the fsw designs with formation.{field})"),
@@ -99,7 +101,7 @@ pub fn target_of(key: &str) -> Result<(String, String)> {
         _ => Err(Error::conflict(
             &at,
             format!("[{section}]"),
-            "cannot be dispersed (allowed: formation.* truth parameters, initial.*, coil.*, sensor.*)",
+            "cannot be dispersed (allowed: formation.* truth parameters, truth.accel_noise_m_s2, initial.*, coil.*, sensor.*)",
         )),
     }
 }

@@ -36,6 +36,12 @@ pub struct RunRow {
     pub mode_changes: Option<u64>,
     /// Last telemetry time, in seconds.
     pub sim_end_s: f64,
+    /// RMS of rho_est - rho over the run (`[nav] filter = "kalman"`; NaN without), in m.
+    pub nav_rho_err_rms_m: f64,
+    /// RMS of u1_est - u1 over the run, in m/s (NaN without a filter).
+    pub nav_u1_err_rms_m_s: f64,
+    /// Mean NIS of the filter's updates (NaN without a filter).
+    pub nav_mean_nis: f64,
 }
 
 impl RunRow {
@@ -56,6 +62,9 @@ impl RunRow {
             max_surface_separation_m: f64::NAN,
             mode_changes: None,
             sim_end_s: f64::NAN,
+            nav_rho_err_rms_m: f64::NAN,
+            nav_u1_err_rms_m_s: f64::NAN,
+            nav_mean_nis: f64::NAN,
         }
     }
 
@@ -94,6 +103,13 @@ impl RunRow {
         }
         cells.push(self.mode_changes.map_or(String::new(), |m| m.to_string()));
         cells.push(fmt_f64(self.sim_end_s));
+        for v in [
+            self.nav_rho_err_rms_m,
+            self.nav_u1_err_rms_m_s,
+            self.nav_mean_nis,
+        ] {
+            cells.push(fmt_f64(v));
+        }
         cells.push(self.reason.replace([',', '\n', '\r', '"'], " "));
         cells.join(",")
     }
@@ -101,7 +117,7 @@ impl RunRow {
     /// Parses a line written by [`RunRow::to_line`] with `n_values` dispersed values.
     /// The error names the cell that is wrong; the caller adds the file and line.
     pub fn parse(line: &str, n_values: usize) -> Result<Self> {
-        let n = 2 + n_values + 1 + 9 + 3;
+        let n = 2 + n_values + 1 + 9 + 6;
         let c: Vec<&str> = line.splitn(n, ',').collect();
         if c.len() != n {
             return Err(Error::value("", "cells", c.len(), format!("exactly {n}")));
@@ -138,7 +154,10 @@ impl RunRow {
             Some(u(c[k + 10])?)
         };
         r.sim_end_s = f(c[k + 11])?;
-        r.reason = c[k + 12].to_string();
+        r.nav_rho_err_rms_m = f(c[k + 12])?;
+        r.nav_u1_err_rms_m_s = f(c[k + 13])?;
+        r.nav_mean_nis = f(c[k + 14])?;
+        r.reason = c[k + 15].to_string();
         Ok(r)
     }
 }
@@ -174,6 +193,9 @@ pub fn header(keys: &[String]) -> String {
         "max_surface_separation_m",
         "mode_changes",
         "sim_end_s",
+        "nav_rho_err_rms_m",
+        "nav_u1_err_rms_m_s",
+        "nav_mean_nis",
         "reason",
     ] {
         h.push(c.to_string());
@@ -193,6 +215,7 @@ mod tests {
         r.final_rho_m = 0.7000001;
         r.rho_target_m = 0.7;
         r.mode_changes = Some(2);
+        r.nav_mean_nis = 3.01;
         let line = r.to_line();
         let back = RunRow::parse(&line, 3).unwrap();
         assert_eq!(back.to_line(), line);

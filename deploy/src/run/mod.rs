@@ -4,8 +4,10 @@
 //!
 //! This module owns the run plan (every scenario checked before anything is
 //! spawned), the run directory and what `sil run` prints and exits with;
-//! [`report`] owns `summary.json`, `timing.csv` and the stdout summary.
+//! [`report`] owns `summary.json`, `timing.csv` and the stdout summary;
+//! [`nav`] the navigation figures and plots of a run with a filter.
 
+pub mod nav;
 pub mod report;
 
 use crate::core::error::{Error, FileOp, IoContext, Result};
@@ -23,8 +25,11 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 /// Files of a run directory that a new run replaces (stale ones would be misread).
-const RUN_FILES: [&str; 8] = [
+const RUN_FILES: [&str; 11] = [
     "telemetry.csv",
+    "estimate.csv",
+    "estimate_rho.svg",
+    "estimate_u1.svg",
     "housekeeping.json",
     "timing.csv",
     "summary.json",
@@ -254,6 +259,16 @@ fn finish(p: &Planned, instance: &str, rec: &Record) -> Result<(RunCurves, Strin
         housekeeping: hk.as_ref(),
         record: rec,
     });
+    let nav = nav::read(&p.out_dir, &tel)?;
+    let mut summary = summary;
+    if let Some(map) = summary.as_object_mut() {
+        for (k, v) in nav::summary_keys(nav.as_ref()) {
+            map.insert(k.to_string(), v);
+        }
+    }
+    if let Some(f) = &nav {
+        nav::draw(&p.out_dir, &p.name, f)?;
+    }
     let path = p.out_dir.join("summary.json");
     let text = serde_json::to_string_pretty(&summary)
         .map_err(|e| Error::failed(path.display().to_string(), e))?

@@ -6,7 +6,9 @@
 //! `housekeeping.json`, `"design"` when sil computed them from the scenario),
 //! `max_abs_mu_cmd_minus_mu_bar_am2`, `final_mode`, `outcome`,
 //! `fsw_step_ns` (fsw's step-time figures from its housekeeping) and
-//! `launcher` (sil's own wall-clock figures). `max_abs_mu_minus_mu_bar_am2`
+//! `launcher` (sil's own wall-clock figures), and the navigation keys of
+//! [`super::nav`] (`nav_rho_err_rms_m`, `nav_u1_err_rms_m_s`, `nav_mean_nis`,
+//! `nav_rejected`, `nav_rows`; `null` without a filter). `max_abs_mu_minus_mu_bar_am2`
 //! is about the applied dipole mu_FP (`mu_applied_am2`). Figures that are
 //! not known are `null` (for example `overruns` without a housekeeping file).
 //! Exit codes in `exit` are the children's codes, negative for "killed by
@@ -269,6 +271,25 @@ pub fn stdout_text(s: &Value, out_dir: &Path) -> String {
         ),
         ("output", out_dir.display().to_string()),
     ];
+    let mut rows = rows.to_vec();
+    if !g("nav_mean_nis").is_null() {
+        // Before "output": the navigation figures of a run with a filter.
+        rows.insert(
+            rows.len() - 1,
+            (
+                "navigation",
+                format!(
+                    "rms rho err {} m, rms u1 err {} m/s, mean NIS {}, rejected {}",
+                    e("nav_rho_err_rms_m"),
+                    e("nav_u1_err_rms_m_s"),
+                    g("nav_mean_nis")
+                        .as_f64()
+                        .map_or("n/a".into(), |v| format!("{v:.4}")),
+                    n("nav_rejected")
+                ),
+            ),
+        );
+    }
     let mut text = format!("{name}: {}\n", g("outcome").as_str().unwrap_or("?"));
     for (k, v) in rows {
         text.push_str(&format!("  {k:<20} {v}\n"));

@@ -148,3 +148,53 @@ fn controller_step_allocates_nothing() {
     ON.with(|f| f.set(false));
     assert_eq!(count(), before);
 }
+
+#[test]
+fn the_navigation_stage_allocates_nothing_per_cycle() {
+    // The filter between the sample and Eq. 10 (issue 15): prediction (RK4 of Eqs. 4-7,
+    // exp(A T), Qd), gated update, the controller on the estimate; relative samples,
+    // a stale cycle and a rejected outlier included.
+    use fsw::nav::{NavConfig, NavStage};
+    let params = FormationParams::default();
+    let cfg = ControllerConfig::paper(params, TargetRoot::Far);
+    let mut ctl = Controller::new(&cfg).unwrap();
+    let x_bar = ctl.x_bar();
+    let mut nav = NavStage::new(&NavConfig::new(params, 0.1, 1e-5, 1e-5, 1e-6)).unwrap();
+    let sample = |k: u64| {
+        let mut s = PlantState {
+            seq: k,
+            t_ns: k * cfg.period_ns,
+            param_hash: params.hash(),
+            flags: PlantState::FLAG_SPEEDS_ABSENT,
+            ..PlantState::default()
+        };
+        s.set_state_array([
+            x_bar[0],
+            x_bar[1],
+            x_bar[2] + 1e-4,
+            f64::NAN,
+            f64::NAN,
+            f64::NAN,
+        ]);
+        if k == 150 {
+            s.rho_m += 1e-3;
+        }
+        s
+    };
+    // Warm up outside the count (first measurement, first design work).
+    for k in 0..5 {
+        nav.step(&mut ctl, Some(&sample(k)), k * cfg.period_ns);
+    }
+    ON.with(|c| c.set(true));
+    let before = count();
+    for k in 5..300 {
+        let s = sample(k);
+        let st = if k == 100 { None } else { Some(&s) };
+        let cmd = nav.step(&mut ctl, st, k * cfg.period_ns);
+        assert!(cmd.mu_fp_am2.is_finite());
+    }
+    let n = count() - before;
+    ON.with(|c| c.set(false));
+    assert_eq!(n, 0, "allocations in 295 navigated cycles");
+    assert!(nav.filter().rejected() >= 1, "the outlier was gated");
+}

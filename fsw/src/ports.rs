@@ -49,6 +49,12 @@ pub trait StateSource {
     type Error;
     /// The newest state, if a new one arrived since the last call (`None`: a stale cycle).
     fn latest_state(&mut self) -> Result<Option<PlantState>, Self::Error>;
+    /// True when `e` means the run is over (a termination request, a closed link) rather
+    /// than a failed read: the cycle then ends without a step. Default: never.
+    #[inline]
+    fn ends_run(&self, _e: &Self::Error) -> bool {
+        false
+    }
 }
 
 /// Where the cycle's command goes (a coil driver, a link to a simulator).
@@ -59,12 +65,23 @@ pub trait DipoleSink {
     fn apply(&mut self, cmd: &DipoleCommand) -> Result<(), Self::Error>;
 }
 
-/// The time a cycle is judged at, in ns (simulated k x period in lockstep, a
+/// The time a cycle is judged at, in ns (simulated `seq x period` in lockstep, a
 /// hardware timer's count on a board, CLOCK_MONOTONIC in the real-time runner).
 pub trait Clock {
-    /// Now, in nanoseconds.
-    fn now_ns(&mut self) -> u64;
+    /// Now, in nanoseconds. `newest` is the state this cycle read, if any: a lockstep
+    /// clock takes the time from it ([`LockstepClock`]), a timer ignores it.
+    fn now_ns(&mut self, newest: Option<&PlantState>) -> u64;
+    /// A free-running stopwatch in ns for the cycle's own timing ([`CycleTiming`]), or
+    /// `None` where the port has none (then nothing is timed and nothing is paid).
+    #[inline]
+    fn stopwatch_ns(&mut self) -> Option<u64> {
+        None
+    }
 }
+
+/// `seq` of a lockstep command sent on a stale cycle: it answers no state, so a
+/// lockstep plant (restarted or late) never takes it for the answer to its state `k`.
+pub const NO_STATE_SEQ: u64 = u64::MAX;
 
 /// Where housekeeping goes after each cycle.
 pub trait HousekeepingSink {
@@ -121,24 +138,45 @@ where
 {
 }
 
+/// Wall-clock figures of one cycle, from [`Clock::stopwatch_ns`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct CycleTiming {
+    /// Time spent in the state read (in lockstep: the wait for the plant), in ns.
+    pub wait_ns: u64,
+    /// Time spent in [`FlightCore::step`], in ns.
+    pub step_ns: u64,
+    /// Step, command out and housekeeping out, in ns.
+    pub cycle_ns: u64,
+}
+
 /// What one cycle did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Cycle<ES, ED, EH> {
-    /// The command computed (and, unless `fault` says otherwise, applied).
-    pub command: DipoleCommand,
-    /// The time the cycle was judged at, in ns.
+    /// The command computed (and, unless `fault` says otherwise, applied); `None` when
+    /// the cycle ended without a step (`end_of_run`).
+    pub command: Option<DipoleCommand>,
+    /// The time the cycle was judged at, in ns (0 when it ended without a step).
     pub now_ns: u64,
     /// A new state was read this cycle.
     pub had_state: bool,
+    /// The run is over: the plant's last state (flagged [`PlantState::FLAG_END_OF_RUN`],
+    /// which needs no answer) or a source that said so ([`StateSource::ends_run`]).
+    /// Nothing was stepped, applied or published.
+    pub end_of_run: bool,
     /// The first port that failed, if any.
     pub fault: Option<PortFault<ES, ED, EH>>,
+    /// The cycle's timing, when the clock has a stopwatch.
+    pub timing: Option<CycleTiming>,
 }
 
-/// One fixed-rate control cycle: now from `clock`, the newest state from
-/// `state`, `core.step`, the command to `dipole`, the counters to `hk`.
+/// One fixed-rate control cycle: the newest state from `state`, now from `clock`,
+/// `core.step`, the command to `dipole`, the counters to `hk`.
 ///
-/// Call it once per timer tick (from the tick's interrupt or from the loop the
-/// interrupt wakes). Never panics, never allocates.
+/// Call it once per timer tick (from the tick's interrupt, from the loop the interrupt
+/// wakes, or from a lockstep loop): every runner flies this function, the Linux
+/// runner in lockstep and real time, the soak, the port example and the board.
+/// Never panics, never allocates. A state flagged end-of-run, or a read error the
+/// source calls the end of the run, ends the cycle before the step.
 pub fn run_cycle<C, Clk, Src, Snk, Hk>(
     core: &mut C,
     clock: &mut Clk,
@@ -153,27 +191,128 @@ where
     Snk: DipoleSink + ?Sized,
     Hk: HousekeepingSink + ?Sized,
 {
-    let now_ns = clock.now_ns();
+    let t_read = clock.stopwatch_ns();
     let mut fault = None;
     let got = match state.latest_state() {
         Ok(s) => s,
         Err(e) => {
+            let ends = state.ends_run(&e);
             fault = Some(PortFault::State(e));
+            if ends {
+                return Cycle {
+                    command: None,
+                    now_ns: 0,
+                    had_state: false,
+                    end_of_run: true,
+                    fault,
+                    timing: None,
+                };
+            }
             None
         }
     };
+    if got.is_some_and(|s| s.flags & PlantState::FLAG_END_OF_RUN != 0) {
+        return Cycle {
+            command: None,
+            now_ns: 0,
+            had_state: true,
+            end_of_run: true,
+            fault,
+            timing: None,
+        };
+    }
+    let t_step = clock.stopwatch_ns();
+    let now_ns = clock.now_ns(got.as_ref());
     let command = core.step(got.as_ref(), now_ns);
+    let t_stepped = clock.stopwatch_ns();
     if let Err(e) = dipole.apply(&command) {
         fault.get_or_insert(PortFault::Dipole(e));
     }
     if let Err(e) = hk.publish(core.housekeeping()) {
         fault.get_or_insert(PortFault::Housekeeping(e));
     }
+    let timing = match (t_read, t_step, t_stepped, clock.stopwatch_ns()) {
+        (Some(a), Some(b), Some(c), Some(d)) => Some(CycleTiming {
+            wait_ns: b.saturating_sub(a),
+            step_ns: c.saturating_sub(b),
+            cycle_ns: d.saturating_sub(b),
+        }),
+        _ => None,
+    };
     Cycle {
-        command,
+        command: Some(command),
         now_ns,
         had_state: got.is_some(),
+        end_of_run: false,
         fault,
+        timing,
+    }
+}
+
+/// Lockstep time: a state is judged at its simulated time `seq x period`; a stale
+/// cycle at the last state's. Nothing is summed in floating point, so time never drifts.
+#[derive(Debug, Clone, Copy)]
+pub struct LockstepClock {
+    /// The control period, in ns.
+    pub period_ns: u64,
+    /// The sequence number of the last state read (0 before the first).
+    pub last_seq: u64,
+    stopwatch: Option<fn() -> u64>,
+}
+
+impl LockstepClock {
+    /// A lockstep clock with period `period_ns`, before its first state, without a stopwatch.
+    pub const fn new(period_ns: u64) -> Self {
+        Self {
+            period_ns,
+            last_seq: 0,
+            stopwatch: None,
+        }
+    }
+    /// Times every cycle with `stopwatch` (a monotonic count of ns).
+    pub const fn with_stopwatch(mut self, stopwatch: fn() -> u64) -> Self {
+        self.stopwatch = Some(stopwatch);
+        self
+    }
+}
+
+impl Clock for LockstepClock {
+    #[inline]
+    fn now_ns(&mut self, newest: Option<&PlantState>) -> u64 {
+        if let Some(s) = newest {
+            self.last_seq = s.seq;
+        }
+        self.last_seq.saturating_mul(self.period_ns)
+    }
+    #[inline]
+    fn stopwatch_ns(&mut self) -> Option<u64> {
+        self.stopwatch.map(|f| f())
+    }
+}
+
+/// A clock set from outside before each cycle: the real-time runner's wake-up time.
+#[derive(Debug, Clone, Copy)]
+pub struct SetClock {
+    /// The time the next cycle is judged at, in ns.
+    pub now_ns: u64,
+    stopwatch: Option<fn() -> u64>,
+}
+
+impl SetClock {
+    /// A clock reading `now_ns` until set again, timing cycles with `stopwatch` if given.
+    pub const fn new(now_ns: u64, stopwatch: Option<fn() -> u64>) -> Self {
+        Self { now_ns, stopwatch }
+    }
+}
+
+impl Clock for SetClock {
+    #[inline]
+    fn now_ns(&mut self, _: Option<&PlantState>) -> u64 {
+        self.now_ns
+    }
+    #[inline]
+    fn stopwatch_ns(&mut self) -> Option<u64> {
+        self.stopwatch.map(|f| f())
     }
 }
 
@@ -202,7 +341,7 @@ impl TickClock {
 
 impl Clock for TickClock {
     #[inline]
-    fn now_ns(&mut self) -> u64 {
+    fn now_ns(&mut self, _: Option<&PlantState>) -> u64 {
         self.tick.saturating_mul(self.period_ns)
     }
 }
@@ -210,6 +349,17 @@ impl Clock for TickClock {
 /// A housekeeping sink that drops everything (a port without telemetry yet).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct NoHousekeeping;
+
+/// An optional sink: `None` publishes nowhere (a runner whose service could not be opened).
+impl<T: HousekeepingSink> HousekeepingSink for Option<T> {
+    type Error = T::Error;
+    fn publish(&mut self, hk: &Housekeeping) -> Result<(), T::Error> {
+        match self {
+            Some(sink) => sink.publish(hk),
+            None => Ok(()),
+        }
+    }
+}
 
 impl HousekeepingSink for NoHousekeeping {
     type Error = Infallible;
@@ -288,13 +438,69 @@ mod tests {
         assert_eq!(c.now_ns, 300_000_000);
         assert!(!c.had_state);
         assert_eq!(c.fault, Some(PortFault::State("bus error")));
-        assert_eq!(c.command.mode(), Ok(FswMode::Standby));
-        assert_eq!(c.command.mu_fp_am2, ctl.gains().mu_bar_am2);
+        let cmd = c.command.expect("a stale cycle still commands");
+        assert_eq!(cmd.mode(), Ok(FswMode::Standby));
+        assert_eq!(cmd.mu_fp_am2, ctl.gains().mu_bar_am2);
         assert_eq!(
             ctl.housekeeping()
                 .rejects
                 .get(interfaces::RejectReason::Stale),
             1
         );
+    }
+
+    #[test]
+    fn the_plants_last_state_and_a_closed_source_end_the_cycle_without_a_step() {
+        let cfg = ControllerConfig::paper(FormationParams::default(), TargetRoot::Far);
+        let mut ctl = Controller::new(&cfg).unwrap();
+        let last = PlantState {
+            flags: PlantState::FLAG_END_OF_RUN,
+            ..PlantState::default()
+        };
+        struct Once(Option<PlantState>);
+        impl StateSource for Once {
+            type Error = &'static str;
+            fn latest_state(&mut self) -> Result<Option<PlantState>, &'static str> {
+                self.0.take().map(Some).ok_or("closed")
+            }
+            fn ends_run(&self, e: &&'static str) -> bool {
+                *e == "closed"
+            }
+        }
+        let mut src = Once(Some(last));
+        let mut clock = LockstepClock::new(cfg.period_ns);
+        let c = run_cycle(
+            &mut ctl,
+            &mut clock,
+            &mut src,
+            &mut Failing,
+            &mut NoHousekeeping,
+        );
+        assert!(c.end_of_run && c.had_state && c.command.is_none() && c.fault.is_none());
+        let c = run_cycle(
+            &mut ctl,
+            &mut clock,
+            &mut src,
+            &mut Failing,
+            &mut NoHousekeeping,
+        );
+        assert!(c.end_of_run && !c.had_state && c.command.is_none());
+        assert_eq!(c.fault, Some(PortFault::State("closed")));
+        // Nothing was stepped: no cycle counted, nothing applied (the sink would fail).
+        assert_eq!(ctl.housekeeping().cycles, 0);
+    }
+
+    #[test]
+    fn lockstep_time_is_the_states_and_a_stale_cycle_keeps_the_last() {
+        let mut clock = LockstepClock::new(100_000_000);
+        assert_eq!(clock.stopwatch_ns(), None);
+        let s = PlantState {
+            seq: 42,
+            ..PlantState::default()
+        };
+        assert_eq!(clock.now_ns(Some(&s)), 4_200_000_000);
+        assert_eq!(clock.now_ns(None), 4_200_000_000);
+        let mut timed = LockstepClock::new(1).with_stopwatch(|| 7);
+        assert_eq!(timed.stopwatch_ns(), Some(7));
     }
 }

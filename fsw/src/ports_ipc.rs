@@ -55,6 +55,9 @@ impl<S: Service> StateSource for LockstepSource<'_, S> {
     fn latest_state(&mut self) -> Result<Option<PlantState>, IpcError> {
         self.link.recv_timeout(self.timeout)
     }
+    fn ends_run(&self, e: &IpcError) -> bool {
+        matches!(e, IpcError::Interrupted { .. })
+    }
 }
 
 /// Real time: the newest state since the last cycle, without waiting (older ones are dropped).
@@ -64,6 +67,9 @@ impl<S: Service> StateSource for LatestSource<'_, S> {
     type Error = IpcError;
     fn latest_state(&mut self) -> Result<Option<PlantState>, IpcError> {
         self.0.try_recv_latest()
+    }
+    fn ends_run(&self, e: &IpcError) -> bool {
+        matches!(e, IpcError::Interrupted { .. })
     }
 }
 
@@ -102,15 +108,10 @@ impl<S: Service> HousekeepingSink for Publisher<S, Housekeeping, ()> {
 pub struct MonotonicClock;
 
 impl Clock for MonotonicClock {
-    fn now_ns(&mut self) -> u64 {
-        let mut ts = libc::timespec {
-            tv_sec: 0,
-            tv_nsec: 0,
-        };
-        // SAFETY: clock_gettime writes into the timespec we own; CLOCK_MONOTONIC always exists on Linux.
-        unsafe {
-            libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts);
-        }
-        (ts.tv_sec as u64).saturating_mul(1_000_000_000) + ts.tv_nsec as u64
+    fn now_ns(&mut self, _: Option<&PlantState>) -> u64 {
+        crate::runner::monotonic_ns()
+    }
+    fn stopwatch_ns(&mut self) -> Option<u64> {
+        Some(crate::runner::monotonic_ns())
     }
 }

@@ -1,10 +1,13 @@
 //! The Linux runner: the fsw core on iceoryx2, in lockstep or in real time.
 //!
-//! This module owns the I/O around [`Controller`]: receiving states, judging
-//! their time, sending commands, publishing housekeeping, measuring step time
-//! and period jitter, and writing `housekeeping.json` and `timing.csv` at the
-//! end. The per-cycle path does not allocate: timing rows go into a buffer
-//! reserved at start (a test with a counting allocator holds it to that).
+//! This module owns the supervision around [`Controller`] and the reports: peer
+//! loss and restarts, the ground commands due before a step ([`Supervised`]), the
+//! timing rows, and `housekeeping.json` and `timing.csv` at the end. It owns no
+//! cycle of its own: every cycle is [`run_cycle`], the one the board, the port
+//! example and the soak fly, over the ports the caller passes in (iceoryx2's in
+//! `fsw::ports_ipc`, an in-memory queue in the soak). The per-cycle path does not
+//! allocate: timing rows go into a buffer reserved at start (a test with a counting
+//! allocator holds it to that).
 //!
 //! # Peer loss and restart
 //!
@@ -31,14 +34,16 @@
 
 use crate::control::{Controller, Scalar};
 use crate::nav::NavStage;
+use crate::ports::{
+    run_cycle, Cycle, DipoleSink, FlightCore, LockstepClock, PortFault, SetClock, StateSource,
+};
 use iceoryx2::port::publisher::Publisher;
-use iceoryx2::service::Service;
 use interfaces::files::estimate;
-use interfaces::ipc::{FswLink, IpcError, IpcService};
+use interfaces::ipc::IpcService;
 use interfaces::{DipoleCommand, FswMode, Housekeeping, PlantState, RejectReason};
 use std::io::Write;
 use std::path::Path;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// One row of timing.csv: wall-clock figures of one cycle, never part of telemetry.
 #[derive(Debug, Clone, Copy, Default)]
@@ -55,44 +60,34 @@ pub struct TimingRow {
     pub cycle_ns: u64,
 }
 
-/// What a lockstep cycle saw.
+/// What a cycle saw.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CycleOutcome {
     /// A state was answered.
     Answered,
-    /// The plant said this was the last state.
+    /// The plant said this was the last state (or the run was asked to end).
     EndOfRun,
-    /// No state within the timeout.
+    /// No state within the timeout (lockstep), no new state (real time): a stale cycle.
     Timeout,
 }
 
 /// Real time: consecutive cycles without a new state after which the plant is declared lost.
 pub const PEER_LOST_CYCLES: u32 = 3;
 
-/// `seq` of a lockstep command sent on a stale cycle: it answers no state.
-pub const NO_STATE_SEQ: u64 = u64::MAX;
+pub use crate::ports::NO_STATE_SEQ;
 
-/// The fsw's end of the transport, as the runner uses it: iceoryx2's
-/// [`FswLink`] in the process, a fault-injecting queue in the soak test.
-pub trait FswTransport {
-    /// The next state in arrival order, waiting at most `timeout`.
-    fn recv_timeout(&mut self, timeout: Duration) -> Result<Option<PlantState>, IpcError>;
-    /// The newest state, if any arrived since the last call (older ones are discarded).
-    fn try_recv_latest(&mut self) -> Result<Option<PlantState>, IpcError>;
-    /// Publishes a command.
-    fn send(&mut self, cmd: &DipoleCommand) -> Result<(), IpcError>;
-}
-
-impl<S: Service> FswTransport for FswLink<S> {
-    fn recv_timeout(&mut self, timeout: Duration) -> Result<Option<PlantState>, IpcError> {
-        FswLink::recv_timeout(self, timeout)
-    }
-    fn try_recv_latest(&mut self) -> Result<Option<PlantState>, IpcError> {
-        FswLink::try_recv_latest(self)
-    }
-    fn send(&mut self, cmd: &DipoleCommand) -> Result<(), IpcError> {
-        FswLink::send(self, cmd).map(|_| ())
-    }
+/// How the link to the plant is judged.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LinkPolicy {
+    /// Every state is answered at its simulated time; no state within `timeout` is a
+    /// lost plant, and the stale command carries [`NO_STATE_SEQ`].
+    Lockstep {
+        /// The cycle timeout (`run.lockstep_timeout_s`).
+        timeout: Duration,
+    },
+    /// A timer drives the cycles; [`PEER_LOST_CYCLES`] cycles in a row without a new
+    /// state is a lost plant. Ground commands are due at time since the first cycle.
+    Periodic,
 }
 
 /// Fault counters of the runner (written to housekeeping.json).
@@ -108,27 +103,26 @@ pub struct RunnerCounters {
     pub silent_cycles: u64,
 }
 
-/// The fsw process's loop state.
-pub struct Runner<L: FswTransport = FswLink<IpcService>, S: Scalar = f64> {
+/// The controller under the runner's supervision: what the runner hands to
+/// [`run_cycle`]. It owns peer-loss and restart handling, the ground commands due
+/// before a step, and the one log event per mode change; the step itself is
+/// [`Controller::step`].
+pub struct Supervised<S: Scalar = f64> {
     /// The controller.
     pub controller: Controller<S>,
-    link: L,
-    hk_pub: Option<Publisher<IpcService, Housekeeping, ()>>,
-    timing: Vec<TimingRow>,
-    timing_dropped: u64,
+    /// The command timeline and ground command service, if any.
+    pub ground: Option<crate::ground::Ground>,
+    /// Set when the plant announced a different parameter set.
+    pub param_mismatch: Option<u64>,
+    policy: LinkPolicy,
     epoch: Option<u64>,
     /// The plant is declared lost (or was never seen) and this was logged.
     peer_silent_logged: bool,
     /// Consecutive cycles without a state.
     silent_streak: u32,
     period_ns: u64,
-    last_seq: u64,
     counters: RunnerCounters,
-    /// Set when the plant announced a different parameter set.
-    pub param_mismatch: Option<u64>,
-    /// The command timeline and ground command service, if any.
-    pub ground: Option<crate::ground::Ground>,
-    /// Real time: the first cycle's clock, the origin of timeline times.
+    /// Periodic: the first cycle's clock, the origin of timeline times.
     rt_start_ns: Option<u64>,
     /// The navigation filter in front of the controller (`[nav] filter = "kalman"`).
     nav: Option<NavStage>,
@@ -137,53 +131,237 @@ pub struct Runner<L: FswTransport = FswLink<IpcService>, S: Scalar = f64> {
     estimates_dropped: u64,
 }
 
-impl<L: FswTransport, S: Scalar> Runner<L, S> {
-    /// A runner around `controller` and an open link; `max_cycles` sizes the timing buffer.
+impl<S: Scalar> FlightCore for Supervised<S> {
+    fn step(&mut self, state: Option<&PlantState>, now_ns: u64) -> DipoleCommand {
+        let mode_before = self.controller.mode();
+        let mut logged = false;
+        let cmd = match self.policy {
+            LinkPolicy::Lockstep { timeout } => match state {
+                Some(s) => {
+                    self.note_state(s);
+                    self.poll_ground(now_ns);
+                    let cmd = self.core_step(Some(s), now_ns);
+                    self.log_reference(now_ns);
+                    cmd
+                }
+                None => {
+                    logged = self.note_silence(true, timeout.as_secs_f64());
+                    let mut cmd = self.core_step(None, now_ns);
+                    cmd.seq = NO_STATE_SEQ;
+                    cmd
+                }
+            },
+            LinkPolicy::Periodic => {
+                let run_ns = now_ns - *self.rt_start_ns.get_or_insert(now_ns);
+                self.poll_ground(run_ns);
+                let cmd = match state {
+                    Some(s) => {
+                        self.note_state(s);
+                        self.core_step(Some(s), now_ns)
+                    }
+                    None => {
+                        let lost = self.silent_streak + 1 >= PEER_LOST_CYCLES;
+                        let period_s = self.period_ns as f64 * 1e-9;
+                        logged =
+                            self.note_silence(lost, f64::from(self.silent_streak + 1) * period_s);
+                        self.core_step(None, now_ns)
+                    }
+                };
+                self.log_reference(run_ns);
+                cmd
+            }
+        };
+        if !logged {
+            self.log_mode_change(mode_before);
+        }
+        cmd
+    }
+    fn housekeeping(&self) -> &Housekeeping {
+        self.controller.housekeeping()
+    }
+}
+
+/// The fsw process's loop state: the supervised controller, the housekeeping
+/// publisher and the timing rows. Its cycles are [`run_cycle`] over the ports the
+/// caller passes in (iceoryx2's in the process, an in-memory queue in the soak).
+pub struct Runner<S: Scalar = f64> {
+    /// The controller and its supervision.
+    pub core: Supervised<S>,
+    hk_pub: Option<Publisher<IpcService, Housekeeping, ()>>,
+    clock: LockstepClock,
+    timing: Vec<TimingRow>,
+    timing_dropped: u64,
+}
+
+impl<S: Scalar> Runner<S> {
+    /// A runner around `controller` under `policy`; `max_cycles` sizes the timing buffer.
     pub fn new(
         controller: Controller<S>,
-        link: L,
+        policy: LinkPolicy,
         hk_pub: Option<Publisher<IpcService, Housekeeping, ()>>,
         max_cycles: usize,
     ) -> Self {
         let period_ns = controller.config().period_ns;
         Self {
-            controller,
-            link,
+            core: Supervised {
+                controller,
+                ground: None,
+                param_mismatch: None,
+                policy,
+                epoch: None,
+                peer_silent_logged: false,
+                silent_streak: 0,
+                period_ns,
+                counters: RunnerCounters::default(),
+                rt_start_ns: None,
+                nav: None,
+                estimates: Vec::new(),
+                estimates_dropped: 0,
+            },
             hk_pub,
+            clock: LockstepClock::new(period_ns).with_stopwatch(monotonic_ns),
             timing: Vec::with_capacity(max_cycles),
             timing_dropped: 0,
-            epoch: None,
-            peer_silent_logged: false,
-            silent_streak: 0,
-            period_ns,
-            last_seq: 0,
-            counters: RunnerCounters::default(),
-            param_mismatch: None,
-            ground: None,
-            rt_start_ns: None,
-            nav: None,
-            estimates: Vec::new(),
-            estimates_dropped: 0,
         }
+    }
+
+    /// The controller.
+    pub fn controller(&self) -> &Controller<S> {
+        &self.core.controller
+    }
+
+    /// The controller, for commands from outside the cycle (e.g. an overrun count).
+    pub fn controller_mut(&mut self) -> &mut Controller<S> {
+        &mut self.core.controller
+    }
+
+    /// Fault counters so far.
+    pub fn counters(&self) -> &RunnerCounters {
+        &self.core.counters
     }
 
     /// Flies the controller behind `nav`; reserves room for `max_cycles` estimate rows.
     pub fn with_nav(mut self, nav: NavStage, max_cycles: usize) -> Self {
-        self.nav = Some(nav);
-        self.estimates = Vec::with_capacity(max_cycles);
+        self.core.nav = Some(nav);
+        self.core.estimates = Vec::with_capacity(max_cycles);
         self
     }
 
     /// The navigation stage, if the runner flies one.
     pub fn nav(&self) -> Option<&NavStage> {
-        self.nav.as_ref()
+        self.core.nav.as_ref()
     }
 
     /// The estimate rows so far.
     pub fn estimates(&self) -> &[estimate::Row] {
-        &self.estimates
+        &self.core.estimates
     }
 
+    /// One lockstep cycle: the next state from `src` (which waits for it), answered at
+    /// its simulated time; no state is a lost plant (SafeHold, one log event) and a
+    /// stale cycle. A failed read or send ends the run with the port's error, after
+    /// the cycle (a failed read still commanded mu_bar).
+    pub fn lockstep_cycle<Src, Snk>(
+        &mut self,
+        src: &mut Src,
+        snk: &mut Snk,
+    ) -> Result<CycleOutcome, RunnerFault<Src::Error, Snk::Error>>
+    where
+        Src: StateSource + ?Sized,
+        Snk: DipoleSink + ?Sized,
+    {
+        let mut clock = self.clock;
+        let c = run_cycle(&mut self.core, &mut clock, src, snk, &mut self.hk_pub);
+        self.clock = clock;
+        self.account(c, None)
+    }
+
+    /// One real-time cycle at `now_ns` (CLOCK_MONOTONIC, `late_ns` after its deadline):
+    /// the newest state from `src`, if a new one came. [`PEER_LOST_CYCLES`] cycles in a
+    /// row without one: the plant is lost (SafeHold, one log event).
+    pub fn realtime_cycle<Src, Snk>(
+        &mut self,
+        now_ns: u64,
+        late_ns: u64,
+        src: &mut Src,
+        snk: &mut Snk,
+    ) -> Result<CycleOutcome, RunnerFault<Src::Error, Snk::Error>>
+    where
+        Src: StateSource + ?Sized,
+        Snk: DipoleSink + ?Sized,
+    {
+        let mut clock = SetClock::new(now_ns, Some(monotonic_ns));
+        let c = run_cycle(&mut self.core, &mut clock, src, snk, &mut self.hk_pub);
+        self.account(c, Some(late_ns))
+    }
+
+    /// Books one cycle's timing and turns its faults into the runner's result.
+    /// `late_ns`: real time's wake-up lateness, reported in place of the wait.
+    fn account<ES, ED, EH>(
+        &mut self,
+        c: Cycle<ES, ED, EH>,
+        late_ns: Option<u64>,
+    ) -> Result<CycleOutcome, RunnerFault<ES, ED>> {
+        if let (Some(cmd), Some(t)) = (c.command, c.timing) {
+            self.core.controller.record_step_time(t.step_ns);
+            let row = TimingRow {
+                cycle: self.core.controller.housekeeping().cycles,
+                seq: cmd.seq,
+                wait_or_late_ns: late_ns.unwrap_or(t.wait_ns),
+                step_ns: t.step_ns,
+                cycle_ns: t.cycle_ns,
+            };
+            if self.timing.len() < self.timing.capacity() {
+                self.timing.push(row);
+            } else {
+                self.timing_dropped += 1;
+            }
+        }
+        match c.fault {
+            Some(PortFault::State(e)) => return Err(RunnerFault::State(e)),
+            Some(PortFault::Dipole(e)) => return Err(RunnerFault::Dipole(e)),
+            // Housekeeping is for observers: a lost sample never stops the loop.
+            Some(PortFault::Housekeeping(_)) | None => {}
+        }
+        Ok(if c.end_of_run {
+            if c.had_state {
+                self.core.counters.states_received += 1;
+            }
+            CycleOutcome::EndOfRun
+        } else if c.had_state {
+            CycleOutcome::Answered
+        } else {
+            CycleOutcome::Timeout
+        })
+    }
+}
+
+/// A port of the runner failed; the run ends with it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RunnerFault<ES, ED> {
+    /// The state source failed (a termination request, when the source says so).
+    State(ES),
+    /// The command could not be sent.
+    Dipole(ED),
+}
+
+impl<ES: core::fmt::Display, ED: core::fmt::Display> core::fmt::Display for RunnerFault<ES, ED> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            RunnerFault::State(e) => write!(f, "state link: {e}"),
+            RunnerFault::Dipole(e) => write!(f, "command link: {e}"),
+        }
+    }
+}
+
+impl<ES, ED> core::error::Error for RunnerFault<ES, ED>
+where
+    ES: core::fmt::Debug + core::fmt::Display,
+    ED: core::fmt::Debug + core::fmt::Display,
+{
+}
+
+impl<S: Scalar> Supervised<S> {
     /// One step of the flight core: the controller, behind the filter when there is one.
     fn core_step(&mut self, state: Option<&PlantState>, now_ns: u64) -> DipoleCommand {
         let Some(nav) = self.nav.as_mut() else {
@@ -222,16 +400,6 @@ impl<L: FswTransport, S: Scalar> Runner<L, S> {
         if let Some(g) = self.ground.as_mut() {
             g.log_reference(&self.controller, t_ns);
         }
-    }
-
-    /// Fault counters so far.
-    pub fn counters(&self) -> &RunnerCounters {
-        &self.counters
-    }
-
-    /// The transport.
-    pub fn link_mut(&mut self) -> &mut L {
-        &mut self.link
     }
 
     fn note_state(&mut self, s: &PlantState) {
@@ -299,109 +467,6 @@ impl<L: FswTransport, S: Scalar> Runner<L, S> {
         );
         true
     }
-    fn finish_cycle(
-        &mut self,
-        cmd: &DipoleCommand,
-        t0: Instant,
-        step_ns: u64,
-        wait_ns: u64,
-    ) -> Result<(), IpcError> {
-        self.link.send(cmd)?;
-        if let Some(hk) = &self.hk_pub {
-            let _ = hk.send_copy(*self.controller.housekeeping());
-        }
-        let cycle_ns = t0.elapsed().as_nanos() as u64;
-        self.controller.record_step_time(step_ns);
-        let row = TimingRow {
-            cycle: self.controller.housekeeping().cycles,
-            seq: cmd.seq,
-            wait_or_late_ns: wait_ns,
-            step_ns,
-            cycle_ns,
-        };
-        if self.timing.len() < self.timing.capacity() {
-            self.timing.push(row);
-        } else {
-            self.timing_dropped += 1;
-        }
-        Ok(())
-    }
-
-    /// One lockstep cycle: wait up to `timeout` for a state, answer it at its simulated time.
-    /// No state within `timeout`: the plant is lost (SafeHold, one log event), a stale cycle.
-    pub fn lockstep_cycle(&mut self, timeout: Duration) -> Result<CycleOutcome, IpcError> {
-        let t_wait = Instant::now();
-        let got = self.link.recv_timeout(timeout)?;
-        let wait_ns = t_wait.elapsed().as_nanos() as u64;
-        let t0 = Instant::now();
-        let mode_before = self.controller.mode();
-        let mut logged = false;
-        let (cmd, outcome) = match got {
-            // The plant's end-of-run state needs no answer (it is not a control cycle).
-            Some(s) if s.flags & PlantState::FLAG_END_OF_RUN != 0 => {
-                self.counters.states_received += 1;
-                return Ok(CycleOutcome::EndOfRun);
-            }
-            Some(s) => {
-                self.note_state(&s);
-                self.last_seq = s.seq;
-                let now_ns = s.seq.saturating_mul(self.period_ns);
-                self.poll_ground(now_ns);
-                let cmd = self.core_step(Some(&s), now_ns);
-                self.log_reference(now_ns);
-                (cmd, CycleOutcome::Answered)
-            }
-            None => {
-                logged = self.note_silence(true, timeout.as_secs_f64());
-                let now_ns = self.last_seq.saturating_mul(self.period_ns);
-                let mut cmd = self.core_step(None, now_ns);
-                cmd.seq = NO_STATE_SEQ;
-                (cmd, CycleOutcome::Timeout)
-            }
-        };
-        let step_ns = t0.elapsed().as_nanos() as u64;
-        if !logged {
-            self.log_mode_change(mode_before);
-        }
-        self.finish_cycle(&cmd, t0, step_ns, wait_ns)?;
-        Ok(outcome)
-    }
-
-    /// One real-time cycle at `now_ns` (CLOCK_MONOTONIC): the newest state, if a new one came.
-    /// [`PEER_LOST_CYCLES`] cycles in a row without one: the plant is lost (SafeHold, one log event).
-    pub fn realtime_cycle(&mut self, now_ns: u64, late_ns: u64) -> Result<CycleOutcome, IpcError> {
-        let t0 = Instant::now();
-        let got = self.link.try_recv_latest()?;
-        let run_ns = now_ns - *self.rt_start_ns.get_or_insert(now_ns);
-        self.poll_ground(run_ns);
-        let mode_before = self.controller.mode();
-        let mut end = false;
-        let mut logged = false;
-        let cmd = match got {
-            Some(s) => {
-                self.note_state(&s);
-                end = s.flags & PlantState::FLAG_END_OF_RUN != 0;
-                self.core_step(Some(&s), now_ns)
-            }
-            None => {
-                let lost = self.silent_streak + 1 >= PEER_LOST_CYCLES;
-                let period_s = self.period_ns as f64 * 1e-9;
-                logged = self.note_silence(lost, f64::from(self.silent_streak + 1) * period_s);
-                self.core_step(None, now_ns)
-            }
-        };
-        let step_ns = t0.elapsed().as_nanos() as u64;
-        self.log_reference(run_ns);
-        if !logged {
-            self.log_mode_change(mode_before);
-        }
-        self.finish_cycle(&cmd, t0, step_ns, late_ns)?;
-        Ok(if end {
-            CycleOutcome::EndOfRun
-        } else {
-            CycleOutcome::Answered
-        })
-    }
 
     fn log_mode_change(&self, before: FswMode) {
         let now = self.controller.mode();
@@ -420,22 +485,25 @@ impl<L: FswTransport, S: Scalar> Runner<L, S> {
             }
         }
     }
+}
 
+impl<S: Scalar> Runner<S> {
     /// Writes housekeeping.json and timing.csv into `dir`.
     pub fn write_reports(&self, dir: &Path, wall_s: f64) -> Result<(), String> {
         std::fs::create_dir_all(dir)
             .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-        let hk = self.controller.housekeeping();
+        let hk = self.core.controller.housekeeping();
         let mut rejects = serde_json::Map::new();
         for r in RejectReason::ALL {
             rejects.insert(r.as_str().into(), hk.rejects.get(r).into());
         }
         let (p50, p99, max) = percentiles(self.timing.iter().map(|r| r.step_ns));
         let (cmd_ok, cmd_bad) = self
+            .core
             .ground
             .as_ref()
             .map_or((0, 0), |g| (g.counters.accepted, g.counters.rejected));
-        if let Some(g) = &self.ground {
+        if let Some(g) = &self.core.ground {
             g.write_reference(dir)?;
         }
         let mut doc = serde_json::json!({
@@ -452,21 +520,22 @@ impl<L: FswTransport, S: Scalar> Runner<L, S> {
             "step_ns_p99": p99,
             "step_ns_max": max,
             "rho_target_m": hk.rho_target_m,
-            "mu_bar_am2": self.controller.gains().mu_bar_am2,
-            "k": self.controller.gains().k,
-            "final_mode": self.controller.mode().as_str(),
-            "law_scalar": self.controller.law_scalar(),
+            "mu_bar_am2": self.core.controller.gains().mu_bar_am2,
+            "k": self.core.controller.gains().k,
+            "final_mode": self.core.controller.mode().as_str(),
+            "law_scalar": self.core.controller.law_scalar(),
             "param_hash": format!("{:#018x}", hk.param_hash),
             "timing_rows_dropped": self.timing_dropped,
-            "states_received": self.counters.states_received,
-            "silent_cycles": self.counters.silent_cycles,
-            "peer_losses": self.counters.peer_losses,
-            "plant_restarts": self.counters.plant_restarts,
+            "states_received": self.core.counters.states_received,
+            "silent_cycles": self.core.counters.silent_cycles,
+            "peer_losses": self.core.counters.peer_losses,
+            "plant_restarts": self.core.counters.plant_restarts,
             "wall_s": wall_s,
         });
-        if let (Some(nav), Some(map)) = (&self.nav, doc.as_object_mut()) {
+        if let (Some(nav), Some(map)) = (&self.core.nav, doc.as_object_mut()) {
             let f = nav.filter();
             let (sum, n) = self
+                .core
                 .estimates
                 .iter()
                 .filter_map(|r| r.nis)
@@ -479,11 +548,11 @@ impl<L: FswTransport, S: Scalar> Runner<L, S> {
             map.insert("nav_mean_nis".into(), mean.into());
             map.insert(
                 "estimate_rows_dropped".into(),
-                self.estimates_dropped.into(),
+                self.core.estimates_dropped.into(),
             );
             let path = dir.join(estimate::FILE_NAME);
             std::fs::File::create(&path)
-                .and_then(|f| estimate::write_rows(f, &self.estimates))
+                .and_then(|f| estimate::write_rows(f, &self.core.estimates))
                 .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
         }
         let path = dir.join("housekeeping.json");

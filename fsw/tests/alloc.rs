@@ -12,7 +12,8 @@
 
 use fsw::control::{Controller, ControllerConfig};
 use fsw::design::TargetRoot;
-use fsw::runner::{CycleOutcome, Runner};
+use fsw::ports_ipc::LockstepSource;
+use fsw::runner::{CycleOutcome, LinkPolicy, Runner};
 use interfaces::ipc::{self, FswLink, PlantLink, WaitMode};
 use interfaces::{FormationParams, PlantState};
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -91,14 +92,21 @@ fn lockstep_cycle_allocates_nothing() {
     let node = ipc::node(&format!("alloc-fsw-{instance}")).unwrap();
     let link = FswLink::fsw(&node, &instance, WaitMode::Event).unwrap();
     let hk = ipc::housekeeping_publisher(&node, &instance).ok();
-    let mut runner = Runner::new(controller, link, hk, n as usize + 16);
+    let timeout = Duration::from_secs(30);
+    let mut runner = Runner::new(
+        controller,
+        LinkPolicy::Lockstep { timeout },
+        hk,
+        n as usize + 16,
+    );
+    let mut src = LockstepSource::new(&link, timeout);
     let mut counted_cycles = 0;
     for k in 0..n {
         // Warm up: connections, first samples, lazy statics.
         if k == 20 {
             ON.with(|c| c.set(true));
         }
-        let out = runner.lockstep_cycle(Duration::from_secs(30)).unwrap();
+        let out = runner.lockstep_cycle(&mut src, &mut &link).unwrap();
         // Answered cycles publish two samples; the end-of-run state is not answered.
         if k >= 20 && out == CycleOutcome::Answered {
             counted_cycles += 1;

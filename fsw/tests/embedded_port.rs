@@ -19,7 +19,7 @@ use fsw::design::TargetRoot;
 use fsw::ports::{run_cycle, CommandLine, NoHousekeeping, TickClock};
 use fsw::ports_ipc::LockstepSource;
 use fsw::ports_sim::ModelPlant;
-use fsw::runner::{CycleOutcome, Runner};
+use fsw::runner::{CycleOutcome, LinkPolicy, Runner};
 use interfaces::ipc::iceoryx2::config::Config;
 use interfaces::ipc::{self, FswLink, IpcService, LocalService, PlantLink, WaitMode};
 use interfaces::{DipoleCommand, FormationParams};
@@ -127,7 +127,7 @@ fn through_ports_ipc() -> Vec<String> {
         );
         assert!(c.fault.is_none() && c.had_state, "cycle {k}: {:?}", c.fault);
         let got = plant_link.recv_timeout(WAIT).unwrap().expect("command");
-        assert_eq!(got, c.command);
+        assert_eq!(Some(got), c.command);
         plant.command(got.mu_fp_am2);
         plant.advance().expect("plant stays in the model");
         out.push(line(k, &got));
@@ -142,11 +142,14 @@ fn through_the_runner() -> Vec<String> {
     let inst = instance("runner");
     let plant_link = PlantLink::plant(&node, &inst, WaitMode::BusyPoll).unwrap();
     let fsw_link = FswLink::fsw(&node, &inst, WaitMode::BusyPoll).unwrap();
-    let mut runner = Runner::new(ctl, fsw_link, None, N as usize);
+    let policy = LinkPolicy::Lockstep { timeout: WAIT };
+    let mut runner = Runner::new(ctl, policy, None, N as usize);
+    let mut src = LockstepSource::new(&fsw_link, WAIT);
     let mut out = Vec::new();
     for k in 0..N {
         plant_link.send(&plant.sample()).unwrap();
-        assert_eq!(runner.lockstep_cycle(WAIT).unwrap(), CycleOutcome::Answered);
+        let outcome = runner.lockstep_cycle(&mut src, &mut &fsw_link).unwrap();
+        assert_eq!(outcome, CycleOutcome::Answered);
         let got = plant_link.recv_timeout(WAIT).unwrap().expect("command");
         plant.command(got.mu_fp_am2);
         plant.advance().expect("plant stays in the model");

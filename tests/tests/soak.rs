@@ -24,10 +24,11 @@ use std::time::{Duration, Instant};
 
 use fsw::control::{Controller, ControllerConfig};
 use fsw::design::TargetRoot;
-use fsw::runner::{CycleOutcome, FswTransport, Runner};
+use fsw::ports::{DipoleSink, StateSource};
+use fsw::runner::{CycleOutcome, LinkPolicy, Runner, RunnerFault};
 use interfaces::files::telemetry::{Row, TelemetryWriter};
-use interfaces::ipc::IpcError;
 use interfaces::{DipoleCommand, FormationParams, FswMode, PlantState};
+use std::convert::Infallible;
 
 const QUEUE: usize = 8;
 
@@ -75,24 +76,33 @@ impl Faulty {
     }
 }
 
-impl FswTransport for Faulty {
-    fn recv_timeout(&mut self, _timeout: Duration) -> Result<Option<PlantState>, IpcError> {
-        // In process, an empty queue is a timeout that has already elapsed.
-        Ok(self.queue.pop_front())
+/// The fsw's read end of the queue: in process, an empty queue is a timeout that has
+/// already elapsed.
+struct Rx<'a>(&'a mut VecDeque<PlantState>);
+
+impl StateSource for Rx<'_> {
+    type Error = Infallible;
+    fn latest_state(&mut self) -> Result<Option<PlantState>, Infallible> {
+        Ok(self.0.pop_front())
     }
-    fn try_recv_latest(&mut self) -> Result<Option<PlantState>, IpcError> {
-        let mut latest = None;
-        while let Some(s) = self.queue.pop_front() {
-            if latest.is_some() {
-                *self.books.dropped.entry("superseded").or_default() += 1;
-            }
-            latest = Some(s);
-        }
-        Ok(latest)
-    }
-    fn send(&mut self, cmd: &DipoleCommand) -> Result<(), IpcError> {
-        self.cmds.push_back(*cmd);
+}
+
+/// The fsw's command end: every command is kept for the plant to pick its answer from.
+struct Tx<'a>(&'a mut VecDeque<DipoleCommand>);
+
+impl DipoleSink for Tx<'_> {
+    type Error = Infallible;
+    fn apply(&mut self, cmd: &DipoleCommand) -> Result<(), Infallible> {
+        self.0.push_back(*cmd);
         Ok(())
+    }
+}
+
+/// One lockstep cycle of the real runner over the fault-injecting queue.
+fn fsw_cycle(runner: &mut Runner, link: &mut Faulty) -> CycleOutcome {
+    match runner.lockstep_cycle(&mut Rx(&mut link.queue), &mut Tx(&mut link.cmds)) {
+        Ok(out) => out,
+        Err(RunnerFault::State(never) | RunnerFault::Dipole(never)) => match never {},
     }
 }
 
@@ -127,15 +137,19 @@ fn soak_lockstep_with_random_faults_loses_nothing() {
     let mut rng = Rng(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1);
     let p = FormationParams::default();
     let cfg = ControllerConfig::paper(p, TargetRoot::Far);
-    let new_runner = |link: Faulty| Runner::new(Controller::new(&cfg).unwrap(), link, None, 0);
-    let mut runner = new_runner(Faulty {
+    let policy = LinkPolicy::Lockstep {
+        timeout: Duration::ZERO,
+    };
+    let new_runner = || Runner::new(Controller::new(&cfg).unwrap(), policy, None, 0);
+    let mut runner = new_runner();
+    let mut link = Faulty {
         queue: VecDeque::new(),
         delayed: None,
         last_sent: None,
         cmds: VecDeque::new(),
         books: Books::default(),
-    });
-    let x_bar = runner.controller.x_bar();
+    };
+    let x_bar = runner.controller().x_bar();
     let x0 = {
         let mut x = x_bar;
         x[2] += 0.002;
@@ -172,7 +186,6 @@ fn soak_lockstep_with_random_faults_loses_nothing() {
             .iter()
             .find(|(_, r)| rng.chance(*r))
             .map(|(name, _)| *name);
-        let link = runner.link_mut();
         link.books.sent += 1;
         if let Some(d) = link.delayed.take() {
             link.deliver(d); // a delayed sample arrives late, before the next one
@@ -198,15 +211,13 @@ fn soak_lockstep_with_random_faults_loses_nothing() {
         if stall == 0 {
             loop {
                 let before = runner.counters().states_received;
-                let out = runner
-                    .lockstep_cycle(Duration::ZERO)
-                    .expect("in-memory link");
+                let out = fsw_cycle(&mut runner, &mut link);
                 fsw_cycles += 1;
                 consumed += runner.counters().states_received - before;
                 if out == CycleOutcome::Timeout {
                     silent += 1;
                 }
-                if runner.link_mut().queue.is_empty() {
+                if link.queue.is_empty() {
                     break;
                 }
             }
@@ -214,7 +225,7 @@ fn soak_lockstep_with_random_faults_loses_nothing() {
         stall = stall.saturating_sub(1);
         // Plant: take the answer to state k, drop the rest.
         let mut answer = None;
-        while let Some(c) = runner.link_mut().cmds.pop_front() {
+        while let Some(c) = link.cmds.pop_front() {
             commands += 1;
             assert!(
                 c.mu_fp_am2.is_finite() && (cfg.mu_min_am2..=cfg.mu_max_am2).contains(&c.mu_fp_am2),
@@ -254,16 +265,6 @@ fn soak_lockstep_with_random_faults_loses_nothing() {
             x = x0;
         }
         if fault == Some("fsw_restart") {
-            let mut link = std::mem::replace(
-                runner.link_mut(),
-                Faulty {
-                    queue: VecDeque::new(),
-                    delayed: None,
-                    last_sent: None,
-                    cmds: VecDeque::new(),
-                    books: Books::default(),
-                },
-            );
             *link.books.dropped.entry("fsw_restart_queued").or_default() += link.queue.len() as u64;
             link.queue.clear();
             link.cmds.clear();
@@ -272,21 +273,20 @@ fn soak_lockstep_with_random_faults_loses_nothing() {
                 link.books.history_redelivered += 1;
                 link.queue.push_back(h);
             }
-            runner = new_runner(link);
+            runner = new_runner();
         }
     }
     // Drain what is still in flight.
-    let link = runner.link_mut();
     if let Some(d) = link.delayed.take() {
         link.deliver(d);
     }
-    while !runner.link_mut().queue.is_empty() {
+    while !link.queue.is_empty() {
         let before = runner.counters().states_received;
-        runner.lockstep_cycle(Duration::ZERO).unwrap();
+        fsw_cycle(&mut runner, &mut link);
         fsw_cycles += 1;
         consumed += runner.counters().states_received - before;
     }
-    let books = &runner.link_mut().books;
+    let books = &link.books;
     let dropped: u64 = books.dropped.values().sum();
     let delivered = books.sent + books.duplicated + books.history_redelivered;
     assert_eq!(

@@ -9,7 +9,8 @@
 //! configuration, 3 another fsw holds the instance, 1 other errors.
 
 use fsw::control::{config_from_scenario, Controller, Scalar};
-use fsw::runner::{monotonic_ns, CycleOutcome, Runner};
+use fsw::ports_ipc::{LatestSource, LockstepSource};
+use fsw::runner::{monotonic_ns, CycleOutcome, LinkPolicy, Runner, RunnerFault};
 use interfaces::child_args::{ChildArgs, Parsed};
 use interfaces::ipc::{self, FswLink, IpcError, WaitMode};
 use interfaces::scenario::{LawScalar, RunMode, Scenario};
@@ -101,7 +102,13 @@ fn fly<S: Scalar>(
     let cycles = (scenario.run.duration_s * scenario.control.rate_hz).round() as usize;
     let timeline = fsw::ground::parse_timeline(&scenario.events)
         .map_err(|e| Failure::Config(format!("{}: {e}", args.scenario.display())))?;
-    let mut runner = Runner::new(controller, link, hk_pub, cycles + 16);
+    let policy = match scenario.run.mode {
+        RunMode::Lockstep => LinkPolicy::Lockstep {
+            timeout: Duration::from_secs_f64(scenario.run.lockstep_timeout_s),
+        },
+        RunMode::Realtime => LinkPolicy::Periodic,
+    };
+    let mut runner = Runner::new(controller, policy, hk_pub, cycles + 16);
     // `[nav] filter = "kalman"`: Eq. 10 acts on the filter's estimate.
     if let Some(nav_cfg) = fsw::nav::config_from_scenario(scenario) {
         let nav = fsw::nav::NavStage::new(&nav_cfg)
@@ -115,20 +122,20 @@ fn fly<S: Scalar>(
         );
         runner = runner.with_nav(nav, cycles + 16);
     }
-    runner.ground = Some(
+    runner.core.ground = Some(
         fsw::ground::Ground::new(timeline, Some((&node, &args.instance)), cycles + 16)
             .map_err(Failure::Other)?,
     );
     let start = Instant::now();
     let result = match scenario.run.mode {
-        RunMode::Lockstep => lockstep(&mut runner, scenario),
-        RunMode::Realtime => realtime(&mut runner, scenario, &node),
+        RunMode::Lockstep => lockstep(&mut runner, &link, scenario),
+        RunMode::Realtime => realtime(&mut runner, &link, scenario, &node),
     };
     let wall_s = start.elapsed().as_secs_f64();
     runner
         .write_reports(&args.out, wall_s)
         .map_err(Failure::Other)?;
-    let hk = runner.controller.housekeeping();
+    let hk = runner.controller().housekeeping();
     tracing::info!(
         "fsw done: {} cycles, {} rejects, {} mode changes, {} overruns, worst step {} ns",
         hk.cycles,
@@ -140,16 +147,18 @@ fn fly<S: Scalar>(
     result
 }
 
+/// Lockstep: one cycle per state until the plant's last, or a signal.
 fn lockstep<S: Scalar>(
-    runner: &mut Runner<FswLink<ipc::IpcService>, S>,
+    runner: &mut Runner<S>,
+    link: &FswLink<ipc::IpcService>,
     s: &Scenario,
 ) -> Result<(), Failure> {
-    let timeout = Duration::from_secs_f64(s.run.lockstep_timeout_s);
+    let mut src = LockstepSource::new(link, Duration::from_secs_f64(s.run.lockstep_timeout_s));
     loop {
-        match runner.lockstep_cycle(timeout) {
+        match runner.lockstep_cycle(&mut src, &mut &*link) {
             Ok(CycleOutcome::EndOfRun) => return Ok(()),
             Ok(_) => {}
-            Err(IpcError::Interrupted { .. }) => {
+            Err(RunnerFault::State(IpcError::Interrupted { .. })) => {
                 tracing::info!("fsw: interrupted by a signal, stopping");
                 return Ok(());
             }
@@ -158,12 +167,15 @@ fn lockstep<S: Scalar>(
     }
 }
 
+/// Real time: one cycle per timer deadline, on the newest state.
 fn realtime<S: Scalar>(
-    runner: &mut Runner<FswLink<ipc::IpcService>, S>,
+    runner: &mut Runner<S>,
+    link: &FswLink<ipc::IpcService>,
     s: &Scenario,
     node: &iceoryx2::node::Node<interfaces::ipc::IpcService>,
 ) -> Result<(), Failure> {
-    let period_ns = runner.controller.config().period_ns;
+    let period_ns = runner.controller().config().period_ns;
+    let mut src = LatestSource(link);
     let n = (s.run.duration_s * s.control.rate_hz).round() as u64;
     let t0 = monotonic_ns();
     // A little longer than the plant, so that its last state is answered.
@@ -172,14 +184,14 @@ fn realtime<S: Scalar>(
         sleep_until(deadline);
         let now = monotonic_ns();
         let late = now.saturating_sub(deadline);
-        match runner.realtime_cycle(now, late) {
+        match runner.realtime_cycle(now, late, &mut src, &mut &*link) {
             Ok(CycleOutcome::EndOfRun) => return Ok(()),
             Ok(_) => {}
-            Err(IpcError::Interrupted { .. }) => return Ok(()),
+            Err(RunnerFault::State(IpcError::Interrupted { .. })) => return Ok(()),
             Err(e) => return Err(Failure::Other(e.to_string())),
         }
         if monotonic_ns() > deadline + period_ns {
-            runner.controller.record_overrun();
+            runner.controller_mut().record_overrun();
         }
         // iceoryx2 owns SIGINT/SIGTERM; a zero wait on the node reports them.
         if node.wait(Duration::ZERO).is_err() {

@@ -89,7 +89,8 @@ pub fn fly(case: &Case, mu: &mut [u64; CYCLES]) -> Result<[u64; 6], &'static str
         if c.fault.is_some() {
             return Err("a port failed");
         }
-        *m = c.command.mu_fp_am2.to_bits();
+        let cmd = c.command.ok_or("the cycle ended without a step")?;
+        *m = cmd.mu_fp_am2.to_bits();
         plant.advance().map_err(|_| "the plant left its range")?;
     }
     Ok(k)

@@ -26,12 +26,11 @@ use fsw::frame::{
     self, BoardConfig, CommandReply, Deframer, Hello, Kind, LinkCounters, Ready, Report,
 };
 use fsw::lqr::LqrWeights;
-use fsw::ports::{run_cycle, DipoleSink, NoHousekeeping, StateSource, TickClock};
+use fsw::ports::{
+    run_cycle, DipoleSink, LockstepClock, NoHousekeeping, StateSource, NO_STATE_SEQ,
+};
 use interfaces::{DipoleCommand, PlantState};
 use panic_semihosting as _;
-
-/// `seq` of a command flown on a stale cycle: it answers no state (as the Linux runner's).
-const NO_STATE_SEQ: u64 = u64::MAX;
 
 #[exception]
 unsafe fn DefaultHandler(irqn: i16) {
@@ -80,8 +79,7 @@ struct Board {
     rx: LinkCounters,
     last_rx_seq: Option<u16>,
     core: Option<Core>,
-    clock: TickClock,
-    last_state_seq: u64,
+    clock: LockstepClock,
     commands: CommandCounters,
     stale_ticks: u64,
     design_stack: u32,
@@ -146,7 +144,7 @@ impl Board {
                     ready.k = ctl.gains().k;
                     ready.rho_ref_m = ctl.gains().rho_ref_m;
                     ready.mu_bar_am2 = ctl.gains().mu_bar_am2;
-                    self.clock = TickClock::new(cfg.period_ns);
+                    self.clock = LockstepClock::new(cfg.period_ns);
                     self.core = Some(if c.law_f32 {
                         Core::F32(ctl.into_law::<f32>())
                     } else {
@@ -174,23 +172,18 @@ impl Board {
         let Some(core) = self.core.as_mut() else {
             return;
         };
-        let tick = match &state {
-            Some(s) => {
-                self.last_state_seq = s.seq;
-                s.seq
-            }
-            None => self.last_state_seq,
-        };
         let designed_before = with_core!(&*core, c => c.reference().designed_at_m);
         let t0 = icount::now();
-        self.clock.set_tick(tick);
         let mut src = OneState(state);
         let mut sink = Keep(DipoleCommand::default());
         let c = with_core!(&mut *core, c => {
             run_cycle(c, &mut self.clock, &mut src, &mut sink, &mut NoHousekeeping).command
         });
         let instructions = icount::instructions_since(t0);
-        let mut cmd = c;
+        // The bridge never forwards the plant's end-of-run state: every cycle here steps.
+        let Some(mut cmd) = c else {
+            return;
+        };
         if state.is_none() {
             cmd.seq = NO_STATE_SEQ;
         }
@@ -261,8 +254,7 @@ fn main() -> ! {
         rx: LinkCounters::default(),
         last_rx_seq: None,
         core: None,
-        clock: TickClock::new(100_000_000),
-        last_state_seq: 0,
+        clock: LockstepClock::new(100_000_000),
         commands: CommandCounters::default(),
         stale_ticks: 0,
         design_stack: 0,

@@ -296,10 +296,9 @@ pub extern "C" fn main(argc: i32, argv: *const *const libc::c_char) -> i32 {
         // The control cycle of tick k, then the world moves one period.
         clock.set_tick(k);
         let c = run_cycle(&mut c64, &mut clock, &mut &p64, &mut &p64, &mut hk64);
-        outf(
-            &mut line,
-            format_args!("cmd k={k} {}", CommandLine(&c.command)),
-        );
+        if let Some(cmd) = &c.command {
+            outf(&mut line, format_args!("cmd k={k} {}", CommandLine(cmd)));
+        }
         let _ = run_cycle(&mut c32, &mut clock, &mut &p32, &mut &p32, &mut hk32);
         if p64.advance().is_err() || p32.advance().is_err() {
             set_timer(0);

@@ -929,7 +929,7 @@ mod tests {
                 &mut &plant,
                 &mut NoHousekeeping,
             );
-            assert!(c.fault.is_none() && c.command.mu_fp_am2.is_finite());
+            assert!(c.fault.is_none() && c.command.is_some_and(|cmd| cmd.mu_fp_am2.is_finite()));
             plant.advance().unwrap();
         }
         // The model plant sends its speeds too; the stage used only theta1, theta2, rho,

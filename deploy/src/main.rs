@@ -1,4 +1,5 @@
 //! `sil`: the Fluxpin SIL launcher. See `sil --help` and the library docs.
+#![deny(missing_docs)]
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();

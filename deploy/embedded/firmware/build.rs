@@ -102,10 +102,16 @@ fn main() {
         let mut mu = [0u64; cases::CYCLES];
         let k = cases::fly(&case, &mut mu).unwrap_or_else(|e| panic!("{}: {e}", case.name));
         let name = case.name.to_uppercase();
-        writeln!(g, "pub const {name}_K: [u64; 6] = {k:#x?};").unwrap();
         writeln!(
             g,
-            "pub const {name}_MU: [u64; {}] = {mu:#x?};",
+            "/// Case `{}`: the gain K, as f64 bits.\npub const {name}_K: [u64; 6] = {k:#x?};",
+            case.name
+        )
+        .unwrap();
+        writeln!(
+            g,
+            "/// Case `{}`: the commanded dipole of each cycle, as f64 bits.\npub const {name}_MU: [u64; {}] = {mu:#x?};",
+            case.name,
             cases::CYCLES
         )
         .unwrap();

@@ -1,6 +1,7 @@
 //! Links the fsw core without std or alloc and runs it once: equilibria,
 //! linearization, CARE/LQR, and a few controller steps, printed through libc's
 //! `write` so a human (and CI) can see the core works, not only that it links.
+#![deny(missing_docs)]
 #![no_std]
 #![no_main]
 
@@ -32,6 +33,8 @@ fn panic(_: &core::panic::PanicInfo) -> ! {
 #[no_mangle]
 pub extern "C" fn rust_eh_personality() {}
 
+/// The C entry point (no std runtime): prints the equilibria and the designs at the near
+/// and far roots; exits non-zero when one fails.
 #[no_mangle]
 pub extern "C" fn main(_argc: i32, _argv: *const *const u8) -> i32 {
     let p = FormationParams::default();

@@ -30,6 +30,7 @@
 //!
 //! Exit codes: 0 done, 2 bad configuration (scenario, firmware for another formation,
 //! QEMU missing), 3 another fsw holds the instance, 1 other errors (board lost).
+#![deny(missing_docs)]
 
 use fsw::control::config_from_scenario;
 use fsw::frame::{

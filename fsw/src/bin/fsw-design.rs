@@ -4,6 +4,7 @@
 //! (Fig. 3), A, B, eig(A), the LQR gain K and eig(A - BK) at every equilibrium, and
 //! at the paper's rounded point. `--gains FILE` writes the gain file the `fsw`
 //! runner can load instead of designing at start.
+#![deny(missing_docs)]
 
 use fsw::design::{design_equilibrium, design_paper_point, paper_weights, TargetRoot};
 use fsw::lqr::{Eigenvalues6, LqrWeights};

@@ -7,6 +7,7 @@
 //! `[nav] filter = "kalman"`) in lockstep or in real time until the plant
 //! says the run is over, or SIGINT/SIGTERM. Exit codes: 0 done, 2 bad
 //! configuration, 3 another fsw holds the instance, 1 other errors.
+#![deny(missing_docs)]
 
 use fsw::control::{config_from_scenario, Controller, Scalar};
 use fsw::ports_ipc::{LatestSource, LockstepSource};

@@ -6,6 +6,7 @@
 //! generator. A panic is caught, the input written to `fuzz-crash-<n>.toml` in the
 //! current directory, and the exit code is 1; otherwise it prints the counts and
 //! exits 0. The cargo-fuzz target in `tests/fuzz` (nightly) drives the same function.
+#![deny(missing_docs)]
 
 use interfaces::scenario::Scenario;
 use std::path::PathBuf;

@@ -10,6 +10,7 @@
 //!   time and the 25 MHz timer ticks once per 40 **instructions** (not M4 cycles).
 //! - [`stack`]: stack painting and the high-water mark.
 //! - [`FORMATION`]: the formation the firmware was built for (build.rs).
+#![deny(missing_docs)]
 #![no_std]
 
 include!(concat!(env!("OUT_DIR"), "/formation.rs"));

@@ -14,6 +14,7 @@
 //! commands ([`Kind::Ground`]) execute on arrival, i.e. before the next step, and are
 //! acknowledged. A frame that fails its CRC or framing is counted and dropped; it is
 //! never decoded into a value. [`Kind::End`]: a [`Kind::Report`] and a semihosting exit.
+#![deny(missing_docs)]
 #![no_std]
 #![no_main]
 

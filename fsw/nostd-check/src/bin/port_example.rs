@@ -16,6 +16,7 @@
 //! compares them bit for bit with the same plant flown through iceoryx2).
 //!
 //! Usage: `fluxpin-port-example [cycles]` (default 600, i.e. 60 s at 10 Hz).
+#![deny(missing_docs)]
 #![no_std]
 #![no_main]
 
@@ -191,6 +192,7 @@ fn parse_cycles(argc: i32, argv: *const *const libc::c_char) -> Option<u64> {
     Some(n)
 }
 
+/// The C entry point (no std runtime): flies the port example and prints its cycle trace.
 #[no_mangle]
 pub extern "C" fn main(argc: i32, argv: *const *const libc::c_char) -> i32 {
     let mut line = Line::new();

@@ -6,7 +6,8 @@
 
 use criterion::{criterion_group, BatchSize, Criterion};
 use interfaces::scenario::Scenario;
-use plant_sim::{equilibria, Plant};
+use plant_sim::cycle::PlantCycle;
+use plant_sim::Plant;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::hint::black_box;
 use std::path::Path;
@@ -46,16 +47,9 @@ fn far_plant() -> (Scenario, Plant) {
     let path =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/scenarios/far-controlled.toml");
     let sc = Scenario::from_file(&path).expect("far scenario");
-    let (x0, _) = equilibria::initial_state(&sc).expect("initial state");
-    let mut plant = Plant::new(
-        sc.truth_params(),
-        &sc.coil,
-        &sc.sensor,
-        &sc.plant,
-        sc.run.seed,
-        x0,
-    )
-    .expect("plant");
+    let mut plant = PlantCycle::from_scenario(&sc)
+        .expect("initial state and plant")
+        .into_plant();
     plant.command(sc.formation.mu_bar_am2).expect("command");
     (sc, plant)
 }

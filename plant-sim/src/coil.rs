@@ -146,6 +146,16 @@ impl Coil {
         self.cfg.turns * self.cfg.area_m2
     }
 
+    /// The coil current now, as telemetry logs it, in amperes: the ideal coil's
+    /// current follows its applied dipole at once (mu / (N A)); the R-L coil's is
+    /// continuous, its state [`Coil::current_a`].
+    pub fn current_now_a(&self) -> f64 {
+        match self.cfg.model {
+            CoilModel::Ideal => self.applied_dipole_am2() / self.na_m2(),
+            CoilModel::Rl => self.current_a,
+        }
+    }
+
     /// The current set point for a dipole command: quantized, then limited.
     fn set_point_a(&self, mu_am2: f64) -> f64 {
         let imax = self.cfg.current_max_a;

@@ -10,6 +10,8 @@
 //! - [`disturbance`]: the truth's random relative acceleration, held over each control period;
 //! - [`sensor`]: what the FSW reads, with optional seeded noise;
 //! - [`plant`]: all of the above on an integer nanosecond clock, one control period at a time;
+//! - [`cycle`]: the plant's side of one lockstep cycle (state k out, command k in, row,
+//!   integrate), shared by the process, `sil bench` and the in-process tests;
 //! - [`rng`]: the seeded generator behind every noise source;
 //! - [`error`]: [`PlantError`], returned by everything fallible (nothing panics);
 //! - [`equilibria`]: the Fig. 4 roots of the truth model and the run's initial state;
@@ -18,6 +20,7 @@
 #![deny(missing_docs)]
 
 pub mod coil;
+pub mod cycle;
 pub mod disturbance;
 pub mod equilibria;
 pub mod error;

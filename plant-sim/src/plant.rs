@@ -164,6 +164,11 @@ impl Plant {
         &self.truth
     }
 
+    /// The sensor (what it measures).
+    pub fn sensor(&self) -> &Sensor {
+        &self.sensor
+    }
+
     /// The coil (current, voltage, watchdog flag for telemetry).
     pub fn coil(&self) -> &Coil {
         &self.coil

@@ -36,7 +36,9 @@
 //! re-sent every timeout (a restarted fsw picks it up and the run resumes),
 //! a summary line every 10 timeouts, and after 10 timeouts exit 5 (never with
 //! `FLUXPIN_PLANT_WAIT_FOREVER=1`). Simulated time is held meanwhile, so the
-//! coil watchdog does not act in lockstep.
+//! coil watchdog does not act in lockstep. The plant's side of cycle k (state k,
+//! command k applied, row k, integration) is [`PlantCycle::step`], the same code
+//! `sil bench` and the in-process tests run; this module adds the waiting.
 //!
 //! Telemetry row k (lockstep): `t_s` = t_k, the true state at t_k (the one
 //! whose measurement command k answered), `mu_cmd_am2` of command k,
@@ -74,14 +76,13 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use interfaces::ipc::{self, IpcError, IpcService, PlantLink, WaitMode};
-use interfaces::scenario::{CoilModel, RunMode, Scenario};
+use interfaces::scenario::{RunMode, Scenario};
 use interfaces::{DipoleCommand, PlantState};
 use tracing::{error, info, warn};
 
-use crate::equilibria;
+use crate::cycle::{CycleError, PlantCycle};
 use crate::error::PlantError;
-use crate::plant::Plant;
-use interfaces::files::telemetry::{Row, TelemetryWriter};
+use interfaces::files::telemetry::TelemetryWriter;
 
 /// The run completed (or ended early because the truth model left its range).
 pub const EXIT_OK: i32 = 0;
@@ -158,10 +159,7 @@ pub fn main_with_args(args: impl IntoIterator<Item = OsString>) -> i32 {
             return EXIT_CONFIG;
         }
     };
-    let Setup {
-        plant,
-        rho0_m: rho0,
-    } = match setup(&scenario) {
+    let (cycle, rho0) = match setup(&scenario) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("plant-sim: {file}: {e}");
@@ -198,7 +196,7 @@ pub fn main_with_args(args: impl IntoIterator<Item = OsString>) -> i32 {
             return EXIT_RUNTIME;
         }
     };
-    let mut run = Run::new(scenario, plant, link, tel);
+    let mut run = Run::new(scenario, cycle, link, tel);
     info!(
         instance = %args.instance,
         scenario = %file,
@@ -206,9 +204,9 @@ pub fn main_with_args(args: impl IntoIterator<Item = OsString>) -> i32 {
         target = ?run.sc.control.target,
         rho0_m = rho0,
         cycles = run.cycles,
-        period_ns = run.period_ns,
-        param_hash = format_args!("{:#018x}", run.param_hash),
-        epoch = format_args!("{:#018x}", run.msg.epoch),
+        period_ns = run.cycle.period_ns(),
+        param_hash = format_args!("{:#018x}", run.cycle.param_hash()),
+        epoch = format_args!("{:#018x}", run.cycle.epoch()),
         wait = ?wait_mode,
         "plant-sim starting"
     );
@@ -221,77 +219,16 @@ pub fn main_with_args(args: impl IntoIterator<Item = OsString>) -> i32 {
     code
 }
 
-/// What the process builds from a scenario before it touches iceoryx2.
-#[derive(Debug)]
-pub struct Setup {
-    /// The plant at t = 0, flying the truth (dispersed) parameters.
-    pub plant: Plant,
-    /// The target equilibrium separation rho0, in metres.
-    pub rho0_m: f64,
+/// The process's start-up error for a scenario the physics refuses (re-exported
+/// from [`cycle`](crate::cycle), where the run's plant is built).
+pub use crate::cycle::SetupError;
+
+/// The plant of a validated scenario at t = 0 and rho0 (see [`PlantCycle::setup`]).
+pub fn setup(scenario: &Scenario) -> Result<(PlantCycle, f64), SetupError> {
+    PlantCycle::setup(scenario)
 }
 
-/// Why [`setup`] refused a (valid) scenario: physics, never a range (the scenario's
-/// `validate` is the only range table).
-#[derive(Debug, Clone, PartialEq)]
-pub enum SetupError {
-    /// No initial state: no equilibrium of the truth model, or its parameters refused.
-    Initial(equilibria::InitialStateError),
-    /// The plant refused the initial state (outside the model's domain).
-    Plant {
-        /// The initial state, [theta1, theta2, rho, u1, u2, u3] (boxed: keeps the
-        /// error small).
-        x0: Box<[f64; 6]>,
-        /// Why.
-        error: PlantError,
-    },
-}
-
-impl std::fmt::Display for SetupError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            SetupError::Initial(e) => write!(f, "{e}"),
-            SetupError::Plant { x0, error } => {
-                write!(f, "initial state x0 = {x0:?} refused: {error}")
-            }
-        }
-    }
-}
-
-impl std::error::Error for SetupError {}
-
-/// The plant of a validated scenario at t = 0: x0 = x_bar + `[initial]`, x_bar at
-/// the nominal target root as the FSW believes it; the plant flies the truth
-/// (dispersed) parameters.
-pub fn setup(scenario: &Scenario) -> Result<Setup, SetupError> {
-    let (x0, rho0_m) = equilibria::initial_state(scenario).map_err(SetupError::Initial)?;
-    let plant = Plant::new(
-        scenario.truth_params(),
-        &scenario.coil,
-        &scenario.sensor,
-        &scenario.plant,
-        scenario.run.seed,
-        x0,
-    )
-    // The truth's held acceleration, one draw per control period (the command's hold).
-    .and_then(|p| {
-        p.with_disturbance(
-            scenario.truth.accel_noise_m_s2,
-            control_period_ns(scenario),
-            scenario.run.seed,
-        )
-    })
-    .map_err(|error| SetupError::Plant {
-        x0: Box::new(x0),
-        error,
-    })?;
-    Ok(Setup { plant, rho0_m })
-}
-
-/// The control period of a scenario, in ns: `round(1e9 / control.rate_hz)`, at least 1
-/// (the lockstep step and the hold of the truth's random acceleration alike).
-pub fn control_period_ns(sc: &Scenario) -> u64 {
-    ((1e9 / sc.control.rate_hz).round() as u64).max(1)
-}
+pub use crate::cycle::control_period_ns;
 
 fn init_tracing() {
     use tracing_subscriber::EnvFilter;
@@ -364,65 +301,34 @@ enum End {
 
 struct Run {
     sc: Scenario,
-    plant: Plant,
-    link: PlantLink<IpcService>,
+    /// The plant and its side of a lockstep cycle.
+    cycle: PlantCycle,
+    /// The fsw at the other end of the link.
+    peer: Peer,
     tel: TelemetryWriter<File>,
-    /// The last published state (re-sent unchanged while waiting).
-    msg: PlantState,
-    param_hash: u64,
-    period_ns: u64,
     cycles: u64,
-    signal: Option<i32>,
-    /// `seq` of the next state to publish (one more than the last published).
-    next_seq: u64,
-    /// `FLUXPIN_PLANT_WAIT_FOREVER=1`, read once.
-    wait_forever: bool,
     bad_commands: u64,
-    stale_or_unanswered: u64,
     watchdog_was_tripped: bool,
     watchdog_at_safe_logged: bool,
-    na_m2: f64,
 }
 
-impl Run {
-    fn new(
-        sc: Scenario,
-        plant: Plant,
-        link: PlantLink<IpcService>,
-        tel: TelemetryWriter<File>,
-    ) -> Self {
-        let wall_ns = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_nanos() as u64);
-        let epoch = (u64::from(std::process::id()) << 32) ^ wall_ns;
-        let param_hash = sc.formation.hash();
-        let period_ns = control_period_ns(&sc);
-        let cycles = (sc.run.duration_s * sc.control.rate_hz).round() as u64;
-        let na_m2 = sc.coil.turns * sc.coil.area_m2;
-        Self {
-            msg: PlantState {
-                param_hash,
-                epoch,
-                ..PlantState::default()
-            },
-            sc,
-            plant,
-            link,
-            tel,
-            param_hash,
-            period_ns,
-            cycles,
-            signal: None,
-            next_seq: 0,
-            wait_forever: std::env::var(WAIT_FOREVER_ENV).is_ok_and(|v| v == "1"),
-            bad_commands: 0,
-            stale_or_unanswered: 0,
-            watchdog_was_tripped: false,
-            watchdog_at_safe_logged: false,
-            na_m2,
-        }
-    }
+/// The link to the fsw and what waiting on it needs (apart from the plant, so that a
+/// cycle can wait on the peer while it holds the plant).
+struct Peer {
+    link: PlantLink<IpcService>,
+    /// The last published state (re-sent unchanged while waiting).
+    msg: PlantState,
+    /// `seq` of the next state to publish (one more than the last published).
+    next_seq: u64,
+    signal: Option<i32>,
+    /// `FLUXPIN_PLANT_WAIT_FOREVER=1`, read once.
+    wait_forever: bool,
+    stale_or_unanswered: u64,
+    /// `run.lockstep_timeout_s`.
+    timeout_s: f64,
+}
 
+impl Peer {
     /// SIGINT or SIGTERM seen so far (sticky).
     fn poll_signal(&mut self) -> Option<i32> {
         use iceoryx2_bb_posix::signal::{NonFatalFetchableSignal, SignalHandler};
@@ -436,111 +342,19 @@ impl Run {
         self.signal
     }
 
-    fn base_flags(&self) -> u32 {
-        match self.sc.run.mode {
-            RunMode::Lockstep => PlantState::FLAG_LOCKSTEP,
-            RunMode::Realtime => 0,
-        }
-    }
-
-    /// Measures and publishes state `seq` stamped `t_ns`.
-    fn publish(&mut self, seq: u64, t_ns: u64, extra_flags: u32) -> Result<(), IpcError> {
-        let m = self.plant.measure();
-        let coil = self.plant.coil();
-        let mut flags = self.base_flags() | extra_flags;
-        if coil.watchdog_tripped() {
-            flags |= PlantState::FLAG_COIL_WATCHDOG_TRIPPED;
-        }
-        if coil.saturated() {
-            flags |= PlantState::FLAG_COIL_SATURATED;
-        }
-        self.msg.seq = seq;
-        self.msg.t_ns = t_ns;
-        self.msg.set_state_array(m.state);
-        self.msg.mu_measured_am2 = m.dipole_am2;
-        self.msg.coil_current_a = coil.current_a();
-        if self.sc.sensor.mode == interfaces::scenario::SensorMode::Relative {
-            flags |= PlantState::FLAG_SPEEDS_ABSENT;
-        }
-        self.msg.flags = flags;
+    /// Publishes `s`.
+    fn send(&mut self, s: &PlantState) -> Result<(), IpcError> {
+        self.msg = *s;
         self.link.send(&self.msg)?;
-        self.next_seq = seq + 1;
+        self.next_seq = s.seq + 1;
         Ok(())
-    }
-
-    /// Coil current at the plant's current time: the ideal coil follows its
-    /// command at once, the R-L coil's current is continuous.
-    fn coil_current_now_a(&self) -> f64 {
-        let coil = self.plant.coil();
-        match self.sc.coil.model {
-            CoilModel::Ideal => coil.applied_dipole_am2() / self.na_m2,
-            CoilModel::Rl => coil.current_a(),
-        }
-    }
-
-    /// Applies `cmd` to the coil at the plant's current time (after the hash check).
-    fn apply(&mut self, cmd: &DipoleCommand) -> Result<(), Stop> {
-        if cmd.param_hash != self.param_hash {
-            return Err(Stop::ParamMismatch {
-                fsw: cmd.param_hash,
-            });
-        }
-        if let Err(e) = self.plant.command(cmd.mu_fp_am2) {
-            self.bad_commands += 1;
-            if self.bad_commands == 1 || self.bad_commands.is_multiple_of(100) {
-                warn!(
-                    seq = cmd.seq,
-                    count = self.bad_commands,
-                    "command refused by the coil driver, holding the previous one: {e}"
-                );
-            }
-        }
-        Ok(())
-    }
-
-    /// Writes the row of the true state now with `cmd` (None: no command yet).
-    fn write_row(&mut self, seq: u64, cmd: Option<&DipoleCommand>) -> io::Result<()> {
-        let t_ns = self.plant.t_ns();
-        let (mu_cmd, mode, fsw_flags) = match cmd {
-            Some(c) => (
-                c.mu_fp_am2,
-                c.mode().map_or("unknown", |m| m.as_str()),
-                c.flags,
-            ),
-            None => (f64::NAN, "none", 0),
-        };
-        let row = Row {
-            t_s: t_ns as f64 / 1e9,
-            x: *self.plant.state(),
-            mu_cmd_am2: mu_cmd,
-            mu_applied_am2: self.plant.coil().applied_dipole_am2(),
-            mode,
-            seq,
-            coil_current_a: self.coil_current_now_a(),
-            watchdog_tripped: self.plant.coil().watchdog_tripped(),
-            fsw_flags,
-        };
-        self.tel.write_row(&row)
-    }
-
-    fn progress(&self, t_s: f64) {
-        let mut out = io::stdout().lock();
-        let _ = writeln!(
-            out,
-            "progress t_s={t_s} duration_s={}",
-            self.sc.run.duration_s
-        );
-        let _ = out.flush();
-    }
-
-    fn progress_every(n: u64) -> u64 {
-        n.div_ceil(PROGRESS_LINES).max(1)
     }
 
     /// Waits for the command answering state `k` (lockstep), re-sending the state
-    /// every timeout and giving up after [`GIVE_UP_TIMEOUTS`].
-    fn wait_command(&mut self, k: u64) -> Result<DipoleCommand, Stop> {
-        let timeout = Duration::from_secs_f64(self.sc.run.lockstep_timeout_s);
+    /// every timeout and giving up after [`GIVE_UP_TIMEOUTS`]; `t_s` is the simulated
+    /// time held meanwhile, for the log.
+    fn wait_command(&mut self, k: u64, t_s: f64) -> Result<DipoleCommand, Stop> {
+        let timeout = Duration::from_secs_f64(self.timeout_s);
         let forever = self.wait_forever;
         let first = Instant::now();
         let mut window = first;
@@ -568,12 +382,11 @@ impl Run {
             }
             timeouts += 1;
             self.stale_or_unanswered += 1;
-            let t_s = self.plant.t_ns() as f64 / 1e9;
             let waited = first.elapsed();
             if timeouts == 1 {
                 warn!(
                     "no command for state {k} within {} s: fsw dead or slow; holding (simulated time held at t = {t_s} s, state re-sent every {} s)",
-                    self.sc.run.lockstep_timeout_s, self.sc.run.lockstep_timeout_s
+                    self.timeout_s, self.timeout_s
                 );
             } else if timeouts.is_multiple_of(10) && (forever || timeouts < GIVE_UP_TIMEOUTS) {
                 warn!(
@@ -591,21 +404,131 @@ impl Run {
         }
     }
 
+    /// Waits (bounded) for the fsw to leave or to answer the end-of-run state `seq`.
+    fn linger(&mut self, seq: u64) {
+        let limit = END_LINGER.min(Duration::from_secs_f64(self.timeout_s));
+        let start = Instant::now();
+        while start.elapsed() < limit && self.link.peer_present() && self.poll_signal().is_none() {
+            match self
+                .link
+                .recv_matching(Duration::from_millis(10), |c| c.seq == seq)
+            {
+                Ok(Some(_)) => break,
+                Ok(None) | Err(IpcError::Interrupted { .. }) => {}
+                Err(_) => break,
+            }
+        }
+    }
+}
+
+impl Run {
+    fn new(
+        sc: Scenario,
+        cycle: PlantCycle,
+        link: PlantLink<IpcService>,
+        tel: TelemetryWriter<File>,
+    ) -> Self {
+        let wall_ns = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as u64);
+        let epoch = (u64::from(std::process::id()) << 32) ^ wall_ns;
+        let cycle = cycle.with_epoch(epoch);
+        let cycles = (sc.run.duration_s * sc.control.rate_hz).round() as u64;
+        let peer = Peer {
+            link,
+            msg: PlantState {
+                param_hash: cycle.param_hash(),
+                epoch,
+                ..PlantState::default()
+            },
+            next_seq: 0,
+            signal: None,
+            wait_forever: std::env::var(WAIT_FOREVER_ENV).is_ok_and(|v| v == "1"),
+            stale_or_unanswered: 0,
+            timeout_s: sc.run.lockstep_timeout_s,
+        };
+        Self {
+            sc,
+            cycle,
+            peer,
+            tel,
+            cycles,
+            bad_commands: 0,
+            watchdog_was_tripped: false,
+            watchdog_at_safe_logged: false,
+        }
+    }
+
+    /// Measures and publishes state `seq` stamped `t_ns`.
+    fn publish(&mut self, seq: u64, t_ns: u64, extra_flags: u32) -> Result<(), IpcError> {
+        let s = self.cycle.state(seq, t_ns, extra_flags);
+        self.peer.send(&s)
+    }
+
+    /// Counts (and now and then logs) a command the coil driver refused.
+    fn note_refused(&mut self, seq: u64, e: &PlantError) {
+        self.bad_commands += 1;
+        if self.bad_commands == 1 || self.bad_commands.is_multiple_of(100) {
+            warn!(
+                seq,
+                count = self.bad_commands,
+                "command refused by the coil driver, holding the previous one: {e}"
+            );
+        }
+    }
+
+    /// Applies `cmd` to the coil at the plant's current time (after the hash check).
+    fn apply(&mut self, cmd: &DipoleCommand) -> Result<(), Stop> {
+        match self.cycle.apply(cmd) {
+            Err(m) => Err(Stop::ParamMismatch { fsw: m.fsw_hash }),
+            Ok(Some(e)) => {
+                self.note_refused(cmd.seq, &e);
+                Ok(())
+            }
+            Ok(None) => Ok(()),
+        }
+    }
+
+    fn progress(&self, t_s: f64) {
+        let mut out = io::stdout().lock();
+        let _ = writeln!(
+            out,
+            "progress t_s={t_s} duration_s={}",
+            self.sc.run.duration_s
+        );
+        let _ = out.flush();
+    }
+
+    fn progress_every(n: u64) -> u64 {
+        n.div_ceil(PROGRESS_LINES).max(1)
+    }
+
     fn lockstep(&mut self) -> i32 {
         let n = self.cycles;
         let every = Self::progress_every(n);
         let mut end = End::Complete;
         for k in 0..n {
-            let t_k = k * self.period_ns;
             let step = (|| -> Result<Option<PlantError>, Stop> {
-                if let Some(sig) = self.poll_signal() {
+                if let Some(sig) = self.peer.poll_signal() {
                     return Err(Stop::Signal(sig));
                 }
-                self.publish(k, t_k, 0)?;
-                let cmd = self.wait_command(k)?;
-                self.apply(&cmd)?;
-                self.write_row(k, Some(&cmd))?;
-                Ok(self.plant.advance_to(t_k + self.period_ns).err())
+                let t_s = self.cycle.plant().t_ns() as f64 / 1e9;
+                let peer = &mut self.peer;
+                let done = self
+                    .cycle
+                    .step(k, |s| {
+                        peer.send(s)?;
+                        peer.wait_command(k, t_s)
+                    })
+                    .map_err(|e| match e {
+                        CycleError::Answer(stop) => stop,
+                        CycleError::ParamMismatch(m) => Stop::ParamMismatch { fsw: m.fsw_hash },
+                    })?;
+                if let Some(e) = &done.refused {
+                    self.note_refused(done.cmd.seq, e);
+                }
+                self.tel.write_row(&done.row)?;
+                Ok(done.advanced.err())
             })();
             match step {
                 Ok(None) => {}
@@ -619,13 +542,13 @@ impl Run {
                 }
             }
             if (k + 1) % every == 0 || k + 1 == n {
-                self.progress(self.plant.t_ns() as f64 / 1e9);
+                self.progress(self.cycle.plant().t_ns() as f64 / 1e9);
             }
         }
         if n == 0 {
             self.progress(0.0);
         }
-        let t_ns = self.plant.t_ns();
+        let t_ns = self.cycle.plant().t_ns();
         self.finish(end, t_ns, true)
     }
 
@@ -643,7 +566,7 @@ impl Run {
             let deadline = start + Duration::from_nanos(t_sim);
             let step = (|| -> Result<Option<PlantError>, Stop> {
                 loop {
-                    if let Some(sig) = self.poll_signal() {
+                    if let Some(sig) = self.peer.poll_signal() {
                         return Err(Stop::Signal(sig));
                     }
                     let now = Instant::now();
@@ -652,11 +575,11 @@ impl Run {
                     }
                     std::thread::sleep((deadline - now).min(SIGNAL_POLL));
                 }
-                if let Err(e) = self.plant.advance_to(t_sim) {
+                if let Err(e) = self.cycle.plant_mut().advance_to(t_sim) {
                     return Ok(Some(e));
                 }
                 self.log_watchdog();
-                match self.link.try_recv_latest() {
+                match self.peer.link.try_recv_latest() {
                     Ok(Some(c)) => {
                         self.apply(&c)?;
                         last_cmd = Some(c);
@@ -666,9 +589,11 @@ impl Run {
                     Err(e) => return Err(Stop::Ipc(e)),
                 }
                 if t_sim >= next_row_ns {
-                    self.write_row(j, last_cmd.as_ref())?;
+                    let row = self.cycle.row(j, last_cmd.as_ref());
+                    self.tel.write_row(&row)?;
+                    let period_ns = self.cycle.period_ns();
                     while next_row_ns <= t_sim {
-                        next_row_ns += self.period_ns;
+                        next_row_ns += period_ns;
                     }
                 }
                 let end_flag = if j == ticks {
@@ -701,9 +626,9 @@ impl Run {
     }
 
     fn log_watchdog(&mut self) {
-        let coil = self.plant.coil();
+        let coil = self.cycle.plant().coil();
         let tripped = coil.watchdog_tripped();
-        let t_s = self.plant.t_ns() as f64 / 1e9;
+        let t_s = self.cycle.plant().t_ns() as f64 / 1e9;
         if tripped != self.watchdog_was_tripped {
             if tripped {
                 warn!(
@@ -730,31 +655,15 @@ impl Run {
         }
     }
 
-    /// Waits (bounded) for the fsw to leave or to answer the end-of-run state `seq`.
-    fn linger(&mut self, seq: u64) {
-        let limit = END_LINGER.min(Duration::from_secs_f64(self.sc.run.lockstep_timeout_s));
-        let start = Instant::now();
-        while start.elapsed() < limit && self.link.peer_present() && self.poll_signal().is_none() {
-            match self
-                .link
-                .recv_matching(Duration::from_millis(10), |c| c.seq == seq)
-            {
-                Ok(Some(_)) => break,
-                Ok(None) | Err(IpcError::Interrupted { .. }) => {}
-                Err(_) => break,
-            }
-        }
-    }
-
     /// Flushes, publishes the end-of-run state (the next `seq`, stamped `t_ns`)
     /// if `publish_end`, logs why the run ended, and returns the exit code.
     fn finish(&mut self, end: End, t_ns: u64, publish_end: bool) -> i32 {
         let seq = if publish_end {
-            self.next_seq
+            self.peer.next_seq
         } else {
-            self.next_seq.saturating_sub(1)
+            self.peer.next_seq.saturating_sub(1)
         };
-        let t_s = self.plant.t_ns() as f64 / 1e9;
+        let t_s = self.cycle.plant().t_ns() as f64 / 1e9;
         let rows = self.tel.rows();
         let flushed = self.tel.flush();
         let published = if publish_end {
@@ -792,7 +701,7 @@ impl Run {
             End::Stopped(Stop::ParamMismatch { fsw }) => {
                 error!(
                     "fsw flies parameter set {fsw:#018x}, plant has {:#018x}: refusing",
-                    self.param_hash
+                    self.cycle.param_hash()
                 );
                 EXIT_PARAM_MISMATCH
             }
@@ -814,14 +723,14 @@ impl Run {
                 "commands refused by the coil driver"
             );
         }
-        if self.stale_or_unanswered > 0 {
+        if self.peer.stale_or_unanswered > 0 {
             info!(
-                count = self.stale_or_unanswered,
+                count = self.peer.stale_or_unanswered,
                 "lockstep timeouts waiting for the fsw"
             );
         }
         if matches!(end, End::Complete | End::Early(_)) && published.is_ok() {
-            self.linger(seq);
+            self.peer.linger(seq);
         }
         match flushed {
             Ok(()) => code,

@@ -56,6 +56,12 @@ impl Sensor {
         }
     }
 
+    /// Whether the speeds u1, u2, u3 are measured (`state` mode), or absent (NaN,
+    /// `relative` mode: bearing and range only).
+    pub fn measures_speeds(&self) -> bool {
+        self.cfg.mode != SensorMode::Relative
+    }
+
     /// Measures truth state `x` and applied dipole `dipole_am2`.
     pub fn measure(&mut self, x: &[f64; 6], dipole_am2: f64) -> Measurement {
         let c = self.cfg;

@@ -12,8 +12,8 @@ use fsw::commands::{execute, CommandCounters};
 use fsw::control::{config_from_scenario, Controller, ErrorIn, Scalar};
 use fsw::ground::parse_timeline;
 use interfaces::scenario::{LawScalar, Scenario};
-use interfaces::{FormationParams, PlantState};
-use plant_sim::plant::Plant;
+use interfaces::FormationParams;
+use plant_sim::cycle::PlantCycle;
 
 const SCENARIO: &str = "[control]\nenabled = true\ntarget = \"far\"\nrate_hz = 10.0\n\n[initial]\nd_rho_m = 0.005\n\n[coil]\nmodel = \"ideal\"\n\n[run]\nduration_s = 3000.0\nmode = \"lockstep\"\n";
 
@@ -45,8 +45,7 @@ fn fly<S: Scalar>(mut core: Controller<S>, s: &Scenario, freeze_after: Option<u6
     let timeline = parse_timeline(&s.events).unwrap();
     let mut next = 0;
     let mut counters = CommandCounters::default();
-    let (x0, _) = plant_sim::equilibria::initial_state(s).unwrap();
-    let mut plant = Plant::new(s.formation, &s.coil, &s.sensor, &s.plant, s.run.seed, x0).unwrap();
+    let mut cycle = PlantCycle::from_scenario(s).unwrap();
     let n = (s.run.duration_s * s.control.rate_hz).round() as u64;
     let mut f = Flight::default();
     let mut designed_at = core.reference().designed_at_m;
@@ -60,15 +59,11 @@ fn fly<S: Scalar>(mut core: Controller<S>, s: &Scenario, freeze_after: Option<u6
             assert!(ack.is_accepted(), "{}", ack.reason());
             next += 1;
         }
-        let m = plant.measure();
-        let mut st = PlantState {
-            seq: k,
-            t_ns,
-            param_hash: s.formation.hash(),
-            ..PlantState::default()
-        };
-        st.set_state_array(m.state);
-        let cmd = core.step(Some(&st), t_ns);
+        let rho_m = cycle.plant().state()[2];
+        let done = cycle
+            .step(k, |st| Ok::<_, ()>(core.step(Some(st), t_ns)))
+            .unwrap();
+        let cmd = done.cmd;
         if core.reference().designed_at_m != designed_at {
             designed_at = core.reference().designed_at_m;
             f.redesigns += 1;
@@ -76,11 +71,11 @@ fn fly<S: Scalar>(mut core: Controller<S>, s: &Scenario, freeze_after: Option<u6
                 core.freeze_law_for_test();
             }
         }
-        f.rho_m.push(plant.state()[2]);
+        f.rho_m.push(rho_m);
         f.mu_am2.push(cmd.mu_fp_am2);
         f.rho_ref_m.push(core.gains().rho_ref_m);
-        plant.command(cmd.mu_fp_am2).unwrap();
-        plant.advance_to((k + 1) * cfg.period_ns).unwrap();
+        assert!(done.refused.is_none(), "cycle {k}: {:?}", done.refused);
+        done.advanced.unwrap();
     }
     f
 }

@@ -5,32 +5,25 @@
 use fluxpin_tests::{out_dir, paper_scenario, sil_run, write_scenario, Telemetry};
 use fsw::control::{config_from_scenario, Controller};
 use interfaces::scenario::Scenario;
-use interfaces::PlantState;
-use plant_sim::plant::Plant;
+use plant_sim::cycle::PlantCycle;
 
 /// The closed loop in one process: state k -> fsw step -> command over [t_k, t_k+1).
 fn in_process(s: &Scenario) -> Vec<(f64, f64, f64)> {
     let cfg = config_from_scenario(s).unwrap();
     let mut c = Controller::new(&cfg).unwrap();
-    let (x0, _) = plant_sim::equilibria::initial_state(s).unwrap();
-    let mut plant = Plant::new(s.formation, &s.coil, &s.sensor, &s.plant, s.run.seed, x0).unwrap();
+    // plant-sim's own cycle: the same state message, row and integration as the process.
+    let mut cycle = PlantCycle::from_scenario(s).unwrap();
     let n = (s.run.duration_s * s.control.rate_hz).round() as u64;
     let mut rows = Vec::new();
     for k in 0..n {
         let t_ns = k * cfg.period_ns;
-        let m = plant.measure();
-        let mut st = PlantState {
-            seq: k,
-            t_ns,
-            param_hash: s.formation.hash(),
-            ..PlantState::default()
-        };
-        st.set_state_array(m.state);
-        let truth_rho = plant.state()[2];
-        let cmd = c.step(Some(&st), t_ns);
-        plant.command(cmd.mu_fp_am2).unwrap();
-        rows.push((t_ns as f64 * 1e-9, truth_rho, cmd.mu_fp_am2));
-        plant.advance_to((k + 1) * cfg.period_ns).unwrap();
+        let truth_rho = cycle.plant().state()[2];
+        let done = cycle
+            .step(k, |st| Ok::<_, ()>(c.step(Some(st), t_ns)))
+            .unwrap();
+        assert!(done.refused.is_none(), "cycle {k}: {:?}", done.refused);
+        rows.push((t_ns as f64 * 1e-9, truth_rho, done.cmd.mu_fp_am2));
+        done.advanced.unwrap();
     }
     rows
 }

@@ -5,7 +5,8 @@
 use fsw::control::{Controller, ControllerConfig};
 use fsw::design::TargetRoot;
 use interfaces::scenario::{CoilConfig, CoilModel, PlantConfig, SensorConfig};
-use interfaces::{FormationParams, PlantState};
+use interfaces::FormationParams;
+use plant_sim::cycle::PlantCycle;
 use plant_sim::plant::Plant;
 
 #[derive(Debug, Default)]
@@ -45,7 +46,7 @@ fn fly_with(schedule: bool, rate_m_s: f64, far_w: fsw::lqr::LqrWeights) -> Figur
         ..CoilConfig::default()
     };
     let x0 = c.x_bar();
-    let mut plant = Plant::new(
+    let plant = Plant::new(
         p,
         &coil,
         &SensorConfig::default(),
@@ -55,6 +56,7 @@ fn fly_with(schedule: bool, rate_m_s: f64, far_w: fsw::lqr::LqrWeights) -> Figur
     )
     .unwrap();
     let period = cfg.period_ns;
+    let mut cycle = PlantCycle::lockstep(plant, period, p.hash());
     let n = 80_000u64; // 8000 s
     let mut f = Figures {
         min_s_m: f64::INFINITY,
@@ -69,20 +71,17 @@ fn fly_with(schedule: bool, rate_m_s: f64, far_w: fsw::lqr::LqrWeights) -> Figur
         if k == 40_000 {
             c.command_target(near_t, rate_m_s).unwrap();
         }
-        let m = plant.measure();
-        let mut st = PlantState {
-            seq: k,
-            t_ns: k * period,
-            param_hash: p.hash(),
-            ..PlantState::default()
-        };
-        st.set_state_array(m.state);
-        let cmd = c.step(Some(&st), k * period);
-        let rho = plant.state()[2];
+        let current_a = cycle.plant().coil().current_a();
+        let rho = cycle.plant().state()[2];
+        let done = cycle
+            .step(k, |st| Ok::<_, ()>(c.step(Some(st), k * period)))
+            .unwrap();
+        assert!(done.refused.is_none(), "cycle {k}: {:?}", done.refused);
+        let cmd = done.cmd;
         let err = (rho - c.reference().rho_ref_m).abs();
         f.max_track_err_m = f.max_track_err_m.max(err);
         f.max_mu_am2 = f.max_mu_am2.max(cmd.mu_fp_am2);
-        f.max_current_a = f.max_current_a.max(plant.coil().current_a().abs());
+        f.max_current_a = f.max_current_a.max(current_a.abs());
         f.min_s_m = f.min_s_m.min(rho - p.contact_rho_m());
         if f.t_arrive_far_s == 0.0
             && k > 100
@@ -106,12 +105,11 @@ fn fly_with(schedule: bool, rate_m_s: f64, far_w: fsw::lqr::LqrWeights) -> Figur
                 cmd.mode()
             );
         }
-        plant.command(cmd.mu_fp_am2).unwrap();
-        if plant.advance_to((k + 1) * period).is_err() {
+        if done.advanced.is_err() {
             f.diverged = true;
             break;
         }
-        f.final_err_m = (plant.state()[2] - near_t).abs();
+        f.final_err_m = (cycle.plant().state()[2] - near_t).abs();
     }
     f
 }

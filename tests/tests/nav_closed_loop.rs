@@ -8,6 +8,7 @@ use fsw::design::TargetRoot;
 use fsw::nav::{NavConfig, NavStage};
 use interfaces::scenario::{CoilConfig, CoilModel, PlantConfig, SensorConfig, SensorMode};
 use interfaces::{FormationParams, FswMode, PlantState};
+use plant_sim::cycle::PlantCycle;
 use plant_sim::plant::Plant;
 
 const ANGLE_SD_RAD: f64 = 1e-5;
@@ -49,10 +50,11 @@ fn fly(
         model: coil,
         ..CoilConfig::default()
     };
-    let mut plant = Plant::new(p, &coil, &sensor, &PlantConfig::default(), 3, x0)
+    let plant = Plant::new(p, &coil, &sensor, &PlantConfig::default(), 3, x0)
         .unwrap()
         .with_disturbance(ACCEL_SD_M_S2, cfg.period_ns, 3)
         .unwrap();
+    let mut cycle = PlantCycle::lockstep(plant, cfg.period_ns, p.hash());
     let period_s = cfg.period_ns as f64 * 1e-9;
     let mut nav = NavStage::new(&NavConfig::new(
         p,
@@ -66,25 +68,22 @@ fn fly(
     let (mut nis_sum, mut n_nis, mut se) = (0.0, 0u64, 0.0);
     for k in 0..n {
         events(k, &mut ctl);
-        let m = plant.measure();
-        assert!(
-            m.state[3..].iter().all(|v| v.is_nan()),
-            "no speed reaches the fsw"
-        );
-        let mut st = PlantState {
-            seq: k,
-            t_ns: k * cfg.period_ns,
-            param_hash: p.hash(),
-            mu_measured_am2: m.dipole_am2,
-            flags: PlantState::FLAG_SPEEDS_ABSENT,
-            ..PlantState::default()
-        };
-        st.set_state_array(m.state);
-        let cmd = nav.step(&mut ctl, Some(&st), k * cfg.period_ns);
+        let rho = cycle.plant().state()[2];
+        let done = cycle
+            .step(k, |st| {
+                assert!(
+                    st.state_array()[3..].iter().all(|v| v.is_nan())
+                        && st.flags & PlantState::FLAG_SPEEDS_ABSENT != 0,
+                    "no speed reaches the fsw"
+                );
+                Ok::<_, ()>(nav.step(&mut ctl, Some(st), k * cfg.period_ns))
+            })
+            .unwrap();
+        assert!(done.refused.is_none(), "cycle {k}: {:?}", done.refused);
+        let cmd = done.cmd;
         if cmd.mode() == Ok(FswMode::Regulate) {
             f.regulate_cycles += 1;
         }
-        let rho = plant.state()[2];
         if k > settle {
             let err = (rho - ctl.reference().rho_ref_m).abs();
             f.max_err_m = f.max_err_m.max(err);
@@ -96,14 +95,13 @@ fn fly(
                 n_nis += 1;
             }
         }
-        plant.command(cmd.mu_fp_am2).unwrap();
-        if plant.advance_to((k + 1) * cfg.period_ns).is_err() {
+        if done.advanced.is_err() {
             f.diverged = true;
             break;
         }
         f.cycles = k + 1;
     }
-    f.final_rho_m = plant.state()[2];
+    f.final_rho_m = cycle.plant().state()[2];
     f.rms_err_m = (se / (f.cycles.saturating_sub(settle + 1)).max(1) as f64).sqrt();
     f.mean_nis = nis_sum / n_nis.max(1) as f64;
     f.rejected = nav.filter().rejected();
@@ -172,7 +170,7 @@ fn a_100_sigma_range_outlier_is_rejected_counted_and_the_loop_does_not_jump() {
         rho_noise_m: RHO_SD_M,
         ..SensorConfig::default()
     };
-    let mut plant = Plant::new(
+    let plant = Plant::new(
         p,
         &CoilConfig::default(),
         &sensor,
@@ -183,6 +181,7 @@ fn a_100_sigma_range_outlier_is_rejected_counted_and_the_loop_does_not_jump() {
     .unwrap()
     .with_disturbance(ACCEL_SD_M_S2, cfg.period_ns, 4)
     .unwrap();
+    let mut cycle = PlantCycle::lockstep(plant, cfg.period_ns, p.hash());
     let nav_cfg = NavConfig::new(
         p,
         cfg.period_ns as f64 * 1e-9,
@@ -194,19 +193,18 @@ fn a_100_sigma_range_outlier_is_rejected_counted_and_the_loop_does_not_jump() {
     let k_out = 3_000;
     let mut before = (0.0, 0);
     for k in 0..k_out + 200 {
-        let m = plant.measure();
-        let mut st = PlantState {
-            seq: k,
-            t_ns: k * cfg.period_ns,
-            param_hash: p.hash(),
-            flags: PlantState::FLAG_SPEEDS_ABSENT,
-            ..PlantState::default()
-        };
-        st.set_state_array(m.state);
-        if k == k_out {
-            st.rho_m += 100.0 * RHO_SD_M;
-        }
-        let cmd = nav.step(&mut ctl, Some(&st), k * cfg.period_ns);
+        // The truth at t_k, which state k measures.
+        let truth_rho = cycle.plant().state()[2];
+        let done = cycle
+            .step(k, |s| {
+                let mut st = *s;
+                if k == k_out {
+                    st.rho_m += 100.0 * RHO_SD_M;
+                }
+                Ok::<_, ()>(nav.step(&mut ctl, Some(&st), k * cfg.period_ns))
+            })
+            .unwrap();
+        let cmd = done.cmd;
         let r = *nav.record();
         if k == k_out - 1 {
             before = (r.x[2], r.rejected);
@@ -218,21 +216,21 @@ fn a_100_sigma_range_outlier_is_rejected_counted_and_the_loop_does_not_jump() {
             eprintln!(
                 "outlier: estimate moved {jump:e} m (sd {:e} m), truth offset {:e} m",
                 r.rho_sd_m,
-                r.x[2] - plant.state()[2]
+                r.x[2] - truth_rho
             );
             assert!(
                 jump.abs() < 3.0 * r.rho_sd_m,
                 "jump {jump} sd {}",
                 r.rho_sd_m
             );
-            assert!((r.x[2] - plant.state()[2]).abs() < 4.0 * r.rho_sd_m);
+            assert!((r.x[2] - truth_rho).abs() < 4.0 * r.rho_sd_m);
         }
         if k > 100 {
             assert_eq!(cmd.mode(), Ok(FswMode::Regulate), "cycle {k}");
         }
-        plant.command(cmd.mu_fp_am2).unwrap();
-        plant.advance_to((k + 1) * cfg.period_ns).unwrap();
+        assert!(done.refused.is_none(), "cycle {k}: {:?}", done.refused);
+        done.advanced.unwrap();
     }
     assert_eq!(nav.filter().rejected(), before.1 + 1);
-    assert!((plant.state()[2] - 0.7).abs() < 5e-4);
+    assert!((cycle.plant().state()[2] - 0.7).abs() < 5e-4);
 }

@@ -19,7 +19,7 @@ use fsw::control::{config_from_scenario, Controller};
 use interfaces::ipc::{self, iceoryx2, FswLink, IpcService, PlantLink, WaitMode};
 use interfaces::scenario::Scenario;
 use interfaces::{DipoleCommand, FswMode, PlantState};
-use plant_sim::{equilibria, Plant};
+use plant_sim::cycle::{CycleError, PlantCycle};
 use std::io::ErrorKind;
 use std::net::UdpSocket;
 use std::os::unix::net::UnixDatagram;
@@ -406,49 +406,28 @@ pub fn accept_plant(b: PlantBinding) -> Result<PlantEnd> {
     }
 }
 
-/// The plant side of the lockstep loop: the far scenario's plant from its initial state.
+/// The plant side of the lockstep loop: the far scenario's plant from its initial state,
+/// cycled by plant-sim's own [`PlantCycle`] (the process's cycle, not a copy).
 #[derive(Debug, Clone)]
 pub struct LoopPlant {
-    plant: Plant,
-    period_ns: u64,
-    param_hash: u64,
+    cycle: PlantCycle,
     mu_bar_am2: f64,
 }
 
 impl LoopPlant {
     /// The scenario's plant at t = 0, as plant-sim builds it.
     pub fn new(sc: &Scenario) -> Result<Self> {
-        let (x0, _) = equilibria::initial_state(sc).map_err(|e| Error::failed("", e))?;
-        let plant = Plant::new(
-            sc.truth_params(),
-            &sc.coil,
-            &sc.sensor,
-            &sc.plant,
-            sc.run.seed,
-            x0,
-        )
-        .map_err(|e| Error::failed("", e))?;
+        let cycle = PlantCycle::from_scenario(sc).map_err(|e| Error::failed("", e))?;
         Ok(Self {
-            plant,
-            period_ns: (1e9 / sc.control.rate_hz).round() as u64,
-            param_hash: sc.formation.hash(),
+            cycle,
             mu_bar_am2: sc.formation.mu_bar_am2,
         })
     }
 
     /// The state k as the plant publishes it.
     fn state(&mut self, k: u64) -> PlantState {
-        let m = self.plant.measure();
-        let mut s = PlantState {
-            seq: k,
-            t_ns: k * self.period_ns,
-            param_hash: self.param_hash,
-            flags: PlantState::FLAG_LOCKSTEP,
-            mu_measured_am2: m.dipole_am2,
-            ..PlantState::default()
-        };
-        s.set_state_array(m.state);
-        s
+        let t_ns = k * self.cycle.period_ns();
+        self.cycle.state(k, t_ns, 0)
     }
 
     /// One lockstep cycle k: publish state k, wait for command k, apply it, integrate
@@ -458,15 +437,17 @@ impl LoopPlant {
         end: &mut impl Endpoint<PlantState, DipoleCommand>,
         k: u64,
     ) -> Result<f64> {
-        let s = self.state(k);
-        end.send(&s)?;
-        let cmd = recv_answer(end, k)?;
+        let done = self
+            .cycle
+            .step(k, |s| {
+                end.send(s)?;
+                recv_answer(end, k)
+            })
+            .map_err(cycle_error)?;
         // A refused command holds the previous one, as plant-sim does.
-        let _ = self.plant.command(cmd.mu_fp_am2);
-        self.plant
-            .advance_to((k + 1) * self.period_ns)
+        done.advanced
             .map_err(|e| Error::failed(format!("the plant left the model at cycle {k}"), e))?;
-        Ok(cmd.mu_fp_am2)
+        Ok(done.cmd.mu_fp_am2)
     }
 
     /// One bare round trip k: the same state message out, its answer back, no physics.
@@ -477,7 +458,7 @@ impl LoopPlant {
         s: &mut PlantState,
     ) -> Result<()> {
         s.seq = k;
-        s.t_ns = k * self.period_ns;
+        s.t_ns = k * self.cycle.period_ns();
         end.send(s)?;
         recv_answer(end, k).map(|_| ())
     }
@@ -489,45 +470,56 @@ impl LoopPlant {
 
     /// Tells the peer to exit (a state with `FLAG_END_OF_RUN`, needing no answer).
     pub fn finish(&mut self, end: &mut impl Endpoint<PlantState, DipoleCommand>, k: u64) {
-        let mut s = self.state(k);
-        s.flags |= PlantState::FLAG_END_OF_RUN;
+        let t_ns = k * self.cycle.period_ns();
+        let s = self.cycle.state(k, t_ns, PlantState::FLAG_END_OF_RUN);
         let _ = end.send(&s);
     }
 
     /// Integrates one period holding `mu_am2` (no transport: the in-process plant period).
     pub fn advance_only(&mut self, mu_am2: f64) -> Result<()> {
-        let _ = self.plant.command(mu_am2);
-        let t1 = self.plant.t_ns() + self.period_ns;
-        self.plant
+        let plant = self.cycle.plant_mut();
+        let _ = plant.command(mu_am2);
+        let t1 = plant.t_ns() + self.cycle.period_ns();
+        self.cycle
+            .plant_mut()
             .advance_to(t1)
             .map(|_| ())
             .map_err(|e| Error::failed("", e))
     }
 
-    /// One closed-loop cycle k in this process: the same state, step and period, no IPC.
+    /// One closed-loop cycle k in this process: the same cycle, step and period, no IPC.
     pub fn in_process_cycle(&mut self, ctl: &mut Controller, k: u64) -> Result<()> {
-        let s = self.state(k);
-        let cmd = ctl.step(Some(&s), k * self.period_ns);
-        let _ = self.plant.command(cmd.mu_fp_am2);
-        self.plant
-            .advance_to((k + 1) * self.period_ns)
+        let t_k = k * self.cycle.period_ns();
+        let done = self
+            .cycle
+            .step(k, |s| Ok::<_, Error>(ctl.step(Some(s), t_k)))
+            .map_err(cycle_error)?;
+        done.advanced
             .map(|_| ())
             .map_err(|e| Error::failed(format!("the plant left the model at cycle {k}"), e))
     }
 
     /// Simulated time, in seconds.
     pub fn t_s(&self) -> f64 {
-        self.plant.t_ns() as f64 * 1e-9
+        self.cycle.plant().t_ns() as f64 * 1e-9
     }
 
     /// The true separation now, in metres.
     pub fn rho_m(&self) -> f64 {
-        self.plant.state()[2]
+        self.cycle.plant().state()[2]
     }
 
     /// Feedforward dipole of the formation, in A m^2.
     pub fn mu_bar_am2(&self) -> f64 {
         self.mu_bar_am2
+    }
+}
+
+/// A cycle that did not complete, as the bench's error.
+fn cycle_error(e: CycleError<Error>) -> Error {
+    match e {
+        CycleError::Answer(e) => e,
+        CycleError::ParamMismatch(m) => Error::failed("the peer flies another formation", m),
     }
 }
 

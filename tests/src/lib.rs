@@ -9,7 +9,8 @@
 
 pub mod procs;
 
-use std::collections::HashMap;
+use interfaces::files::telemetry::Table;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -84,10 +85,12 @@ pub fn sil_run(scenario: &Path, out: &Path) -> Output {
     o
 }
 
-/// A telemetry file: columns by header name.
+/// A telemetry file: columns by header name, read by the file's own reader
+/// (`interfaces::files::telemetry::Table`), as `sil` reads it.
 pub struct Telemetry {
-    /// Column name -> values (numeric columns only; `mode` kept apart).
-    pub cols: HashMap<String, Vec<f64>>,
+    /// Column name -> values (every column; NaN where a cell is not a number, so `mode`
+    /// is kept apart).
+    pub cols: BTreeMap<String, Vec<f64>>,
     /// The `mode` column.
     pub mode: Vec<String>,
     /// Number of rows.
@@ -95,30 +98,14 @@ pub struct Telemetry {
 }
 
 impl Telemetry {
-    /// Reads DIR/telemetry.csv.
+    /// Reads DIR/telemetry.csv (panics, naming the file and what was wrong).
     pub fn read(dir: &Path) -> Telemetry {
-        let text = std::fs::read_to_string(dir.join("telemetry.csv")).expect("telemetry.csv");
-        let mut lines = text.lines();
-        let header: Vec<String> = lines
-            .next()
-            .expect("header")
-            .split(',')
-            .map(|s| s.trim().to_string())
-            .collect();
-        let mut cols: HashMap<String, Vec<f64>> = HashMap::new();
-        let mut mode = Vec::new();
-        let mut rows = 0;
-        for line in lines {
-            rows += 1;
-            for (h, v) in header.iter().zip(line.split(',')) {
-                if h == "mode" {
-                    mode.push(v.to_string());
-                } else if let Ok(x) = v.parse::<f64>() {
-                    cols.entry(h.clone()).or_default().push(x);
-                }
-            }
+        let t = Table::read(&dir.join("telemetry.csv")).unwrap_or_else(|e| panic!("{e}"));
+        Telemetry {
+            rows: t.rows(),
+            cols: t.numeric,
+            mode: t.mode,
         }
-        Telemetry { cols, mode, rows }
     }
 
     /// One numeric column.

@@ -1,30 +1,23 @@
-//! `telemetry.csv`: read by header name (never by position), column units,
-//! the figures the summary needs, and decimation for plotting.
+//! `telemetry.csv` for `sil`: the file read by its contract's one reader
+//! (`interfaces::files::telemetry::Table`), column units, the figures the summary needs,
+//! and decimation for plotting.
 
 use crate::core::error::{Error, FileOp, IoContext, Result};
+use interfaces::files::telemetry::Table;
 use std::collections::BTreeMap;
 use std::path::Path;
 
-/// Columns every telemetry file must have (more may follow, in any order).
-pub const REQUIRED: [&str; 10] = [
-    "t_s",
-    "theta1_rad",
-    "theta2_rad",
-    "rho_m",
-    "u1_m_s",
-    "u2_m_s",
-    "u3_m_s",
-    "mu_cmd_am2",
-    "mu_applied_am2",
-    "mode",
-];
-
 /// The unit of a telemetry column, from its name.
 ///
-/// Known names first, then the unit suffix of STYLE.md (`_s`, `_rad`, `_m`,
+/// The columns of `interfaces::files::telemetry` first (the file's contract), then other
+/// known names, then the unit suffix of STYLE.md (`_s`, `_rad`, `_m`,
 /// `_m_s`, `_am2`, `_a`, ...). `"1"` is a dimensionless number or count,
 /// `"text"` a string column, `"unknown"` a name without a unit suffix.
 pub fn unit_of(column: &str) -> &'static str {
+    // A telemetry column: the unit its contract names.
+    if let Some(u) = interfaces::files::telemetry::unit_of(column) {
+        return u;
+    }
     match column {
         "mode" | "final_mode" => return "text",
         "seq" | "cycle" | "k" | "watchdog" | "watchdog_tripped" | "rejects" | "overruns" => {
@@ -83,53 +76,15 @@ impl Telemetry {
         })
     }
 
-    /// Parses CSV text: one header row, one row per control cycle. The error is
-    /// an [`Error::Content`] with an empty path, which [`Telemetry::read`] fills.
-    ///
-    /// A last row with the wrong number of cells (a writer stopped mid-line)
-    /// is dropped; anywhere else it is an error.
+    /// Parses CSV text by the file's own reader (`interfaces::files::telemetry::Table`:
+    /// the required columns by name, a cut last row dropped). The error is an
+    /// [`Error::Content`] with an empty path, which [`Telemetry::read`] fills.
     pub fn parse(text: &str) -> Result<Self> {
-        let bad = |at: String, what: String| Error::content(Path::new(""), at, what);
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .filter(|(_, l)| !l.trim().is_empty())
-            .peekable();
-        let Some((_, head)) = lines.next() else {
-            return Err(bad(String::new(), "empty file (no header row)".into()));
-        };
-        let header: Vec<String> = head.split(',').map(|s| s.trim().to_string()).collect();
-        for r in REQUIRED {
-            if !header.iter().any(|h| h == r) {
-                return Err(bad(
-                    "header".into(),
-                    format!("missing column `{r}` ({head})"),
-                ));
-            }
-        }
-        let mode_idx = header.iter().position(|h| h == "mode").unwrap_or(0);
-        let mut numeric: Vec<Vec<f64>> = vec![Vec::new(); header.len()];
-        let mut mode = Vec::new();
-        while let Some((i, line)) = lines.next() {
-            let cells: Vec<&str> = line.split(',').map(str::trim).collect();
-            if cells.len() != header.len() {
-                if lines.peek().is_none() {
-                    break;
-                }
-                return Err(bad(
-                    format!("line {}", i + 1),
-                    format!("{} cells, header has {}", cells.len(), header.len()),
-                ));
-            }
-            for (col, cell) in numeric.iter_mut().zip(&cells) {
-                col.push(cell.parse::<f64>().unwrap_or(f64::NAN));
-            }
-            mode.push(cells[mode_idx].to_string());
-        }
+        let t = Table::parse(text).map_err(|e| Error::content(Path::new(""), e.at(), e.what()))?;
         Ok(Self {
-            numeric: header.iter().cloned().zip(numeric).collect(),
-            header,
-            mode,
+            header: t.header,
+            numeric: t.numeric,
+            mode: t.mode,
         })
     }
 

@@ -50,7 +50,8 @@ pub fn read(dir: &Path, tel: &Telemetry) -> Result<Option<NavFigures>> {
         return Ok(None);
     };
     let names: Vec<&str> = estimate::HEADER.split(',').collect();
-    let est = Table::parse_with(&text, &names).map_err(|e| Error::content(&path, "", e))?;
+    let est =
+        Table::parse_with(&text, &names).map_err(|e| Error::content(&path, e.at(), e.what()))?;
     Ok(Some(join(&est, tel)))
 }
 

@@ -155,6 +155,65 @@ impl<W: Write> TelemetryWriter<W> {
     }
 }
 
+/// A CSV file of a run that breaks the rules of [`Table::parse`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum TableError {
+    /// No header row.
+    Empty,
+    /// A required column is not in the header.
+    MissingColumn {
+        /// The column.
+        column: String,
+        /// The header row as found.
+        header: String,
+    },
+    /// A row other than the last has another number of cells than the header.
+    Cells {
+        /// The line, from 1 (the header is line 1).
+        line: usize,
+        /// Cells in that line.
+        cells: usize,
+        /// Cells in the header.
+        header: usize,
+    },
+}
+
+impl TableError {
+    /// Where in the file: `"header"`, `"line N"`, or `""` for an empty file.
+    pub fn at(&self) -> String {
+        match self {
+            TableError::Empty => String::new(),
+            TableError::MissingColumn { .. } => "header".into(),
+            TableError::Cells { line, .. } => format!("line {line}"),
+        }
+    }
+
+    /// What was wrong there.
+    pub fn what(&self) -> String {
+        match self {
+            TableError::Empty => "empty file (no header row)".into(),
+            TableError::MissingColumn { column, header } => {
+                format!("missing column `{column}` (header: {header})")
+            }
+            TableError::Cells { cells, header, .. } => {
+                format!("{cells} cells, header has {header}")
+            }
+        }
+    }
+}
+
+impl core::fmt::Display for TableError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            TableError::Cells { .. } => write!(f, "{}: {}", self.at(), self.what()),
+            _ => write!(f, "{}", self.what()),
+        }
+    }
+}
+
+impl std::error::Error for TableError {}
+
 /// A telemetry file in memory, by column name.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Table {
@@ -172,7 +231,7 @@ impl Table {
     ///
     /// A last row with the wrong number of cells (a writer stopped mid-line)
     /// is dropped; anywhere else it is an error naming the line.
-    pub fn parse(text: &str) -> Result<Self, String> {
+    pub fn parse(text: &str) -> Result<Self, TableError> {
         let required: Vec<&str> = COLUMNS[..REQUIRED].iter().map(|c| c.name).collect();
         Self::parse_with(text, &required)
     }
@@ -180,19 +239,22 @@ impl Table {
     /// [`parse`](Self::parse) for another CSV file of a run with the same rules
     /// (`estimate.csv`): `required` names the columns it must have. A file without a
     /// `mode` column keeps its first column's text in `mode`.
-    pub fn parse_with(text: &str, required: &[&str]) -> Result<Self, String> {
+    pub fn parse_with(text: &str, required: &[&str]) -> Result<Self, TableError> {
         let mut lines = text
             .lines()
             .enumerate()
             .filter(|(_, l)| !l.trim().is_empty())
             .peekable();
         let Some((_, head)) = lines.next() else {
-            return Err("empty file (no header row)".into());
+            return Err(TableError::Empty);
         };
         let header: Vec<String> = head.split(',').map(|s| s.trim().to_string()).collect();
         for c in required {
             if !header.iter().any(|h| h == c) {
-                return Err(format!("missing column `{c}` (header: {head})"));
+                return Err(TableError::MissingColumn {
+                    column: (*c).to_string(),
+                    header: head.to_string(),
+                });
             }
         }
         let mode_idx = header.iter().position(|h| h == "mode").unwrap_or(0);
@@ -204,12 +266,11 @@ impl Table {
                 if lines.peek().is_none() {
                     break;
                 }
-                return Err(format!(
-                    "line {}: {} cells, header has {}",
-                    i + 1,
-                    cells.len(),
-                    header.len()
-                ));
+                return Err(TableError::Cells {
+                    line: i + 1,
+                    cells: cells.len(),
+                    header: header.len(),
+                });
             }
             for (col, cell) in numeric.iter_mut().zip(&cells) {
                 col.push(cell.parse::<f64>().unwrap_or(f64::NAN));
@@ -229,9 +290,9 @@ impl Table {
             path: path.to_path_buf(),
             error,
         })?;
-        Self::parse(&text).map_err(|message| super::FileError::Format {
+        Self::parse(&text).map_err(|e| super::FileError::Format {
             path: path.to_path_buf(),
-            message,
+            message: e.to_string(),
         })
     }
 
@@ -306,10 +367,29 @@ seq,t_s,theta1_rad,theta2_rad,rho_m,u1_m_s,u2_m_s,u3_m_s,mu_cmd_am2,mu_applied_a
         assert_eq!(t.col("rho_m"), &[0.65, 0.64]);
         assert_eq!(t.mode, ["standby", "regulate"]);
         let e = Table::parse("t_s,rho_m\n0,1\n").unwrap_err();
-        assert!(e.contains("theta1_rad"), "{e}");
+        assert_eq!(
+            e,
+            TableError::MissingColumn {
+                column: "theta1_rad".into(),
+                header: "t_s,rho_m".into()
+            }
+        );
+        assert_eq!(
+            e.to_string(),
+            "missing column `theta1_rad` (header: t_s,rho_m)"
+        );
         assert_eq!(Table::parse(&format!("{CSV}2,0.2,0")).unwrap().rows(), 2);
         let e =
             Table::parse(&format!("{CSV}2,0.2,0\n{}", CSV.lines().nth(1).unwrap())).unwrap_err();
-        assert!(e.contains("line 4"), "{e}");
+        assert_eq!(
+            e,
+            TableError::Cells {
+                line: 4,
+                cells: 3,
+                header: 12
+            }
+        );
+        assert_eq!(e.to_string(), "line 4: 3 cells, header has 12");
+        assert_eq!(Table::parse("\n"), Err(TableError::Empty));
     }
 }

@@ -311,11 +311,7 @@ impl<S: Scalar> Runner<S> {
                 step_ns: t.step_ns,
                 cycle_ns: t.cycle_ns,
             };
-            if self.timing.len() < self.timing.capacity() {
-                self.timing.push(row);
-            } else {
-                self.timing_dropped += 1;
-            }
+            push_reserved(&mut self.timing, row, &mut self.timing_dropped);
         }
         match c.fault {
             Some(PortFault::State(e)) => return Err(RunnerFault::State(e)),
@@ -379,12 +375,7 @@ impl<S: Scalar> Supervised<S> {
                 nis: r.nis,
                 rejected: r.rejected,
             };
-            // Never grow in the loop: a run longer than the reservation drops rows, counted.
-            if self.estimates.len() < self.estimates.capacity() {
-                self.estimates.push(row);
-            } else {
-                self.estimates_dropped += 1;
-            }
+            push_reserved(&mut self.estimates, row, &mut self.estimates_dropped);
         }
         cmd
     }
@@ -582,6 +573,16 @@ impl<S: Scalar> Runner<S> {
     /// The timing rows so far.
     pub fn timing(&self) -> &[TimingRow] {
         &self.timing
+    }
+}
+
+/// Appends `row` within the room reserved at start, never growing `rows` in the loop:
+/// a run longer than the reservation drops the row and counts it in `dropped`.
+fn push_reserved<T>(rows: &mut Vec<T>, row: T, dropped: &mut u64) {
+    if rows.len() < rows.capacity() {
+        rows.push(row);
+    } else {
+        *dropped += 1;
     }
 }
 

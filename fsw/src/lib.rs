@@ -36,5 +36,7 @@ pub mod ports;
 pub mod ports_ipc;
 pub mod ports_sim;
 #[cfg(feature = "std")]
+pub mod process;
+#[cfg(feature = "std")]
 pub mod runner;
 pub mod scalar;

@@ -62,11 +62,7 @@ const HELLO_TIMEOUT: Duration = Duration::from_secs(30);
 /// How long the on-board design may take (QEMU on a loaded 2-core host).
 const READY_TIMEOUT: Duration = Duration::from_secs(600);
 
-enum Failure {
-    Config(String),
-    Busy(String),
-    Other(String),
-}
+use fsw::process::Failure;
 
 type Res<T> = Result<T, Failure>;
 
@@ -970,27 +966,6 @@ fn write_outputs(
 }
 
 fn main() -> ExitCode {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .with_target(false)
-        .init();
-    ipc::init_iceoryx2_logging();
-    match run() {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(Failure::Config(m)) => {
-            eprintln!("fsw-board: {m}");
-            ExitCode::from(2)
-        }
-        Err(Failure::Busy(m)) => {
-            eprintln!("fsw-board: {m}");
-            ExitCode::from(3)
-        }
-        Err(Failure::Other(m)) => {
-            eprintln!("fsw-board: {m}");
-            ExitCode::from(1)
-        }
-    }
+    fsw::process::init_logging();
+    fsw::process::exit_code("fsw-board", run())
 }

@@ -31,11 +31,7 @@ fn parse_args() -> Result<Option<ChildArgs>, String> {
     }
 }
 
-enum Failure {
-    Config(String),
-    Busy(String),
-    Other(String),
-}
+use fsw::process::Failure;
 
 fn run() -> Result<(), Failure> {
     let Some(args) = parse_args().map_err(Failure::Config)? else {
@@ -221,27 +217,6 @@ fn sleep_until(deadline_ns: u64) {
 }
 
 fn main() -> ExitCode {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .with_target(false)
-        .init();
-    ipc::init_iceoryx2_logging();
-    match run() {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(Failure::Config(m)) => {
-            eprintln!("fsw: {m}");
-            ExitCode::from(2)
-        }
-        Err(Failure::Busy(m)) => {
-            eprintln!("fsw: {m}");
-            ExitCode::from(3)
-        }
-        Err(Failure::Other(m)) => {
-            eprintln!("fsw: {m}");
-            ExitCode::from(1)
-        }
-    }
+    fsw::process::init_logging();
+    fsw::process::exit_code("fsw", run())
 }

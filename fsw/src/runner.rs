@@ -270,9 +270,7 @@ impl<S: Scalar> Runner<S> {
         Src: StateSource + ?Sized,
         Snk: DipoleSink + ?Sized,
     {
-        let mut clock = self.clock;
-        let c = run_cycle(&mut self.core, &mut clock, src, snk, &mut self.hk_pub);
-        self.clock = clock;
+        let c = run_cycle(&mut self.core, &mut self.clock, src, snk, &mut self.hk_pub);
         self.account(c, None)
     }
 

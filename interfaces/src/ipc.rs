@@ -9,8 +9,10 @@
 //!   ([`cleanup_dead_nodes`]);
 //! - [`PlantLink`] / [`FswLink`]: each process's end of the connection, with
 //!   a single-publisher guard ([`IpcError::AnotherPublisher`]), a one-sample
-//!   history for late peers, and [`WaitMode::Event`] or
-//!   [`WaitMode::BusyPoll`] waits with a timeout;
+//!   history for late peers, and waits with a timeout as [`WaitMode`] says
+//!   ([`WaitMode::Hybrid`] spin-then-block, the default; [`WaitMode::BusyPoll`];
+//!   [`WaitMode::Event`]), chosen once per process from [`WAIT_ENV`]
+//!   ([`WaitMode::from_env`]);
 //! - [`init_iceoryx2_logging`]: iceoryx2's own log goes to `tracing`.
 //!
 //! ```no_run
@@ -21,7 +23,7 @@
 //! # fn main() -> Result<(), Box<dyn core::error::Error>> {
 //! ipc::init_iceoryx2_logging();
 //! let node = ipc::node("fluxpin-fsw")?;
-//! let link = FswLink::fsw(&node, "sil-1", WaitMode::Event)?;
+//! let link = FswLink::fsw(&node, "sil-1", WaitMode::from_env()?)?;
 //! while let Some(state) = link.recv_timeout(Duration::from_secs(2))? {
 //!     link.send(&DipoleCommand::answering(&state, 0.2212, FswMode::Regulate))?;
 //! }
@@ -33,6 +35,7 @@ mod config;
 mod error;
 mod link;
 mod services;
+mod wait;
 
 pub use config::{
     cleanup_dead_nodes, default_config_toml, find_config_file, load_config, load_config_file, node,
@@ -40,12 +43,13 @@ pub use config::{
     CLEANUP_TIMEOUT, CONFIG_ENV, DEPLOY_CONFIG_RELATIVE,
 };
 pub use error::{IpcError, Role};
-pub use link::{FswLink, Link, PeerEvents, PlantLink, WaitMode, EVENT_WAIT_SLICE};
+pub use link::{FswLink, Link, PeerEvents, PlantLink, EVENT_WAIT_SLICE};
 pub use services::{
     exclusive_publisher, housekeeping_publisher, housekeeping_subscriber, open_dipole_cmd,
     open_events, open_housekeeping, open_plant_state, open_pubsub, qos, subscriber, EventService,
     PubSubService, EVENT_NEW_SAMPLE, EVENT_PEER_DIED, EVENT_PEER_JOINED, EVENT_PEER_LEFT,
 };
+pub use wait::{WaitMode, WaitModeError, HYBRID_SPIN_BUDGET, WAIT_ENV};
 
 /// The iceoryx2 crate these helpers are built on, so runners need no direct dependency.
 pub use iceoryx2;

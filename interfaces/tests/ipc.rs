@@ -81,6 +81,7 @@ fn lockstep_round_trip(mode: WaitMode, steps: u64) {
     let inst = instance(match mode {
         WaitMode::Event => "rt-event",
         WaitMode::BusyPoll => "rt-poll",
+        WaitMode::Hybrid => "rt-hybrid",
     });
 
     let plant_inst = inst.clone();
@@ -153,6 +154,11 @@ fn lockstep_round_trip_event_mode() {
 #[test]
 fn lockstep_round_trip_busy_poll() {
     lockstep_round_trip(WaitMode::BusyPoll, 200);
+}
+
+#[test]
+fn lockstep_round_trip_hybrid() {
+    lockstep_round_trip(WaitMode::Hybrid, 200);
 }
 
 #[test]
@@ -244,7 +250,7 @@ fn late_subscriber_gets_the_last_sample_from_history() {
 fn recv_timeout_is_bounded_without_a_peer() {
     let inst = instance("timeout");
     let node = ipc_node("test-timeout");
-    for mode in [WaitMode::Event, WaitMode::BusyPoll] {
+    for mode in WaitMode::ALL {
         let fsw = FswLink::fsw(&node, &inst, mode).unwrap();
         let t0 = Instant::now();
         assert_eq!(fsw.recv_timeout(Duration::from_millis(60)).unwrap(), None);

@@ -11,7 +11,8 @@
 //! ([`interfaces::files::telemetry`]).
 //!
 //! Environment: `RUST_LOG` (log filter, default `info`; logs go to stderr),
-//! `FLUXPIN_WAIT=busy|event` (how the link waits, default `event`),
+//! `FLUXPIN_WAIT=hybrid|busy|event` (how the link waits, default `hybrid`;
+//! parsed by `interfaces::ipc::WaitMode::from_env`, the fsw's parser too),
 //! `FLUXPIN_PLANT_WAIT_FOREVER=1` (lockstep: never give up on a silent fsw),
 //! `FLUXPIN_ICEORYX2_CONFIG` (see `interfaces::ipc`).
 //!
@@ -101,8 +102,9 @@ pub const EXIT_PEER_TIMEOUT: i32 = 5;
 pub const GIVE_UP_TIMEOUTS: u32 = 10;
 /// Environment variable: `1` makes lockstep wait for a silent fsw forever.
 pub const WAIT_FOREVER_ENV: &str = "FLUXPIN_PLANT_WAIT_FOREVER";
-/// Environment variable: `busy` or `event` (default) selects the link's [`WaitMode`].
-pub const WAIT_ENV: &str = "FLUXPIN_WAIT";
+/// Environment variable that selects the link's [`WaitMode`] (parsed by
+/// [`WaitMode::from_env`], the same parser the fsw uses).
+pub const WAIT_ENV: &str = ipc::WAIT_ENV;
 /// Longest time the plant waits after its end-of-run state for the fsw to leave.
 pub const END_LINGER: Duration = Duration::from_secs(2);
 /// Longest single wait between checks for SIGINT/SIGTERM.
@@ -151,11 +153,10 @@ pub fn main_with_args(args: impl IntoIterator<Item = OsString>) -> i32 {
     };
     init_tracing();
     let file = args.scenario.display().to_string();
-    let wait_mode = match std::env::var(WAIT_ENV).as_deref() {
-        Err(_) | Ok("") | Ok("event") => WaitMode::Event,
-        Ok("busy") => WaitMode::BusyPoll,
-        Ok(other) => {
-            eprintln!("plant-sim: {WAIT_ENV} = {other:?} refused: allowed \"busy\" or \"event\"");
+    let wait_mode = match WaitMode::from_env() {
+        Ok(m) => m,
+        Err(e) => {
+            eprintln!("plant-sim: {e}");
             return EXIT_CONFIG;
         }
     };

@@ -6,9 +6,10 @@
 //! one launcher ([`crate::core::launch::run_pair`]) without a per-run progress
 //! line (parallel runs cannot share one), under the campaign's wall timeout.
 //!
-//! Both children are started with `FLUXPIN_WAIT=event`: they block on
-//! iceoryx2 events between lockstep steps instead of spinning, so that more
-//! pairs than cores never starve each other. Each child runs in its own
+//! Both children wait as `sil run`'s do: the default `FLUXPIN_WAIT=hybrid`
+//! (spin briefly, then block on the iceoryx2 event), so a pair alone on its
+//! cores never pays a wake-up and more pairs than cores still share them; an
+//! exported `FLUXPIN_WAIT` is passed through. Each child runs in its own
 //! process group with `PR_SET_PDEATHSIG`, and every way out of a run (done,
 //! a child died, the wall timeout, Ctrl-C) ends both groups.
 //!
@@ -65,8 +66,7 @@ enum End {
 /// Runs the pair of one run in `dir` (which holds `scenario.toml`) through the launcher.
 fn run_pair(exes: &Exes, dir: &Path, timeout: Duration) -> End {
     let args = ChildArgs::new(dir.join("scenario.toml"), instance_id(), dir);
-    // Event waits: more pairs than cores must not starve each other by spinning.
-    let child = |which, exe: &Path| Program::child(which, exe, &args).env("FLUXPIN_WAIT", "event");
+    let child = |which, exe: &Path| Program::child(which, exe, &args);
     let mut pair = Pair::new(
         child(Child::PlantSim, &exes.plant),
         child(Child::Fsw, &exes.fsw),

@@ -706,10 +706,7 @@ fn run() -> Res<()> {
         ready.redesign_instructions
     );
 
-    let wait_mode = match std::env::var("FLUXPIN_WAIT").as_deref() {
-        Ok("busy") => WaitMode::BusyPoll,
-        _ => WaitMode::Event,
-    };
+    let wait_mode = WaitMode::from_env().map_err(|e| Failure::Config(e.to_string()))?;
     let node = ipc::node(&format!("fluxpin-fsw-{}", args.instance))
         .map_err(|e| Failure::Other(e.to_string()))?;
     let plant = FswLink::fsw(&node, &args.instance, wait_mode).map_err(|e| match e {

@@ -38,6 +38,8 @@ fn run() -> Result<(), Failure> {
         println!("{USAGE}");
         return Ok(());
     };
+    // Before anything opens a service: a typo in the wait is refused, never defaulted.
+    let wait_mode = WaitMode::from_env().map_err(|e| Failure::Config(e.to_string()))?;
     let scenario =
         Scenario::from_file(&args.scenario).map_err(|e| Failure::Config(e.to_string()))?;
     let cfg = config_from_scenario(&scenario)
@@ -60,7 +62,7 @@ fn run() -> Result<(), Failure> {
             .map_err(|e| Failure::Config(format!("{}: {e}", args.scenario.display())))?,
     };
     tracing::info!(
-        "fsw on instance {}: target rho = {:.10} m, mu_bar = {} A m^2, K = {:?}, {} at {} Hz, law in {}",
+        "fsw on instance {}: target rho = {:.10} m, mu_bar = {} A m^2, K = {:?}, {} at {} Hz, law in {}, {} waits",
         args.instance,
         controller.gains().rho_ref_m,
         controller.gains().mu_bar_am2,
@@ -71,11 +73,12 @@ fn run() -> Result<(), Failure> {
             "uncontrolled (mu_bar)"
         },
         scenario.control.rate_hz,
-        scenario.control.law_scalar.as_str()
+        scenario.control.law_scalar.as_str(),
+        wait_mode
     );
     match scenario.control.law_scalar {
-        LawScalar::F64 => fly(controller, &scenario, &args),
-        LawScalar::F32 => fly(controller.into_law::<f32>(), &scenario, &args),
+        LawScalar::F64 => fly(controller, &scenario, &args, wait_mode),
+        LawScalar::F32 => fly(controller.into_law::<f32>(), &scenario, &args, wait_mode),
     }
 }
 
@@ -84,11 +87,8 @@ fn fly<S: Scalar>(
     controller: Controller<S>,
     scenario: &Scenario,
     args: &ChildArgs,
+    wait_mode: WaitMode,
 ) -> Result<(), Failure> {
-    let wait_mode = match std::env::var("FLUXPIN_WAIT").as_deref() {
-        Ok("busy") => WaitMode::BusyPoll,
-        _ => WaitMode::Event,
-    };
     let node = ipc::node(&format!("fluxpin-fsw-{}", args.instance))
         .map_err(|e| Failure::Other(e.to_string()))?;
     let link = FswLink::fsw(&node, &args.instance, wait_mode).map_err(|e| match e {

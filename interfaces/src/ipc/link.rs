@@ -18,18 +18,8 @@ use super::services::{
     exclusive_publisher, open_events, open_pubsub, subscriber, EventService, PubSubService,
     EVENT_NEW_SAMPLE, EVENT_PEER_DIED, EVENT_PEER_JOINED, EVENT_PEER_LEFT,
 };
-use super::{IpcError, Role};
+use super::{IpcError, Role, WaitMode};
 use crate::messages::{Channel, DipoleCommand, PlantState};
-
-/// How a [`Link`] waits for the next sample.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum WaitMode {
-    /// Spin on the subscriber (lowest latency, burns a core).
-    BusyPoll,
-    /// Block on the peer's event service, waking on every "new sample" notification.
-    #[default]
-    Event,
-}
 
 /// Longest single block on the listener. Between blocks the link calls
 /// `update_connections` on its publisher, which is what delivers the history
@@ -37,7 +27,8 @@ pub enum WaitMode {
 /// `send` or `update_connections`).
 pub const EVENT_WAIT_SLICE: Duration = Duration::from_millis(10);
 
-/// Peer arrivals and departures seen on the event service (only in [`WaitMode::Event`]).
+/// Peer arrivals and departures seen on the event service (counted while a
+/// [`WaitMode::Event`] or [`WaitMode::Hybrid`] wait blocks).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct PeerEvents {
     /// A peer notifier was created.
@@ -50,7 +41,7 @@ pub struct PeerEvents {
 
 /// One end of the plant <-> fsw connection: a publisher of `Tx` and the
 /// event notifier that announces it, a subscriber of `Rx` and (in
-/// [`WaitMode::Event`]) the listener of the peer's notifier.
+/// [`WaitMode::Event`] and [`WaitMode::Hybrid`]) the listener of the peer's notifier.
 pub struct Link<
     S: Service,
     Tx: Debug + ZeroCopySend + Copy + 'static,
@@ -59,6 +50,7 @@ pub struct Link<
     instance: String,
     role: Role,
     wait_mode: WaitMode,
+    spin_budget: Duration,
     tx_service: PubSubService<S, Tx>,
     rx_service: PubSubService<S, Rx>,
     tx_events: EventService<S>,
@@ -127,20 +119,19 @@ impl<
         // The exclusive publisher first: a refused second process creates nothing else.
         let publisher = exclusive_publisher(node, &tx_service, role, instance)?;
         let subscriber = subscriber(&rx_service)?;
-        let listener = match wait_mode {
-            WaitMode::Event => {
-                Some(
-                    rx_events
-                        .listener_builder()
-                        .create()
-                        .map_err(|e| IpcError::Port {
-                            service: rx_events.name().as_str().to_owned(),
-                            port: "listener",
-                            reason: e.to_string(),
-                        })?,
-                )
-            }
-            WaitMode::BusyPoll => None,
+        let listener = if wait_mode.uses_listener() {
+            Some(
+                rx_events
+                    .listener_builder()
+                    .create()
+                    .map_err(|e| IpcError::Port {
+                        service: rx_events.name().as_str().to_owned(),
+                        port: "listener",
+                        reason: e.to_string(),
+                    })?,
+            )
+        } else {
+            None
         };
         // The notifier last: its creation event tells a waiting peer that we
         // are subscribed, so the peer's next update_connections delivers history.
@@ -157,6 +148,7 @@ impl<
             instance: instance.to_owned(),
             role,
             wait_mode,
+            spin_budget: wait_mode.spin_budget(),
             tx_service,
             rx_service,
             tx_events,
@@ -182,6 +174,20 @@ impl<
     /// How this end waits.
     pub fn wait_mode(&self) -> WaitMode {
         self.wait_mode
+    }
+
+    /// How long a wait spins before it blocks (see [`WaitMode::spin_budget`]).
+    pub fn spin_budget(&self) -> Duration {
+        self.spin_budget
+    }
+
+    /// Sets how long a [`WaitMode::Hybrid`] wait spins before it blocks
+    /// (benchmarks sweep it; the processes keep the mode's own budget).
+    /// Without effect in the other modes.
+    pub fn set_spin_budget(&mut self, budget: Duration) {
+        if self.wait_mode == WaitMode::Hybrid {
+            self.spin_budget = budget;
+        }
     }
 
     /// The name of the service this end publishes on.
@@ -245,6 +251,14 @@ impl<
     /// keeps delivering history to late subscribers.
     pub fn recv_timeout(&self, timeout: Duration) -> Result<Option<Rx>, IpcError> {
         let start = Instant::now();
+        if let Some(v) = self.try_recv()? {
+            return Ok(Some(v));
+        }
+        if let (Some(_), false) = (&self.listener, self.spin_budget.is_zero()) {
+            if let Some(v) = self.spin(start, self.spin_budget.min(timeout))? {
+                return Ok(Some(v));
+            }
+        }
         let mut spins: u32 = 0;
         loop {
             if let Some(v) = self.try_recv()? {
@@ -257,6 +271,8 @@ impl<
             self.update_connections()?;
             match &self.listener {
                 Some(listener) => {
+                    // A sample taken while spinning leaves its notification
+                    // pending: the first block may return at once, harmlessly.
                     let slice = (timeout - elapsed).min(EVENT_WAIT_SLICE);
                     listener
                         .timed_wait(|a| self.note(a), slice)
@@ -270,6 +286,30 @@ impl<
                         core::hint::spin_loop();
                     }
                 }
+            }
+        }
+    }
+
+    /// The spin phase of a [`WaitMode::Hybrid`] wait: polls until a sample
+    /// arrives or `budget` since `start` is spent. Every 64 polls it reads
+    /// the clock, delivers history to late subscribers and yields, so that a
+    /// peer sharing this core gets to answer.
+    fn spin(&self, start: Instant, budget: Duration) -> Result<Option<Rx>, IpcError> {
+        self.update_connections()?;
+        let mut polls: u32 = 0;
+        loop {
+            if let Some(v) = self.try_recv()? {
+                return Ok(Some(v));
+            }
+            polls = polls.wrapping_add(1);
+            if polls.is_multiple_of(64) {
+                if start.elapsed() >= budget {
+                    return Ok(None);
+                }
+                self.update_connections()?;
+                std::thread::yield_now();
+            } else {
+                core::hint::spin_loop();
             }
         }
     }
@@ -325,7 +365,7 @@ impl<
         }
     }
 
-    /// Peer arrivals and departures seen so far (counted while waiting in [`WaitMode::Event`]).
+    /// Peer arrivals and departures seen so far (counted while a wait blocks on the listener).
     pub fn peer_events(&self) -> PeerEvents {
         self.peer_events.get()
     }
@@ -352,6 +392,7 @@ impl<
             .field("instance", &self.instance)
             .field("role", &self.role)
             .field("wait_mode", &self.wait_mode)
+            .field("spin_budget", &self.spin_budget)
             .field("tx", &self.tx_service_name())
             .field("rx", &self.rx_service_name())
             .finish_non_exhaustive()

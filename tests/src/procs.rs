@@ -160,13 +160,30 @@ impl Drop for Proc {
 /// Runs `bin(name)` with `args` to completion (hard timeout 20 s): status, stdout, stderr.
 /// The arguments are given as they are (a test of a bad command line writes its own).
 pub fn run_to_end(name: &str, args: &[&OsStr]) -> (ExitStatus, String, String) {
-    let p = Program::new(name, crate::bin(name))
+    run_to_end_with(name, args, &[], Duration::from_secs(20))
+}
+
+/// As [`run_to_end`], with environment variables set (`Some`) or removed (`None`)
+/// for the child only, and a hard timeout of `limit`.
+pub fn run_to_end_with(
+    name: &str,
+    args: &[&OsStr],
+    env: &[(&str, Option<&str>)],
+    limit: Duration,
+) -> (ExitStatus, String, String) {
+    let mut p = Program::new(name, crate::bin(name))
         .args(args.iter().copied())
         .env_remove("RUST_BACKTRACE")
         .env("FLUXPIN_PLANT_SIM_BIN", crate::bin("plant-sim"))
         .env("FLUXPIN_FSW_BIN", crate::bin("fsw"))
         .stdout(Output::Piped)
         .stderr(Output::Piped);
+    for (k, v) in env {
+        p = match v {
+            Some(v) => p.env(*k, *v),
+            None => p.env_remove(*k),
+        };
+    }
     let mut child = launch::spawn(&p).unwrap_or_else(|e| panic!("cannot start {name}: {e}"));
     let read = |r: Option<Box<dyn Read + Send>>| {
         std::thread::spawn(move || {
@@ -187,9 +204,9 @@ pub fn run_to_end(name: &str, args: &[&OsStr]) -> (ExitStatus, String, String) {
             .take_stderr()
             .map(|r| Box::new(r) as Box<dyn Read + Send>),
     );
-    let Some(status) = child.wait_for(Duration::from_secs(20)) else {
+    let Some(status) = child.wait_for(limit) else {
         child.kill();
-        panic!("{name} {args:?} still running after 20 s");
+        panic!("{name} {args:?} still running after {limit:?}");
     };
     child.reap();
     (

@@ -12,9 +12,11 @@
 //! The runs go one after another: several busy-polling pairs at once would
 //! fight over the 2 cores of CI.
 
-use fluxpin_tests::{bin, out_dir, repo_root};
+use fluxpin_tests::procs::run_to_end_with;
+use fluxpin_tests::{out_dir, repo_root};
+use std::ffi::OsStr;
 use std::path::Path;
-use std::process::Command;
+use std::time::Duration;
 
 const CANONICAL: [&str; 4] = [
     "near-controlled",
@@ -23,27 +25,25 @@ const CANONICAL: [&str; 4] = [
     "far-uncontrolled",
 ];
 
-/// `sil run SCENARIO --out DIR` with `FLUXPIN_WAIT` set to `wait` (None: unset).
+/// `sil run SCENARIO --out DIR` with `FLUXPIN_WAIT` set to `wait` (None: unset),
+/// started through the launcher like every other child of the tests.
 fn sil_run_with(scenario: &Path, out: &Path, wait: Option<&str>) {
-    let mut cmd = Command::new(bin("sil"));
-    cmd.arg("run")
-        .arg(scenario)
-        .arg("--out")
-        .arg(out)
-        .env("FLUXPIN_PLANT_SIM_BIN", bin("plant-sim"))
-        .env("FLUXPIN_FSW_BIN", bin("fsw"));
-    match wait {
-        Some(w) => cmd.env("FLUXPIN_WAIT", w),
-        None => cmd.env_remove("FLUXPIN_WAIT"),
-    };
-    let o = cmd.output().expect("sil starts");
+    let args = [
+        OsStr::new("run"),
+        scenario.as_os_str(),
+        OsStr::new("--out"),
+        out.as_os_str(),
+    ];
+    let (status, stdout, stderr) = run_to_end_with(
+        "sil",
+        &args,
+        &[("FLUXPIN_WAIT", wait)],
+        Duration::from_secs(120),
+    );
     assert!(
-        o.status.success(),
-        "sil run {} with FLUXPIN_WAIT={wait:?} failed ({}):\n{}\n{}",
+        status.success(),
+        "sil run {} with FLUXPIN_WAIT={wait:?} failed ({status}):\n{stdout}\n{stderr}",
         scenario.display(),
-        o.status,
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
     );
 }
 
@@ -108,18 +108,22 @@ fn an_unknown_wait_mode_is_refused_by_name_in_both_processes() {
     let mut messages = Vec::new();
     for exe in ["plant-sim", "fsw"] {
         let out = out_dir(&format!("badwait-{exe}"));
-        let o = Command::new(bin(exe))
-            .arg("--scenario")
-            .arg(&scenario)
-            .arg("--instance")
-            .arg(fluxpin_tests::procs::instance("badwait"))
-            .arg("--out")
-            .arg(&out)
-            .env("FLUXPIN_WAIT", "bsy")
-            .output()
-            .expect("starts");
-        let err = String::from_utf8_lossy(&o.stderr).into_owned();
-        assert_eq!(o.status.code(), Some(2), "{exe}: {err}");
+        let inst = fluxpin_tests::procs::instance("badwait");
+        let args = [
+            OsStr::new("--scenario"),
+            scenario.as_os_str(),
+            OsStr::new("--instance"),
+            OsStr::new(&inst),
+            OsStr::new("--out"),
+            out.as_os_str(),
+        ];
+        let (status, _, err) = run_to_end_with(
+            exe,
+            &args,
+            &[("FLUXPIN_WAIT", Some("bsy"))],
+            Duration::from_secs(20),
+        );
+        assert_eq!(status.code(), Some(2), "{exe}: {err}");
         let line = err
             .lines()
             .find(|l| l.contains("FLUXPIN_WAIT"))

@@ -9,7 +9,9 @@
 //!   [`Housekeeping`]) and the service names built from an instance id;
 //! - [`child_args`] (feature `std`): the command line the launcher hands a
 //!   child process and the child parses;
-//! - `ipc` (feature `ipc`): the iceoryx2 transport helpers both processes use.
+//! - `ipc` (feature `ipc`): the iceoryx2 transport helpers both processes use;
+//! - [`writer`] (feature `std`): per-cycle records off the loop thread, to a
+//!   writer thread through a bounded, allocation-free queue.
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 #![deny(missing_docs)]
 
@@ -28,6 +30,8 @@ pub use child_args::ChildArgs;
 
 #[cfg(feature = "ipc")]
 pub mod ipc;
+#[cfg(feature = "std")]
+pub mod writer;
 
 pub use messages::names::{
     dipole_cmd_service, events_service, housekeeping_service, plant_state_service,

@@ -83,7 +83,21 @@ use tracing::{error, info, warn};
 
 use crate::cycle::{CycleError, PlantCycle};
 use crate::error::PlantError;
-use interfaces::files::telemetry::TelemetryWriter;
+use interfaces::files::telemetry::{Row, TelemetryWriter};
+use interfaces::writer::{Overflow, RecordWriter};
+
+/// The telemetry rows' way off the loop thread: formatted and written by a writer thread.
+type TelemetryQueue = RecordWriter<Row, SlowSink>;
+
+/// Rows the telemetry queue holds (~0.4 MB): 4 s at 1 kHz before a stalled disk costs a row.
+pub const TELEMETRY_QUEUE_ROWS: usize = 4096;
+
+/// Test hook: a per-row delay of the telemetry writer thread, in microseconds (a slow
+/// disk). Read once at start; unset in every normal run.
+pub const WRITER_DELAY_ENV: &str = "FLUXPIN_TEST_WRITER_DELAY_US";
+/// Test hook: the telemetry queue's length in rows (4 ..= [`TELEMETRY_QUEUE_ROWS`]), so
+/// that a short test run can fill it. Unset in every normal run.
+pub const WRITER_QUEUE_ENV: &str = "FLUXPIN_TEST_WRITER_QUEUE_ROWS";
 
 /// The run completed (or ended early because the truth model left its range).
 pub const EXIT_OK: i32 = 0;
@@ -197,7 +211,36 @@ pub fn main_with_args(args: impl IntoIterator<Item = OsString>) -> i32 {
             return EXIT_RUNTIME;
         }
     };
-    let mut run = Run::new(scenario, cycle, link, tel);
+    // Lockstep pushes back on a slow disk (never a lost row, the same bytes);
+    // real time never waits for it and counts what it drops.
+    let overflow = match scenario.run.mode {
+        RunMode::Lockstep => Overflow::Block,
+        RunMode::Realtime => Overflow::Drop,
+    };
+    let hooks = env_u64(WRITER_DELAY_ENV, 0, 1_000_000)
+        .and_then(|d| env_u64(WRITER_QUEUE_ENV, 4, TELEMETRY_QUEUE_ROWS as u64).map(|q| (d, q)));
+    let (delay_us, queue_rows) = match hooks {
+        Ok((d, q)) => (
+            d.unwrap_or(0),
+            q.map_or(TELEMETRY_QUEUE_ROWS, |q| q as usize),
+        ),
+        Err(e) => {
+            eprintln!("plant-sim: {e}");
+            return EXIT_CONFIG;
+        }
+    };
+    let sink = SlowSink {
+        inner: tel,
+        delay: Duration::from_micros(delay_us),
+    };
+    let tel = match RecordWriter::spawn("telemetry", queue_rows, overflow, sink) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("plant-sim: cannot start the telemetry writer thread: {e}");
+            return EXIT_RUNTIME;
+        }
+    };
+    let mut run = Run::new(scenario, cycle, link, tel, &args.out, wait_mode);
     info!(
         instance = %args.instance,
         scenario = %file,
@@ -239,6 +282,37 @@ fn init_tracing() {
         .with_writer(io::stderr)
         .with_ansi(io::stderr().is_terminal())
         .try_init();
+}
+
+/// An optional whole-number environment variable in `lo ..= hi`, refused by name otherwise.
+fn env_u64(key: &str, lo: u64, hi: u64) -> Result<Option<u64>, String> {
+    let Some(v) = std::env::var_os(key) else {
+        return Ok(None);
+    };
+    match v.to_str().and_then(|s| s.parse::<u64>().ok()) {
+        Some(n) if (lo..=hi).contains(&n) => Ok(Some(n)),
+        _ => Err(format!(
+            "{key} = {v:?} refused: allowed a whole number in {lo} ..= {hi}"
+        )),
+    }
+}
+
+/// The telemetry file behind the writer thread, with the test hook's delay per row.
+struct SlowSink {
+    inner: TelemetryWriter<File>,
+    delay: Duration,
+}
+
+impl interfaces::writer::RecordSink<Row> for SlowSink {
+    fn write(&mut self, r: &Row) -> io::Result<()> {
+        if !self.delay.is_zero() {
+            std::thread::sleep(self.delay);
+        }
+        self.inner.write_row(r)
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        self.inner.flush()
+    }
 }
 
 fn open_telemetry(dir: &Path) -> Result<TelemetryWriter<File>, String> {
@@ -306,7 +380,11 @@ struct Run {
     cycle: PlantCycle,
     /// The fsw at the other end of the link.
     peer: Peer,
-    tel: TelemetryWriter<File>,
+    /// None once finished.
+    tel: Option<TelemetryQueue>,
+    /// Where plant.json goes.
+    out: std::path::PathBuf,
+    wait_mode: WaitMode,
     cycles: u64,
     bad_commands: u64,
     watchdog_was_tripped: bool,
@@ -427,7 +505,9 @@ impl Run {
         sc: Scenario,
         cycle: PlantCycle,
         link: PlantLink<IpcService>,
-        tel: TelemetryWriter<File>,
+        tel: TelemetryQueue,
+        out: &Path,
+        wait_mode: WaitMode,
     ) -> Self {
         let wall_ns = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
@@ -452,7 +532,9 @@ impl Run {
             sc,
             cycle,
             peer,
-            tel,
+            tel: Some(tel),
+            out: out.to_path_buf(),
+            wait_mode,
             cycles,
             bad_commands: 0,
             watchdog_was_tripped: false,
@@ -528,7 +610,7 @@ impl Run {
                 if let Some(e) = &done.refused {
                     self.note_refused(done.cmd.seq, e);
                 }
-                self.tel.write_row(&done.row)?;
+                self.push_row(done.row)?;
                 Ok(done.advanced.err())
             })();
             match step {
@@ -591,7 +673,7 @@ impl Run {
                 }
                 if t_sim >= next_row_ns {
                     let row = self.cycle.row(j, last_cmd.as_ref());
-                    self.tel.write_row(&row)?;
+                    self.push_row(row)?;
                     let period_ns = self.cycle.period_ns();
                     while next_row_ns <= t_sim {
                         next_row_ns += period_ns;
@@ -656,6 +738,27 @@ impl Run {
         }
     }
 
+    /// Hands a telemetry row to the writer thread (lockstep: waits if it is
+    /// [`TELEMETRY_QUEUE_ROWS`] behind; real time: drops and counts instead).
+    fn push_row(&mut self, row: Row) -> io::Result<()> {
+        match self.tel.as_mut().map(|t| t.push(row)) {
+            Some(Ok(_)) => Ok(()),
+            Some(Err(e)) => Err(io::Error::other(e)),
+            None => Err(io::Error::other("telemetry already finished")),
+        }
+    }
+
+    /// Writes `plant.json`: the plant's own figures of the run (telemetry rows
+    /// written and dropped, the wait mode), for `sil`'s summary.
+    fn write_report(&self, rows: u64, dropped: u64) -> Result<(), String> {
+        let path = self.out.join("plant.json");
+        let text = format!(
+            "{{\n  \"telemetry_rows\": {rows},\n  \"telemetry_rows_dropped\": {dropped},\n  \"wait_mode\": \"{}\"\n}}\n",
+            self.wait_mode
+        );
+        std::fs::write(&path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))
+    }
+
     /// Flushes, publishes the end-of-run state (the next `seq`, stamped `t_ns`)
     /// if `publish_end`, logs why the run ended, and returns the exit code.
     fn finish(&mut self, end: End, t_ns: u64, publish_end: bool) -> i32 {
@@ -665,8 +768,20 @@ impl Run {
             self.peer.next_seq.saturating_sub(1)
         };
         let t_s = self.cycle.plant().t_ns() as f64 / 1e9;
-        let rows = self.tel.rows();
-        let flushed = self.tel.flush();
+        // Every queued row written and flushed before the end-of-run state goes out.
+        let (rows, dropped, flushed) = match self.tel.take().map(RecordWriter::finish) {
+            Some((_, r)) => (r.written, r.dropped, r.error.map_or(Ok(()), Err)),
+            None => (0, 0, Ok(())),
+        };
+        if dropped > 0 {
+            warn!(
+                dropped,
+                "telemetry rows dropped: the writer thread fell {TELEMETRY_QUEUE_ROWS} rows behind (real time never waits for the disk)"
+            );
+        }
+        if let Err(e) = self.write_report(rows, dropped) {
+            warn!("{e}");
+        }
         let published = if publish_end {
             self.publish(seq, t_ns, PlantState::FLAG_END_OF_RUN)
         } else {

@@ -4,7 +4,7 @@
 //!   shipped in deploy/scenarios) through the real `sil run`, under
 //!   `FLUXPIN_WAIT` unset (the default), `hybrid`, `busy` and `event`:
 //!   telemetry.csv byte-identical across all four, rows == the fsw's cycles,
-//!   and both processes' logs saying which wait ran (so an ignored variable
+//!   none dropped, and both processes' logs and summary.json saying which wait ran (so an ignored variable
 //!   cannot pass as "identical").
 //! - An unknown `FLUXPIN_WAIT` is refused by name, in plant-sim and fsw alike
 //!   (exit 2, the same one-line message), before either opens a service.
@@ -88,6 +88,9 @@ fn canonical_telemetry_is_byte_identical_under_every_wait_mode() {
             );
             let rows = bytes.iter().filter(|&&b| b == b'\n').count() as u64 - 1;
             let summary = json(&out, "summary.json");
+            assert_eq!(summary["wait_mode"], ran, "{name} {label}: summary.json");
+            assert_eq!(summary["telemetry_rows_dropped"], 0, "{name} {label}");
+            assert_eq!(json(&out, "plant.json")["telemetry_rows"], rows);
             assert_eq!(summary["cycles"], rows, "{name} {label}: rows == cycles");
             assert!(rows >= 29_000, "{name} {label}: a whole run ({rows} rows)");
             match &reference {

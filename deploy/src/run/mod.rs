@@ -25,8 +25,9 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 /// Files of a run directory that a new run replaces (stale ones would be misread).
-const RUN_FILES: [&str; 11] = [
+const RUN_FILES: [&str; 12] = [
     "telemetry.csv",
+    "plant.json",
     "estimate.csv",
     "estimate_rho.svg",
     "estimate_u1.svg",
@@ -263,6 +264,9 @@ fn finish(p: &Planned, instance: &str, rec: &Record) -> Result<(RunCurves, Strin
     let mut summary = summary;
     if let Some(map) = summary.as_object_mut() {
         for (k, v) in nav::summary_keys(nav.as_ref()) {
+            map.insert(k.to_string(), v);
+        }
+        for (k, v) in report::loop_figures(&p.out_dir, hk.as_ref()) {
             map.insert(k.to_string(), v);
         }
     }

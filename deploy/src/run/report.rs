@@ -170,6 +170,32 @@ pub fn summary(inp: &SummaryInput<'_>) -> Value {
     })
 }
 
+/// The loop's own figures for the summary: `wait_mode` (plant.json: the wait both
+/// processes parsed from `FLUXPIN_WAIT`), `telemetry_rows_dropped` (plant.json: rows
+/// the real-time plant's writer thread could not queue; 0 in lockstep, which waits)
+/// and `timing_rows_dropped` (housekeeping.json); `null` where a file is absent.
+pub fn loop_figures(dir: &Path, hk: Option<&Value>) -> [(&'static str, Value); 3] {
+    let plant: Option<Value> = std::fs::read_to_string(dir.join("plant.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok());
+    let pget = |k: &str| {
+        plant
+            .as_ref()
+            .and_then(|p| p.get(k))
+            .cloned()
+            .unwrap_or(Value::Null)
+    };
+    let timing = hk
+        .and_then(|h| h.get("timing_rows_dropped"))
+        .cloned()
+        .unwrap_or(Value::Null);
+    [
+        ("wait_mode", pget("wait_mode")),
+        ("telemetry_rows_dropped", pget("telemetry_rows_dropped")),
+        ("timing_rows_dropped", timing),
+    ]
+}
+
 /// fsw's step-time figures from its housekeeping (`null` where absent).
 fn fsw_step(hk: Option<&Value>) -> Value {
     json!({

@@ -191,6 +191,9 @@ pub struct Runner<S: Scalar = f64> {
     clock: LockstepClock,
     timing: Vec<TimingRow>,
     timing_dropped: u64,
+    /// Real time: the scheduling class the loop got (`fifo`/`other`), for
+    /// housekeeping.json; `None` in lockstep, which never changes it.
+    pub realtime_policy: Option<&'static str>,
 }
 
 impl<S: Scalar> Runner<S> {
@@ -222,6 +225,7 @@ impl<S: Scalar> Runner<S> {
             clock: LockstepClock::new(period_ns).with_stopwatch(monotonic_ns),
             timing: Vec::with_capacity(max_cycles),
             timing_dropped: 0,
+            realtime_policy: None,
         }
     }
 
@@ -520,6 +524,7 @@ impl<S: Scalar> Runner<S> {
             "peer_losses": self.core.counters.peer_losses,
             "plant_restarts": self.core.counters.plant_restarts,
             "wall_s": wall_s,
+            "realtime_policy": self.realtime_policy,
         });
         if let (Some(nav), Some(map)) = (&self.core.nav, doc.as_object_mut()) {
             let f = nav.filter();

@@ -10,6 +10,8 @@
 //! - [`child_args`] (feature `std`): the command line the launcher hands a
 //!   child process and the child parses;
 //! - `ipc` (feature `ipc`): the iceoryx2 transport helpers both processes use;
+//! - [`rt`] (feature `std`): real-time set-up of a loop thread (SCHED_FIFO with
+//!   fallback, mlockall, prefaulted stack, timer slack, pinning);
 //! - [`writer`] (feature `std`): per-cycle records off the loop thread, to a
 //!   writer thread through a bounded, allocation-free queue.
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
@@ -30,6 +32,8 @@ pub use child_args::ChildArgs;
 
 #[cfg(feature = "ipc")]
 pub mod ipc;
+#[cfg(feature = "std")]
+pub mod rt;
 #[cfg(feature = "std")]
 pub mod writer;
 

@@ -41,6 +41,32 @@ pub enum RunMode {
     Realtime,
 }
 
+/// `[run] realtime_policy`: the scheduling class both processes ask for in
+/// `mode = "realtime"` (lockstep never changes it: a spinning FIFO pair could
+/// lock a 2-core machine). See `interfaces::rt`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RealtimePolicy {
+    /// SCHED_FIFO when the kernel permits it, else SCHED_OTHER with a one-line warning.
+    #[default]
+    Auto,
+    /// SCHED_FIFO or refuse to start.
+    Fifo,
+    /// SCHED_OTHER (memory locking, timer slack and pinning still apply).
+    Other,
+}
+
+impl RealtimePolicy {
+    /// The scenario value: `auto`, `fifo` or `other`.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            RealtimePolicy::Auto => "auto",
+            RealtimePolicy::Fifo => "fifo",
+            RealtimePolicy::Other => "other",
+        }
+    }
+}
+
 /// `[sensor] mode`: what the plant's sensors send the fsw.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -288,6 +314,9 @@ pub struct RunConfig {
     pub lockstep_timeout_s: f64,
     /// Master seed for every noise source of the run.
     pub seed: u64,
+    /// Scheduling of both loops in `mode = "realtime"`: `auto` (default), `fifo` or
+    /// `other`; unused in lockstep.
+    pub realtime_policy: RealtimePolicy,
 }
 
 impl Default for RunConfig {
@@ -297,6 +326,7 @@ impl Default for RunConfig {
             mode: RunMode::Lockstep,
             lockstep_timeout_s: 5.0,
             seed: 1,
+            realtime_policy: RealtimePolicy::Auto,
         }
     }
 }

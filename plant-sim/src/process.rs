@@ -385,6 +385,8 @@ struct Run {
     /// Where plant.json goes.
     out: std::path::PathBuf,
     wait_mode: WaitMode,
+    /// Real time: the scheduling class the loop got (`fifo`/`other`).
+    rt_class: Option<&'static str>,
     cycles: u64,
     bad_commands: u64,
     watchdog_was_tripped: bool,
@@ -535,6 +537,7 @@ impl Run {
             tel: Some(tel),
             out: out.to_path_buf(),
             wait_mode,
+            rt_class: None,
             cycles,
             bad_commands: 0,
             watchdog_was_tripped: false,
@@ -636,6 +639,22 @@ impl Run {
     }
 
     fn realtime(&mut self) -> i32 {
+        // After the telemetry writer thread started: it stays SCHED_OTHER and unpinned
+        // (class and affinity are per thread), so a slow disk never holds a FIFO core.
+        match interfaces::rt::prepare(self.sc.run.realtime_policy, interfaces::rt::LoopOf::Plant) {
+            Ok(r) => {
+                info!("plant-sim {}", r.line());
+                for n in &r.notes {
+                    warn!("plant-sim real time: {n}");
+                }
+                self.rt_class = Some(r.class.as_str());
+            }
+            Err(e) => {
+                error!("{e}");
+                eprintln!("plant-sim: {e}");
+                return EXIT_CONFIG;
+            }
+        }
         let tick_ns = ((1e9 / self.sc.plant.sensor_rate_hz).round() as u64).max(1);
         let ticks = (self.sc.run.duration_s * self.sc.plant.sensor_rate_hz).round() as u64;
         let every = Self::progress_every(ticks);
@@ -749,11 +768,14 @@ impl Run {
     }
 
     /// Writes `plant.json`: the plant's own figures of the run (telemetry rows
-    /// written and dropped, the wait mode), for `sil`'s summary.
+    /// written and dropped, the wait mode, the real-time class), for `sil`'s summary.
     fn write_report(&self, rows: u64, dropped: u64) -> Result<(), String> {
         let path = self.out.join("plant.json");
+        let policy = self
+            .rt_class
+            .map_or_else(|| "null".to_string(), |c| format!("\"{c}\""));
         let text = format!(
-            "{{\n  \"telemetry_rows\": {rows},\n  \"telemetry_rows_dropped\": {dropped},\n  \"wait_mode\": \"{}\"\n}}\n",
+            "{{\n  \"telemetry_rows\": {rows},\n  \"telemetry_rows_dropped\": {dropped},\n  \"wait_mode\": \"{}\",\n  \"realtime_policy\": {policy}\n}}\n",
             self.wait_mode
         );
         std::fs::write(&path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))

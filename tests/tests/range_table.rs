@@ -299,3 +299,53 @@ fn every_range_is_refused_and_accepted_alike_by_fsw_plant_sim_and_sil() {
         notes.len()
     );
 }
+
+/// Keys that take one of a few names (not numbers, so not in the range table):
+/// (section.key, its allowed names). Each is walked like a range: an unknown name is
+/// refused by all three binaries alike, naming the key, the value and every allowed
+/// name; each allowed name is accepted by the scenario.
+const NAMED: &[(&str, &[&str])] = &[
+    ("run.realtime_policy", &["auto", "fifo", "other"]),
+    ("run.mode", &["lockstep", "realtime"]),
+];
+
+#[test]
+fn every_named_value_key_refuses_an_unknown_name_alike_and_accepts_its_names() {
+    let dir = out_dir("named-keys");
+    let defaults = full_scenario();
+    let mut refusals = 0;
+    for (i, (key, names)) in NAMED.iter().enumerate() {
+        let (section, name) = key.split_once('.').expect("section.key");
+        assert!(
+            defaults
+                .get(section)
+                .and_then(|s| s.get(name))
+                .is_some_and(toml::Value::is_str),
+            "{key} is no named-value key of the scenario"
+        );
+        for ok in *names {
+            let text = format!("[{section}]\n{name} = \"{ok}\"\n");
+            Scenario::from_toml_str(&text, "case")
+                .unwrap_or_else(|e| panic!("{key} = {ok:?} refused: {e}"));
+        }
+        let what = format!("{key} = \"fast\"");
+        let sc = dir.join(format!("named-{i}.toml"));
+        std::fs::write(&sc, format!("[{section}]\n{name} = \"fast\"\n")).unwrap();
+        let e = Scenario::from_file(&sc).expect_err("an unknown name is refused");
+        let line = e.to_string();
+        assert!(
+            line.contains(name) && line.contains("fast"),
+            "{what}: {line}"
+        );
+        for ok in *names {
+            assert!(line.contains(&format!("`{ok}`")), "{what}: {line}");
+        }
+        let inst = format!("nk-{}-{i}", std::process::id());
+        let out = dir.join(format!("out-named-{i}"));
+        refusals += refused_alike(&sc, &out, &inst, &what, &line);
+    }
+    println!(
+        "MEASURED {} named-value keys: {refusals} refusals through fsw, plant-sim and sil",
+        NAMED.len()
+    );
+}

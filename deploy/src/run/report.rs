@@ -170,11 +170,13 @@ pub fn summary(inp: &SummaryInput<'_>) -> Value {
     })
 }
 
-/// The loop's own figures for the summary: `wait_mode` (plant.json: the wait both
+/// The loop's own figures for the summary: `realtime_policy` (housekeeping.json: the
+/// class the fsw's real-time loop got, `fifo` or `other`; `null` in lockstep),
+/// `plant_realtime_policy` (plant.json, the same for the plant), `wait_mode` (plant.json: the wait both
 /// processes parsed from `FLUXPIN_WAIT`), `telemetry_rows_dropped` (plant.json: rows
 /// the real-time plant's writer thread could not queue; 0 in lockstep, which waits)
 /// and `timing_rows_dropped` (housekeeping.json); `null` where a file is absent.
-pub fn loop_figures(dir: &Path, hk: Option<&Value>) -> [(&'static str, Value); 3] {
+pub fn loop_figures(dir: &Path, hk: Option<&Value>) -> [(&'static str, Value); 5] {
     let plant: Option<Value> = std::fs::read_to_string(dir.join("plant.json"))
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok());
@@ -189,7 +191,13 @@ pub fn loop_figures(dir: &Path, hk: Option<&Value>) -> [(&'static str, Value); 3
         .and_then(|h| h.get("timing_rows_dropped"))
         .cloned()
         .unwrap_or(Value::Null);
+    let fsw_policy = hk
+        .and_then(|h| h.get("realtime_policy"))
+        .cloned()
+        .unwrap_or(Value::Null);
     [
+        ("realtime_policy", fsw_policy),
+        ("plant_realtime_policy", pget("realtime_policy")),
         ("wait_mode", pget("wait_mode")),
         ("telemetry_rows_dropped", pget("telemetry_rows_dropped")),
         ("timing_rows_dropped", timing),

@@ -171,6 +171,14 @@ fn realtime<S: Scalar>(
     s: &Scenario,
     node: &iceoryx2::node::Node<interfaces::ipc::IpcService>,
 ) -> Result<(), Failure> {
+    // The calling thread is the loop: FIFO, slack, pinning and mlockall apply to it.
+    let rt = interfaces::rt::prepare(s.run.realtime_policy, interfaces::rt::LoopOf::Fsw)
+        .map_err(|e| Failure::Config(e.to_string()))?;
+    tracing::info!("fsw {}", rt.line());
+    for n in &rt.notes {
+        tracing::warn!("fsw real time: {n}");
+    }
+    runner.realtime_policy = Some(rt.class.as_str());
     let period_ns = runner.controller().config().period_ns;
     let mut src = LatestSource(link);
     let n = (s.run.duration_s * s.control.rate_hz).round() as u64;

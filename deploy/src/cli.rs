@@ -39,7 +39,11 @@ pub fn main_with_args(args: &[String]) -> i32 {
             eprintln!("sil: `{v}` is not yet implemented");
             EXIT_USAGE
         }
-        Command::Run { scenarios, out } => crate::run::run_verb(&scenarios, out.as_deref()),
+        Command::Run {
+            scenarios,
+            out,
+            fsw_target,
+        } => crate::run::run_verb(&scenarios, out.as_deref(), fsw_target),
         Command::Overlay { runs, out } => crate::overlay::overlay_verb(&runs, &out),
     }
 }
@@ -53,6 +57,11 @@ Usage:
         Run plant-sim and fsw on one scenario. Writes DIR/telemetry.csv,
         separation.svg, dipole.svg, summary.json, timing.csv
         (default DIR: out/<scenario-stem>).
+  sil run SCENARIO.toml --fsw-target qemu [--out DIR]
+        Processor-in-the-loop: the same lockstep run with the fsw replaced by
+        the firmware on an emulated Cortex-M4F (QEMU mps2-an386), built when
+        missing or stale; summary.json adds fsw_target and board figures.
+        --fsw-target host (the default) flies the Linux fsw.
   sil run A.toml B.toml ... [--out DIR]
         Run several scenarios one after another into DIR/<scenario-stem>/
         and draw the overlay plots separation.svg and dipole.svg into DIR
@@ -100,6 +109,8 @@ pub enum Command {
         scenarios: Vec<PathBuf>,
         /// `--out`, if given.
         out: Option<PathBuf>,
+        /// `--fsw-target host|qemu` (default host).
+        fsw_target: crate::run::board::FswTarget,
     },
     /// `sil overlay RUN_DIR... --out DIR`.
     Overlay {
@@ -156,7 +167,8 @@ pub fn parse(args: &[String]) -> Result<Command> {
         "campaign-merge" => crate::campaign::parse_merge_args(rest)
             .map(|(dirs, out)| Command::CampaignMerge { dirs, out }),
         "run" => {
-            let (pos, out, help) = positional_and_out(rest, "run")?;
+            let (rest, fsw_target) = crate::run::board::take_fsw_target(rest)?;
+            let (pos, out, help) = positional_and_out(&rest, "run")?;
             if help {
                 return Ok(Command::Help);
             }
@@ -170,6 +182,7 @@ pub fn parse(args: &[String]) -> Result<Command> {
             Ok(Command::Run {
                 scenarios: pos.into_iter().map(PathBuf::from).collect(),
                 out: out.map(PathBuf::from),
+                fsw_target,
             })
         }
         "overlay" => {
@@ -274,21 +287,24 @@ mod tests {
             p(&["run", "a.toml"]),
             Ok(Command::Run {
                 scenarios: vec!["a.toml".into()],
-                out: None
+                out: None,
+                fsw_target: crate::run::board::FswTarget::Host,
             })
         );
         assert_eq!(
             p(&["run", "a.toml", "--out", "d", "b.toml"]),
             Ok(Command::Run {
                 scenarios: vec!["a.toml".into(), "b.toml".into()],
-                out: Some("d".into())
+                out: Some("d".into()),
+                fsw_target: crate::run::board::FswTarget::Host,
             })
         );
         assert_eq!(
             p(&["run", "--out=d", "a.toml"]),
             Ok(Command::Run {
                 scenarios: vec!["a.toml".into()],
-                out: Some("d".into())
+                out: Some("d".into()),
+                fsw_target: crate::run::board::FswTarget::Host,
             })
         );
     }

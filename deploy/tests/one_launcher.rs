@@ -7,9 +7,8 @@
 //! launcher must be on [`ALLOWED`], which names the file, the program it starts
 //! and why that program is none of the three. An allowed entry that no longer
 //! occurs fails too, so the list cannot rot. A spawn that looks like one of the
-//! three fails unless it is on [`CHILD_EXCEPTIONS`] (today: fsw-board's QEMU, the one
-//! known breach, kept visible there). The scanner is tried on planted violations
-//! first, so this test can fail.
+//! three (QEMU with the firmware included) fails wherever it is. The scanner is tried
+//! on planted violations first, so this test can fail.
 
 use std::path::{Path, PathBuf};
 
@@ -65,6 +64,17 @@ const ALLOWED: &[(&str, &str, &str)] = &[
         "the test binary itself as a second iceoryx2 process",
     ),
     (
+        "deploy/src/run/board.rs",
+        "\"/usr/bin/cargo\"",
+        "Debian's cargo builds the firmware for the scenario's formation (a build run to \
+         completion before the pair starts; QEMU itself is the pair's helper)",
+    ),
+    (
+        "tests/tests/board_pil.rs",
+        "bin(\"sil\")",
+        "sil itself, the front door",
+    ),
+    (
         "fsw/tests/embedded_port.rs",
         "cargo",
         "cargo builds the no_std port example",
@@ -76,33 +86,7 @@ const ALLOWED: &[(&str, &str, &str)] = &[
     ),
 ];
 
-/// The one firmware child started outside the launcher, and why: (file, the text
-/// inside `Command::new(..)`, why). Not a licence: the rule stands, this is a known
-/// exception that must shrink to nothing (it fails when it no longer occurs).
-const CHILD_EXCEPTIONS: &[(&str, &str, &str)] = &[(
-    "fsw/src/bin/fsw-board.rs",
-    "qemu",
-    "the PIL bridge starts QEMU with the firmware itself (fsw cannot depend on deploy, \
-     whose launcher starts fsw-board in the fsw's place); QEMU stays in fsw-board's process \
-     group, which the launcher stops, with PR_SET_PDEATHSIG = SIGKILL. Moving this spawn \
-     into deploy/src/core/launch.rs (QEMU as a helper of the pair, its pid and UART socket \
-     handed to fsw-board) is open on issue 16",
-)];
-
-/// Names that mark a plant-sim, fsw or firmware program in a spawn's argument.
-const CHILD_MARKS: [&str; 5] = ["plant", "fsw", "firmware", "qemu", "CARGO_BIN_EXE"];
-
-/// The ways a process is started, besides `Command::new(`.
-const OTHER_SPAWNS: [&str; 4] = [".to_command(", "fork(", "posix_spawn", "execv"];
-
-/// One spawn site: (line, the argument text or the pattern found).
-fn spawn_sites(src: &str) -> Vec<(usize, String)> {
-    let mut out = Vec::new();
-    for (n, line) in src.lines().enumerate() {
-        let code = line.split("//").next().unwrap_or("");
-        let mut rest = code;
-        while let Some(i) = rest.find("Command::new(") {
-            let after = &rest[i + "Command::new(".len()..];
+[i + "Command::new(".len()..];
             let mut depth = 1;
             let mut end = after.len();
             for (j, c) in after.char_indices() {
@@ -132,16 +116,6 @@ fn spawn_sites(src: &str) -> Vec<(usize, String)> {
 
 /// What is wrong with the spawns of `rel` (`src` its text); `used` collects the allowed entries seen.
 fn violations(rel: &str, src: &str, used: &mut Vec<usize>) -> Vec<String> {
-    violations_with(rel, src, used, &mut Vec::new())
-}
-
-/// [`violations`], also collecting the [`CHILD_EXCEPTIONS`] seen in `excepted`.
-fn violations_with(
-    rel: &str,
-    src: &str,
-    used: &mut Vec<usize>,
-    excepted: &mut Vec<usize>,
-) -> Vec<String> {
     // The launcher spawns; this file only names the patterns it looks for.
     if rel == LAUNCHER || rel == "deploy/tests/one_launcher.rs" {
         return Vec::new();
@@ -156,15 +130,9 @@ fn violations_with(
             .iter()
             .find(|m| lower.contains(&m.to_lowercase()))
         {
-            match CHILD_EXCEPTIONS
-                .iter()
-                .position(|(f, a, _)| *f == rel && *a == arg)
-            {
-                Some(i) => excepted.push(i),
-                None => bad.push(format!(
-                    "{rel}:{line}: spawns `{arg}` (looks like a {m} child) outside {LAUNCHER}"
-                )),
-            }
+            bad.push(format!(
+                "{rel}:{line}: spawns `{arg}` (looks like a {m} child) outside {LAUNCHER}"
+            ));
             continue;
         }
         match ALLOWED.iter().position(|(f, a, _)| *f == rel && *a == arg) {
@@ -230,18 +198,14 @@ fn the_scanner_catches_planted_spawns() {
         .len(),
         1
     );
-    // The QEMU exception holds in fsw-board alone, and for that argument alone.
-    let mut excepted = Vec::new();
-    assert!(violations_with(
-        "fsw/src/bin/fsw-board.rs",
-        "let mut cmd = Command::new(qemu);",
-        &mut used,
-        &mut excepted
-    )
-    .is_empty());
-    assert_eq!(excepted, [0]);
+    // QEMU is a firmware child: the pair's helper, started by the launcher, nowhere else.
     assert_eq!(
-        violations("tests/tests/x.rs", "Command::new(qemu)", &mut used).len(),
+        violations(
+            "fsw/src/bin/fsw-board.rs",
+            "let mut cmd = Command::new(qemu);",
+            &mut used
+        )
+        .len(),
         1
     );
     assert_eq!(
@@ -265,7 +229,6 @@ fn no_child_is_spawned_outside_the_launcher() {
     assert!(files.len() > 50, "found only {} Rust files", files.len());
     let mut bad = Vec::new();
     let mut used = Vec::new();
-    let mut excepted = Vec::new();
     let mut launcher_seen = false;
     for f in &files {
         let rel = f
@@ -275,7 +238,7 @@ fn no_child_is_spawned_outside_the_launcher() {
             .replace('\\', "/");
         let src = std::fs::read_to_string(f).unwrap_or_default();
         launcher_seen |= rel == LAUNCHER && src.contains("Command::new(");
-        bad.extend(violations_with(&rel, &src, &mut used, &mut excepted));
+        bad.extend(violations(&rel, &src, &mut used));
     }
     assert!(
         launcher_seen,
@@ -285,13 +248,6 @@ fn no_child_is_spawned_outside_the_launcher() {
         if !used.contains(&i) {
             bad.push(format!(
                 "ALLOWED lists {f}: Command::new({a}) ({why}), which no longer occurs: remove it"
-            ));
-        }
-    }
-    for (i, (f, a, _)) in CHILD_EXCEPTIONS.iter().enumerate() {
-        if !excepted.contains(&i) {
-            bad.push(format!(
-                "CHILD_EXCEPTIONS lists {f}: Command::new({a}), which no longer occurs: remove it"
             ));
         }
     }

@@ -5,8 +5,11 @@
 //! This module owns the run plan (every scenario checked before anything is
 //! spawned), the run directory and what `sil run` prints and exits with;
 //! [`report`] owns `summary.json`, `timing.csv` and the stdout summary;
-//! [`nav`] the navigation figures and plots of a run with a filter.
+//! [`nav`] the navigation figures and plots of a run with a filter; [`board`] the
+//! processor-in-the-loop run (`--fsw-target qemu`): its checks, the firmware, and the
+//! bridge and QEMU in the fsw's place.
 
+pub mod board;
 pub mod nav;
 pub mod report;
 
@@ -18,6 +21,7 @@ use crate::core::programs::{self, Child};
 use crate::core::stem;
 use crate::core::telemetry::Telemetry;
 use crate::{EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE};
+use board::FswTarget;
 use interfaces::scenario::Scenario;
 use interfaces::ChildArgs;
 use report::SummaryInput;
@@ -25,7 +29,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 /// Files of a run directory that a new run replaces (stale ones would be misread).
-const RUN_FILES: [&str; 12] = [
+const RUN_FILES: [&str; 15] = [
     "telemetry.csv",
     "plant.json",
     "estimate.csv",
@@ -38,6 +42,9 @@ const RUN_FILES: [&str; 12] = [
     "dipole.svg",
     "plant-sim.log",
     "fsw.log",
+    "board.log",
+    "board.csv",
+    "reference.csv",
 ];
 
 fn grace() -> Duration {
@@ -71,10 +78,12 @@ struct Planned {
     name: String,
     scenario: Scenario,
     out_dir: PathBuf,
+    /// The firmware to fly it on, in a board run.
+    firmware: Option<PathBuf>,
 }
 
-/// `sil run SCENARIO... [--out DIR]`: returns the exit code.
-pub fn run_verb(paths: &[PathBuf], out: Option<&Path>) -> i32 {
+/// `sil run SCENARIO... [--out DIR] [--fsw-target host|qemu]`: returns the exit code.
+pub fn run_verb(paths: &[PathBuf], out: Option<&Path>, fsw_target: FswTarget) -> i32 {
     // Every scenario is checked before anything is spawned.
     let mut plan = Vec::new();
     for p in paths {
@@ -89,6 +98,12 @@ pub fn run_verb(paths: &[PathBuf], out: Option<&Path>) -> i32 {
         if let Err(e) = check_gain_file(p, &scenario) {
             eprintln!("sil: {e}");
             return EXIT_USAGE;
+        }
+        if fsw_target == FswTarget::Qemu {
+            if let Err(e) = board::check_scenario(p, &scenario) {
+                eprintln!("sil: {e}");
+                return e.exit_code();
+            }
         }
         let name = stem(p);
         if plan.iter().any(|q: &Planned| q.name == name) {
@@ -105,17 +120,33 @@ pub fn run_verb(paths: &[PathBuf], out: Option<&Path>) -> i32 {
             name,
             scenario,
             out_dir,
+            firmware: None,
         });
     }
     let plant_exe = programs::find(Child::PlantSim);
     let fsw_exe = programs::find(Child::Fsw);
-    let (plant_exe, fsw_exe) = match (plant_exe, fsw_exe) {
+    let (plant_exe, mut fsw_exe) = match (plant_exe, fsw_exe) {
         (Ok(a), Ok(b)) => (a, b),
         (Err(e), _) | (_, Err(e)) => {
             eprintln!("sil: {e}");
             return EXIT_FAILED;
         }
     };
+    // The board: the bridge in the fsw's place, with the firmware of each scenario's
+    // formation, all built and checked before anything is spawned.
+    if fsw_target == FswTarget::Qemu {
+        let firmware: Result<Vec<PathBuf>> = board::bridge_exe(&fsw_exe).and_then(|b| {
+            fsw_exe = b;
+            plan.iter().map(|p| board::firmware_for(&p.scenario)).collect()
+        });
+        match firmware {
+            Ok(f) => plan.iter_mut().zip(f).for_each(|(p, f)| p.firmware = Some(f)),
+            Err(e) => {
+                eprintln!("sil: {e}");
+                return e.exit_code();
+            }
+        }
+    }
     launch::install_signal_handlers();
 
     let multi = plan.len() > 1;
@@ -169,11 +200,33 @@ fn run_one(p: &Planned, plant_exe: &Path, fsw_exe: &Path) -> Result<RunCurves, i
     let instance = instance_id();
     let args = ChildArgs::new(&p.path, &instance, &p.out_dir);
     let plant = Program::child(Child::PlantSim, plant_exe, &args);
-    let fsw = Program::child(Child::Fsw, fsw_exe, &args);
+    let mut fsw = Program::child(Child::Fsw, fsw_exe, &args);
+    // A board run: QEMU with the firmware is the pair's helper, started after the
+    // bridge; the guest waits on its UART socket until the bridge connects.
+    let mut helpers = Vec::new();
+    let socket = p.firmware.as_ref().map(|_| board::uart_socket(&instance));
+    if let (Some(elf), Some(sock)) = (&p.firmware, &socket) {
+        let _ = std::fs::remove_file(sock);
+        match board::qemu_program(elf, sock, &p.out_dir.join("board.log")) {
+            Ok(q) => helpers.push(q),
+            Err(e) => {
+                eprintln!("sil: {e}");
+                return Err(e.exit_code());
+            }
+        }
+        fsw.name = "fsw-board".into();
+        fsw = fsw
+            .env("FLUXPIN_BOARD_ELF", elf)
+            .env("FLUXPIN_BOARD_SOCK", sock);
+    }
     let mut pair = Pair::new(plant, fsw);
+    pair.helpers = helpers;
     pair.grace = grace();
     pair.progress = Some(p.name.clone());
     let rec = launch::run_pair(&pair);
+    if let Some(sock) = &socket {
+        let _ = std::fs::remove_file(sock);
+    }
     let at = match (rec.last_t_s, rec.duration_s) {
         (Some(t), Some(d)) => format!(" at t = {t:.1} of {d:.1} s"),
         _ => " before the first progress line".to_string(),

@@ -6,7 +6,9 @@
 //! `housekeeping.json`, `"design"` when sil computed them from the scenario),
 //! `max_abs_mu_cmd_minus_mu_bar_am2`, `final_mode`, `outcome`,
 //! `fsw_step_ns` (fsw's step-time figures from its housekeeping) and
-//! `launcher` (sil's own wall-clock figures), and the navigation keys of
+//! `launcher` (sil's own wall-clock figures), `fsw_target` (`"host"`, or
+//! `"qemu-mps2-an386"` in a board run, with its `board` figures and `board_link`
+//! counters; `null` on the host), and the navigation keys of
 //! [`super::nav`] (`nav_rho_err_rms_m`, `nav_u1_err_rms_m_s`, `nav_mean_nis`,
 //! `nav_rejected`, `nav_rows`; `null` without a filter). `max_abs_mu_minus_mu_bar_am2`
 //! is about the applied dipole mu_FP (`mu_applied_am2`). Figures that are
@@ -167,6 +169,14 @@ pub fn summary(inp: &SummaryInput<'_>) -> Value {
         "exit": { "plant_sim": rec.plant_exit, "fsw": rec.fsw_exit },
         "outcome": outcome,
         "launcher": launcher(rec),
+        // Processor-in-the-loop: fsw-board writes these into housekeeping.json; the
+        // Linux fsw writes none, and is the host.
+        "fsw_target": hk
+            .and_then(|h| h.get("fsw_target"))
+            .cloned()
+            .unwrap_or_else(|| json!("host")),
+        "board": hk.and_then(|h| h.get("board")).cloned().unwrap_or(Value::Null),
+        "board_link": hk.and_then(|h| h.get("link")).cloned().unwrap_or(Value::Null),
     })
 }
 

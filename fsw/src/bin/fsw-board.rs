@@ -1,10 +1,11 @@
 //! `fsw-board --scenario FILE --instance ID [--out DIR]`: the fsw of a lockstep run, flown
 //! by the firmware on an emulated Cortex-M4F (QEMU mps2-an386) behind its UART.
 //!
-//! This binary owns the host side of processor-in-the-loop: it starts QEMU with the
-//! firmware (`FLUXPIN_BOARD_ELF`, built by `sil run --fsw-target qemu`), links the
-//! board's UART0 to a Unix socket, and bridges the board's frames (`fsw::frame`: COBS,
-//! CRC-32) to the same iceoryx2 services the Linux fsw uses. It computes no command: every
+//! This binary owns the host side of processor-in-the-loop: it connects to the board's
+//! UART0 on a Unix socket (`FLUXPIN_BOARD_SOCK`, where QEMU with the firmware
+//! `FLUXPIN_BOARD_ELF` listens: `sil run --fsw-target qemu` builds the firmware and its
+//! one launcher starts QEMU as the pair's helper) and bridges the board's frames
+//! (`fsw::frame`: COBS, CRC-32) to the same iceoryx2 services the Linux fsw uses. It computes no command: every
 //! dipole it publishes is one the board sent, intact by its CRC.
 //!
 //! Per lockstep state k: the timeline entries due and the ground commands received go to
@@ -18,8 +19,8 @@
 //!
 //! Outputs in DIR: housekeeping.json (the Linux fsw's keys, from the board's final
 //! counters, plus `fsw_target`, `board` and `link`), timing.csv, reference.csv,
-//! board.csv (per cycle: guest instructions of the cycle, re-design flag) and board.log
-//! (QEMU's output). Instruction counts come from QEMU's `-icount shift=0` through the
+//! board.csv (per cycle: guest instructions of the cycle, re-design flag); sil puts
+//! QEMU's own output in board.log. Instruction counts come from QEMU's `-icount shift=0` through the
 //! CMSDK timer: guest **instructions**, not Cortex-M4 cycles.
 //!
 //! `FLUXPIN_BOARD_FAULTS` injects link faults for tests: a comma list of `flip@K`
@@ -29,7 +30,7 @@
 //! K was sent); `drop@K` may repeat to drop the re-sent frames too.
 //!
 //! Exit codes: 0 done, 2 bad configuration (scenario, firmware for another formation,
-//! QEMU missing), 3 another fsw holds the instance, 1 other errors (board lost).
+//! no socket named), 3 another fsw holds the instance, 1 other errors (board lost).
 #![deny(missing_docs)]
 
 use fsw::control::config_from_scenario;
@@ -43,16 +44,16 @@ use interfaces::ipc::{self, open_pubsub, FswLink, IpcError, IpcService, WaitMode
 use interfaces::scenario::{RunMode, Scenario};
 use interfaces::{Channel, CommandAck, GroundCommand, Housekeeping, PlantState, RejectReason};
 use std::io::{Read, Write};
-use std::os::unix::net::{UnixListener, UnixStream};
+use std::os::unix::net::UnixStream;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitCode, Stdio};
+use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{channel, Receiver, RecvTimeoutError};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 const USAGE: &str =
-    "usage: fsw-board --scenario FILE --instance ID [--out DIR]   (env FLUXPIN_BOARD_ELF=firmware)";
+    "usage: fsw-board --scenario FILE --instance ID [--out DIR]   (env FLUXPIN_BOARD_ELF=firmware, FLUXPIN_BOARD_SOCK=the UART socket QEMU listens on; sil run --fsw-target qemu sets both)";
 /// The machine QEMU emulates, as summary.json names it.
 const FSW_TARGET: &str = "qemu-mps2-an386";
 /// `seq` of a command that answers no state (the Linux runner's NO_STATE_SEQ).
@@ -200,123 +201,85 @@ fn reader(
     }
 }
 
-/// QEMU and the socket, stopped and removed on drop (whatever path the bridge leaves by).
+/// The board: QEMU, found at the other end of the UART socket (the launcher started it
+/// as the pair's helper; its pid is what the fault injection signals).
 struct Qemu {
-    child: Child,
-    sock: PathBuf,
-}
-
-impl Drop for Qemu {
-    fn drop(&mut self) {
-        if let Ok(None) = self.child.try_wait() {
-            let _ = self.child.kill();
-        }
-        let _ = self.child.wait();
-        let _ = std::fs::remove_file(&self.sock);
-    }
+    pid: libc::pid_t,
 }
 
 impl Qemu {
     fn signal(&self, sig: i32) {
-        // SAFETY: a signal to our own child process, by its pid.
+        // SAFETY: kill(2) has no memory-safety preconditions; the pid is the socket
+        // peer's, a process of ours in the same run.
         unsafe {
-            libc::kill(self.child.id() as libc::pid_t, sig);
+            libc::kill(self.pid, sig);
         }
     }
 }
 
-/// Starts QEMU with `elf`, its UART0 on a fresh Unix socket; returns it and the stream.
-fn start_qemu(elf: &Path, instance: &str, log: &Path) -> Res<(Qemu, UnixStream)> {
-    let qemu = which("qemu-system-arm").ok_or_else(|| {
-        Failure::Config(
-            "qemu-system-arm not found: install it with `apt-get install qemu-system-arm` (Debian)"
-                .into(),
-        )
-    })?;
-    let sock = std::env::temp_dir().join(format!("fluxpin-board-{instance}.sock"));
-    let _ = std::fs::remove_file(&sock);
-    let listener = UnixListener::bind(&sock)
-        .map_err(|e| Failure::Other(format!("cannot listen on {}: {e}", sock.display())))?;
-    let logf = std::fs::File::create(log)
-        .map_err(|e| Failure::Other(format!("cannot write {}: {e}", log.display())))?;
-    let logf2 = logf
-        .try_clone()
-        .map_err(|e| Failure::Other(e.to_string()))?;
-    let mut cmd = Command::new(qemu);
-    cmd.args([
-        "-machine",
-        "mps2-an386",
-        "-cpu",
-        "cortex-m4",
-        "-display",
-        "none",
-        "-monitor",
-        "none",
-    ])
-    .args([
-        "-icount",
-        "shift=0",
-        "-semihosting-config",
-        "enable=on,target=native",
-    ])
-    .arg("-chardev")
-    .arg(format!("socket,id=link,path={}", sock.display()))
-    .args(["-serial", "chardev:link", "-kernel"])
-    .arg(elf)
-    .stdin(Stdio::null())
-    .stdout(logf)
-    .stderr(logf2);
-    // SAFETY: prctl in the child before exec: QEMU dies with the bridge, whatever kills it.
-    unsafe {
-        use std::os::unix::process::CommandExt;
-        cmd.pre_exec(|| {
-            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
-            Ok(())
-        });
-    }
-    let child = cmd
-        .spawn()
-        .map_err(|e| Failure::Other(format!("cannot start qemu-system-arm: {e}")))?;
-    let mut q = Qemu {
-        child,
-        sock: sock.clone(),
+/// The pid at the other end of a Unix stream (SO_PEERCRED, set when it connected or listened).
+fn peer_pid(s: &UnixStream) -> Res<libc::pid_t> {
+    use std::os::fd::AsRawFd;
+    let mut cred = libc::ucred {
+        pid: 0,
+        uid: 0,
+        gid: 0,
     };
-    listener
-        .set_nonblocking(true)
-        .map_err(|e| Failure::Other(e.to_string()))?;
+    let mut len = std::mem::size_of::<libc::ucred>() as libc::socklen_t;
+    // SAFETY: getsockopt writes at most `len` bytes into `cred`, a ucred on our stack,
+    // and the fd is the stream's, open for the call.
+    let r = unsafe {
+        libc::getsockopt(
+            s.as_raw_fd(),
+            libc::SOL_SOCKET,
+            libc::SO_PEERCRED,
+            (&mut cred as *mut libc::ucred).cast(),
+            &mut len,
+        )
+    };
+    if r != 0 || cred.pid <= 0 {
+        return Err(Failure::Other(format!(
+            "the board's UART socket names no peer process: {}",
+            std::io::Error::last_os_error()
+        )));
+    }
+    Ok(cred.pid)
+}
+
+/// Connects to the board's UART at `sock`, where QEMU listens and holds the guest until
+/// a client connects (`server=on,wait=on`), so nothing the board sends is lost. QEMU may
+/// not be listening yet (the launcher starts it after this process), or a dead run's
+/// socket file may linger until QEMU replaces it: both are retried until
+/// [`HELLO_TIMEOUT`].
+fn connect_board(sock: &Path) -> Res<(Qemu, UnixStream)> {
     let t0 = Instant::now();
     loop {
-        match listener.accept() {
-            Ok((s, _)) => {
-                s.set_nonblocking(false)
-                    .map_err(|e| Failure::Other(e.to_string()))?;
-                return Ok((q, s));
+        match UnixStream::connect(sock) {
+            Ok(s) => {
+                let pid = peer_pid(&s)?;
+                return Ok((Qemu { pid }, s));
             }
-            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {}
-            Err(e) => return Err(Failure::Other(format!("UART socket: {e}"))),
-        }
-        if let Ok(Some(st)) = q.child.try_wait() {
-            return Err(Failure::Other(format!(
-                "qemu-system-arm exited ({st}) before connecting its UART; see {}",
-                log.display()
-            )));
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::NotFound | std::io::ErrorKind::ConnectionRefused
+                ) => {}
+            Err(e) => {
+                return Err(Failure::Other(format!(
+                    "the board's UART socket {}: {e}",
+                    sock.display()
+                )))
+            }
         }
         if t0.elapsed() > HELLO_TIMEOUT {
-            let _ = q.child.kill();
-            return Err(Failure::Other(
-                "qemu-system-arm did not connect its UART within 30 s".into(),
-            ));
+            return Err(Failure::Other(format!(
+                "no board listening on its UART socket {} within {} s (sil run --fsw-target qemu starts QEMU there)",
+                sock.display(),
+                HELLO_TIMEOUT.as_secs()
+            )));
         }
-        std::thread::sleep(Duration::from_millis(10));
+        std::thread::sleep(Duration::from_millis(5));
     }
-}
-
-fn which(name: &str) -> Option<PathBuf> {
-    std::env::var_os("PATH").and_then(|p| {
-        std::env::split_paths(&p)
-            .map(|d| d.join(name))
-            .find(|f| f.is_file())
-    })
 }
 
 /// The host's end of the board link: sends frames, numbers them, injects faults.
@@ -603,7 +566,15 @@ fn run() -> Res<()> {
     let text_bytes =
         elf_text_bytes(&elf).map_err(|e| Failure::Config(format!("{}: {e}", elf.display())))?;
 
-    let (qemu, stream) = start_qemu(&elf, &args.instance, &args.out.join("board.log"))?;
+    let sock = std::env::var_os("FLUXPIN_BOARD_SOCK")
+        .map(PathBuf::from)
+        .ok_or_else(|| {
+            Failure::Config(
+                "FLUXPIN_BOARD_SOCK is not set (sil run --fsw-target qemu sets it, and starts QEMU there)"
+                    .into(),
+            )
+        })?;
+    let (qemu, stream) = connect_board(&sock)?;
     let (tx, rx) = channel();
     let corrupt_reply = Arc::new(AtomicBool::new(false));
     {
@@ -748,7 +719,7 @@ fn run() -> Res<()> {
             ..Housekeeping::default()
         },
         lost: None,
-        qemu_pid: qemu.child.id(),
+        qemu_pid: qemu.pid as u32,
     };
     let start = Instant::now();
     let mut interrupted = false;
@@ -795,7 +766,6 @@ fn run() -> Res<()> {
         }
     }
     write_outputs(&args.out, &br, &ready, report.as_ref(), text_bytes, wall_s)?;
-    drop(qemu);
     if let Some(why) = &br.lost {
         return Err(Failure::Other(format!(
             "board lost at plant state {}: {why}; telemetry so far is intact (no command was published without the board)",

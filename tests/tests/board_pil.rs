@@ -1,0 +1,446 @@
+//! Processor-in-the-loop: `sil run --fsw-target qemu` (the firmware on QEMU's mps2-an386,
+//! bridged over its UART by `fsw-board`) against `sil run` (the Linux fsw), and the link's
+//! faults.
+//!
+//! Needs QEMU and Debian's cross toolchain (`.ci/run` installs them, the board section).
+//! Without them each test prints why and passes, unless `FLUXPIN_REQUIRE_BOARD=1`
+//! (`.ci/run` sets it once the install worked), when it fails. The runs are shortened to
+//! `FLUXPIN_PIL_SECONDS` (default 60 s of simulated time) to keep CI short;
+//! `FLUXPIN_PIL_FULL=1` flies the scenarios' full 3000 s (deploy/embedded/README.md).
+
+use fluxpin_tests::{bin, out_dir, repo_root, write_scenario};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// What sil needs for a board run (sil's own check is the one that counts; this one
+/// only decides whether to skip).
+fn missing_tools() -> Option<String> {
+    let on_path = std::env::var_os("PATH")
+        .is_some_and(|p| std::env::split_paths(&p).any(|d| d.join("qemu-system-arm").is_file()));
+    let toolchain = [
+        "/usr/bin/cargo",
+        "/usr/bin/rustc",
+        "/usr/lib/rustlib/src/rust/library/core",
+        "/usr/bin/ld.lld-22",
+    ]
+    .iter()
+    .all(|f| Path::new(f).exists());
+    (!(on_path && toolchain)).then(|| {
+        "QEMU or Debian's cross toolchain missing: apt-get install rustc-web cargo-web rust-web-src rust-web-llvm lld-22 qemu-system-arm".to_string()
+    })
+}
+
+/// Where sil builds the firmware (fluxpin_deploy::run::board::firmware_target_dir).
+fn firmware_target_dir() -> PathBuf {
+    match std::env::var_os("CARGO_TARGET_DIR") {
+        Some(d) if !d.is_empty() => PathBuf::from(d).join("thumbv7em"),
+        _ => repo_root().join("deploy/embedded/firmware/target"),
+    }
+}
+
+fn board_available() -> bool {
+    let missing = missing_tools();
+    if let Some(m) = &missing {
+        assert!(
+            std::env::var("FLUXPIN_REQUIRE_BOARD").as_deref() != Ok("1"),
+            "FLUXPIN_REQUIRE_BOARD=1 but {m}"
+        );
+        eprintln!("skipped: {m}");
+    }
+    missing.is_none()
+}
+
+/// A canonical scenario with its duration (and optionally more of `[run]`) replaced.
+fn scenario(dir: &Path, name: &str, file: &str, run_extra: &str) -> PathBuf {
+    let text = std::fs::read_to_string(repo_root().join("deploy/scenarios").join(file)).unwrap();
+    let full = std::env::var("FLUXPIN_PIL_FULL").as_deref() == Ok("1");
+    let secs: f64 = std::env::var("FLUXPIN_PIL_SECONDS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(60.0);
+    let mut out = String::new();
+    for line in text.lines() {
+        let t = line.trim_start();
+        if !full && t.starts_with("duration_s") {
+            out += &format!("duration_s = {secs:?}\n");
+        } else if !run_extra.is_empty() && t.starts_with("lockstep_timeout_s") {
+            // replaced by run_extra
+        } else {
+            out += line;
+            out.push('\n');
+        }
+        if t == "[run]" && !run_extra.is_empty() {
+            out += run_extra;
+            out.push('\n');
+        }
+    }
+    write_scenario(dir, name, &out)
+}
+
+fn sil(scenario: &Path, out: &Path, target: &str, env: &[(&str, &str)]) -> Output {
+    let mut c = Command::new(bin("sil"));
+    c.arg("run")
+        .arg(scenario)
+        .arg("--out")
+        .arg(out)
+        .args(["--fsw-target", target])
+        .env("FLUXPIN_PLANT_SIM_BIN", bin("plant-sim"))
+        .env("FLUXPIN_FSW_BIN", bin("fsw"))
+        .env("FLUXPIN_BOARD_BRIDGE_BIN", bin("fsw-board"))
+        // The board designs for seconds at boot: with the short lockstep timeouts of the
+        // fault runs the plant would give up on it (10 timeouts) before its first answer.
+        .env("FLUXPIN_PLANT_WAIT_FOREVER", "1");
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().expect("sil starts")
+}
+
+fn ok(o: Output, what: &str) -> Output {
+    assert!(
+        o.status.success(),
+        "{what} failed ({}):\nstdout:\n{}\nstderr:\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+/// Telemetry rows as text fields: the file prints f64 shortest round-trip, so equal text
+/// is equal bits.
+fn rows(dir: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(dir.join("telemetry.csv")).expect("telemetry.csv");
+    let mut l = text.lines();
+    let header = l.next().unwrap().split(',').map(str::to_string).collect();
+    (
+        header,
+        l.map(|r| r.split(',').map(str::to_string).collect())
+            .collect(),
+    )
+}
+
+fn col(header: &[String], name: &str) -> usize {
+    header
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name}"))
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+fn housekeeping(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("housekeeping.json")).unwrap()).unwrap()
+}
+
+/// mu_cmd_am2 and rho_m of every row of `b` equal `a`'s, bit for bit; returns the rows.
+fn assert_bit_identical(a: &Path, b: &Path, upto: Option<usize>) -> usize {
+    let (ha, ra) = rows(a);
+    let (hb, rb) = rows(b);
+    let n = upto.unwrap_or(ra.len());
+    assert!(
+        rb.len() >= n && ra.len() >= n,
+        "rows: host {}, board {}, want {n}",
+        ra.len(),
+        rb.len()
+    );
+    if upto.is_none() {
+        assert_eq!(ra.len(), rb.len(), "row counts differ");
+    }
+    for name in ["mu_cmd_am2", "rho_m"] {
+        let (ia, ib) = (col(&ha, name), col(&hb, name));
+        for (k, (x, y)) in ra.iter().zip(&rb).take(n).enumerate() {
+            assert_eq!(
+                x[ia], y[ib],
+                "{name} differs at row {k}: host {} board {}",
+                x[ia], y[ib]
+            );
+        }
+    }
+    n
+}
+
+fn check_board_figures(dir: &Path) {
+    let s = summary(dir);
+    assert_eq!(s["fsw_target"], "qemu-mps2-an386");
+    for k in [
+        "step_instructions_median",
+        "step_instructions_max",
+        "design_instructions",
+        "redesign_instructions_max",
+        "stack_bytes_max",
+        "text_bytes",
+    ] {
+        let v = s["board"][k]
+            .as_f64()
+            .unwrap_or_else(|| panic!("board.{k} is not a number: {}", s["board"]));
+        assert!(v > 0.0, "board.{k} = {v}");
+    }
+    let b = &s["board"];
+    // A step is thousands of instructions, a design at least one CARE: orders, not values.
+    assert!(
+        b["step_instructions_median"].as_f64().unwrap() < 100_000.0,
+        "{b}"
+    );
+    assert!(
+        b["design_instructions"].as_f64().unwrap()
+            > b["redesign_instructions_max"].as_f64().unwrap(),
+        "{b}"
+    );
+    for f in [
+        "telemetry.csv",
+        "separation.svg",
+        "dipole.svg",
+        "timing.csv",
+        "reference.csv",
+        "board.csv",
+    ] {
+        assert!(dir.join(f).exists(), "{f} missing");
+    }
+}
+
+#[test]
+fn far_and_near_on_the_board_are_bit_identical_to_the_host() {
+    if !board_available() {
+        return;
+    }
+    for file in ["far-controlled.toml", "near-controlled.toml"] {
+        let dir = out_dir(&format!("pil-{file}"));
+        let sc = scenario(&dir, file.trim_end_matches(".toml"), file, "");
+        let host = dir.join("host");
+        let qemu = dir.join("qemu");
+        ok(sil(&sc, &host, "host", &[]), "host run");
+        ok(sil(&sc, &qemu, "qemu", &[]), "board run");
+        let n = assert_bit_identical(&host, &qemu, None);
+        assert!(n >= 600, "{n} rows");
+        check_board_figures(&qemu);
+        assert_eq!(summary(&host)["fsw_target"], "host");
+        let hk = housekeeping(&qemu);
+        assert_eq!(hk["link"]["host"]["frames_refused"], 0, "{hk}");
+        assert_eq!(hk["link"]["board"]["crc_errors"], 0, "{hk}");
+        eprintln!(
+            "{file}: {n} rows bit-identical; board {}",
+            summary(&qemu)["board"]
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+/// Eq. 10 from the row's own state with the board's gains: the independent check that a
+/// regulating command is the law's answer to that state (not merely the host's number).
+fn eq10(hk: &serde_json::Value, row: &[String], h: &[String]) -> f64 {
+    let k: Vec<f64> = hk["k"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let rho0 = hk["rho_target_m"].as_f64().unwrap();
+    let mu_bar = hk["mu_bar_am2"].as_f64().unwrap();
+    let v = |n: &str| row[col(h, n)].parse::<f64>().unwrap();
+    let x = [
+        v("theta1_rad"),
+        v("theta2_rad"),
+        v("rho_m"),
+        v("u1_m_s"),
+        v("u2_m_s"),
+        v("u3_m_s"),
+    ];
+    let omega = fsw::model::omega_rad_s(&interfaces::FormationParams::default());
+    let x_bar = [0.0, 0.0, rho0, 0.0, omega * rho0, 0.0];
+    let kx: f64 = (0..6).map(|i| k[i] * (x[i] - x_bar[i])).sum();
+    (mu_bar - kx).clamp(0.0, 10.0)
+}
+
+#[test]
+fn link_faults_are_counted_and_no_wrong_dipole_is_applied() {
+    if !board_available() {
+        return;
+    }
+    let dir = out_dir("pil-faults");
+    // A short plant timeout: each lost answer costs one timeout of wall time.
+    let sc = scenario(
+        &dir,
+        "far-faults",
+        "far-controlled.toml",
+        "lockstep_timeout_s = 0.6",
+    );
+    let host = dir.join("host");
+    let qemu = dir.join("qemu");
+    ok(sil(&sc, &host, "host", &[]), "host run");
+    let faults = "flip@50,truncate@100,drop@150,flip-reply@200,stall@250:1500,\
+                  drop@300,drop@300,drop@300,drop@300,drop@300,drop@300";
+    let o = ok(
+        sil(&sc, &qemu, "qemu", &[("FLUXPIN_BOARD_FAULTS", faults)]),
+        "board run with faults",
+    );
+    let _ = o;
+    let hk = housekeeping(&qemu);
+    let (lb, lh) = (&hk["link"]["board"], &hk["link"]["host"]);
+    eprintln!("link counters: {}", hk["link"]);
+    assert_eq!(lh["faults_injected"], 11, "{hk}");
+    // flip and truncate: refused by the board's CRC/framing; drop: a gap in the link sequence.
+    let refused = lb["crc_errors"].as_u64().unwrap() + lb["malformed"].as_u64().unwrap();
+    assert!(refused >= 2, "board refused {refused} frames: {hk}");
+    assert!(lb["lost"].as_u64().unwrap() >= 7, "{hk}");
+    // flip-reply: refused by the host.
+    assert!(lh["frames_refused"].as_u64().unwrap() >= 1, "{hk}");
+    // Every fault without an answer was a stale cycle on board (a Tick).
+    assert!(lh["reply_timeouts"].as_u64().unwrap() >= 11, "{hk}");
+    assert_eq!(lh["ticks_sent"], lb["stale_ticks"], "{hk}");
+    assert!(hk["rejects"]["stale"].as_u64().unwrap() >= 11, "{hk}");
+    // Six cycles in a row without a state: SafeHold, then Regulate again.
+    let (h, rq) = rows(&qemu);
+    let (_, rh) = rows(&host);
+    assert_eq!(rq.len(), rh.len(), "the faulty run completed every row");
+    let (im, imode) = (col(&h, "mu_cmd_am2"), col(&h, "mode"));
+    assert_eq!(
+        rq[300][imode], "safehold",
+        "state 300 answered after six lost frames"
+    );
+    assert!(rq.last().unwrap()[imode] == "regulate");
+    // Before the burst: the same commands as the host, bit for bit (single faults cost a
+    // stale cycle and a re-sent state, never a different dipole).
+    assert_bit_identical(&host, &qemu, Some(300));
+    // From the burst on: SafeHold commands mu_bar exactly; Regulate commands Eq. 10 of the
+    // row's own state (within rounding of the sum order); never anything else.
+    let mu_bar = hk["mu_bar_am2"].as_f64().unwrap();
+    for (k, r) in rq.iter().enumerate().skip(300) {
+        let mu: f64 = r[im].parse().unwrap();
+        match r[imode].as_str() {
+            "safehold" => assert_eq!(mu.to_bits(), mu_bar.to_bits(), "row {k}"),
+            "regulate" => {
+                let want = eq10(&hk, r, &h);
+                assert!(
+                    (mu - want).abs() <= 1e-12 * want.abs().max(1.0),
+                    "row {k}: {mu} vs Eq. 10 {want}"
+                );
+            }
+            m => panic!("row {k}: mode {m}"),
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn qemu_left_for(sil_pid: u32) -> Vec<String> {
+    let tag = format!("fluxpin-board-sil-{sil_pid}-");
+    let mut left = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        if let Ok(c) = std::fs::read(e.path().join("cmdline")) {
+            let c = String::from_utf8_lossy(&c).replace('\0', " ");
+            if c.contains(&tag) {
+                left.push(c);
+            }
+        }
+    }
+    left
+}
+
+fn sil_spawned(scenario: &Path, out: &Path, env: &[(&str, &str)], extra: &[&str]) -> (u32, Output) {
+    let mut c = Command::new(bin("sil"));
+    c.arg("run")
+        .arg(scenario)
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .env("FLUXPIN_PLANT_SIM_BIN", bin("plant-sim"))
+        .env("FLUXPIN_FSW_BIN", bin("fsw"))
+        .env("FLUXPIN_BOARD_BRIDGE_BIN", bin("fsw-board"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    let child = c.spawn().expect("sil starts");
+    let pid = child.id();
+    (pid, child.wait_with_output().unwrap())
+}
+
+#[test]
+fn a_killed_board_ends_the_run_cleanly_and_bad_input_is_one_line() {
+    if !board_available() {
+        return;
+    }
+    let dir = out_dir("pil-kill");
+    let sc = scenario(
+        &dir,
+        "far-kill",
+        "far-controlled.toml",
+        "lockstep_timeout_s = 0.6",
+    );
+    let host = dir.join("host");
+    ok(sil(&sc, &host, "host", &[]), "host run");
+    let qemu = dir.join("qemu");
+    let (pid, o) = sil_spawned(
+        &sc,
+        &qemu,
+        &[("FLUXPIN_BOARD_FAULTS", "kill@120")],
+        &["--fsw-target", "qemu"],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success(),
+        "a killed board must fail the run: {err}"
+    );
+    // Whichever the launcher sees first: QEMU killed, or the bridge ending on the lost link.
+    assert!(
+        err.contains("qemu died") || err.contains("fsw-board died"),
+        "{err}"
+    );
+    // Every row the plant wrote carries the board's own answer: the host's bits.
+    let (_, rq) = rows(&qemu);
+    assert!(rq.len() >= 120 && rq.len() <= 121, "{} rows", rq.len());
+    assert_bit_identical(&host, &qemu, Some(rq.len()));
+    assert!(
+        qemu_left_for(pid).is_empty(),
+        "QEMU left running: {:?}",
+        qemu_left_for(pid)
+    );
+
+    // Bad input: one line, non-zero, nothing started.
+    let one_line = |o: &Output, want: &str| {
+        let e = String::from_utf8_lossy(&o.stderr);
+        let lines: Vec<&str> = e
+            .lines()
+            .filter(|l| !l.starts_with("sil: firmware for"))
+            .collect();
+        assert!(!o.status.success(), "{e}");
+        assert_eq!(lines.len(), 1, "{e}");
+        assert!(lines[0].contains(want), "{e}");
+    };
+    let (_, o) = sil_spawned(&sc, &dir.join("x"), &[], &["--fsw-target", "fpga"]);
+    one_line(&o, "unknown --fsw-target `fpga`");
+    let (_, o) = sil_spawned(
+        &sc,
+        &dir.join("x"),
+        &[("PATH", "/nonexistent")],
+        &["--fsw-target", "qemu"],
+    );
+    one_line(
+        &o,
+        "apt-get install rustc-web cargo-web rust-web-src rust-web-llvm lld-22 qemu-system-arm",
+    );
+    // The firmware of the paper's formation, flown on another formation.
+    let elf = std::fs::read_dir(firmware_target_dir())
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| p.extension().is_some_and(|x| x == "elf"))
+        .expect("a firmware was built");
+    let text = std::fs::read_to_string(&sc)
+        .unwrap()
+        .replace("m1_kg = 100.0", "m1_kg = 120.0");
+    let other = write_scenario(&dir, "other-formation", &text);
+    let elf_s = elf.display().to_string();
+    let (pid, o) = sil_spawned(
+        &other,
+        &dir.join("y"),
+        &[("FLUXPIN_BOARD_ELF", &elf_s)],
+        &["--fsw-target", "qemu"],
+    );
+    one_line(&o, "firmware built for parameter set");
+    assert!(qemu_left_for(pid).is_empty(), "QEMU left running");
+    let _ = std::fs::remove_dir_all(&dir);
+}

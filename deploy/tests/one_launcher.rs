@@ -86,7 +86,20 @@ const ALLOWED: &[(&str, &str, &str)] = &[
     ),
 ];
 
-[i + "Command::new(".len()..];
+/// Names that mark a plant-sim, fsw or firmware program in a spawn's argument.
+const CHILD_MARKS: [&str; 5] = ["plant", "fsw", "firmware", "qemu", "CARGO_BIN_EXE"];
+
+/// The ways a process is started, besides `Command::new(`.
+const OTHER_SPAWNS: [&str; 4] = [".to_command(", "fork(", "posix_spawn", "execv"];
+
+/// One spawn site: (line, the argument text or the pattern found).
+fn spawn_sites(src: &str) -> Vec<(usize, String)> {
+    let mut out = Vec::new();
+    for (n, line) in src.lines().enumerate() {
+        let code = line.split("//").next().unwrap_or("");
+        let mut rest = code;
+        while let Some(i) = rest.find("Command::new(") {
+            let after = &rest[i + "Command::new(".len()..];
             let mut depth = 1;
             let mut end = after.len();
             for (j, c) in after.char_indices() {

@@ -4,9 +4,10 @@
 //!
 //! Needs QEMU and Debian's cross toolchain (`.ci/run` installs them, the board section).
 //! Without them each test prints why and passes, unless `FLUXPIN_REQUIRE_BOARD=1`
-//! (`.ci/run` sets it once the install worked), when it fails. The runs are shortened to
-//! `FLUXPIN_PIL_SECONDS` (default 60 s of simulated time) to keep CI short;
-//! `FLUXPIN_PIL_FULL=1` flies the scenarios' full 3000 s (deploy/embedded/README.md).
+//! (`.ci/run` sets it once the install worked), when it fails. The bit-identity runs fly
+//! the canonical scenarios whole (3000 s each, about 80 s of wall time on the board);
+//! the fault runs are shortened to 60 s of simulated time. `FLUXPIN_PIL_SECONDS` shortens
+//! them all (a quicker look while working on the link).
 
 use fluxpin_tests::{bin, out_dir, repo_root, write_scenario};
 use std::path::{Path, PathBuf};
@@ -50,18 +51,18 @@ fn board_available() -> bool {
     missing.is_none()
 }
 
-/// A canonical scenario with its duration (and optionally more of `[run]`) replaced.
-fn scenario(dir: &Path, name: &str, file: &str, run_extra: &str) -> PathBuf {
+/// A canonical scenario, its duration set to `secs` (None: as the file has it) unless
+/// `FLUXPIN_PIL_SECONDS` is set, and optionally more of `[run]` replaced.
+fn scenario(dir: &Path, name: &str, file: &str, run_extra: &str, secs: Option<f64>) -> PathBuf {
     let text = std::fs::read_to_string(repo_root().join("deploy/scenarios").join(file)).unwrap();
-    let full = std::env::var("FLUXPIN_PIL_FULL").as_deref() == Ok("1");
-    let secs: f64 = std::env::var("FLUXPIN_PIL_SECONDS")
+    let secs = std::env::var("FLUXPIN_PIL_SECONDS")
         .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(60.0);
+        .and_then(|v| v.parse::<f64>().ok())
+        .or(secs);
     let mut out = String::new();
     for line in text.lines() {
         let t = line.trim_start();
-        if !full && t.starts_with("duration_s") {
+        if let (Some(secs), true) = (secs, t.starts_with("duration_s")) {
             out += &format!("duration_s = {secs:?}\n");
         } else if !run_extra.is_empty() && t.starts_with("lockstep_timeout_s") {
             // replaced by run_extra
@@ -208,13 +209,17 @@ fn far_and_near_on_the_board_are_bit_identical_to_the_host() {
     }
     for file in ["far-controlled.toml", "near-controlled.toml"] {
         let dir = out_dir(&format!("pil-{file}"));
-        let sc = scenario(&dir, file.trim_end_matches(".toml"), file, "");
+        let sc = scenario(&dir, file.trim_end_matches(".toml"), file, "", None);
         let host = dir.join("host");
         let qemu = dir.join("qemu");
         ok(sil(&sc, &host, "host", &[]), "host run");
         ok(sil(&sc, &qemu, "qemu", &[]), "board run");
         let n = assert_bit_identical(&host, &qemu, None);
         assert!(n >= 600, "{n} rows");
+        assert_eq!(
+            summary(&qemu)["telemetry_rows"],
+            summary(&host)["telemetry_rows"]
+        );
         check_board_figures(&qemu);
         assert_eq!(summary(&host)["fsw_target"], "host");
         let hk = housekeeping(&qemu);
@@ -266,6 +271,7 @@ fn link_faults_are_counted_and_no_wrong_dipole_is_applied() {
         "far-faults",
         "far-controlled.toml",
         "lockstep_timeout_s = 0.6",
+        Some(60.0),
     );
     let host = dir.join("host");
     let qemu = dir.join("qemu");
@@ -301,13 +307,17 @@ fn link_faults_are_counted_and_no_wrong_dipole_is_applied() {
         "state 300 answered after six lost frames"
     );
     assert!(rq.last().unwrap()[imode] == "regulate");
-    // Before the burst: the same commands as the host, bit for bit (single faults cost a
+    // Before the stall: the same commands as the host, bit for bit (single faults cost a
     // stale cycle and a re-sent state, never a different dipole).
-    assert_bit_identical(&host, &qemu, Some(300));
-    // From the burst on: SafeHold commands mu_bar exactly; Regulate commands Eq. 10 of the
-    // row's own state (within rounding of the sum order); never anything else.
+    assert_bit_identical(&host, &qemu, Some(250));
+    // From the stall on the flight differs from the host's, as it must: the 1.5 s stall
+    // outlasts two plant timeouts, so the stopped board finds state 250 three times and
+    // three Ticks queued on its UART when it resumes, answers the first and counts the
+    // others bad (a repeated seq, a stale cycle): five bad cycles are SafeHold. From there
+    // on, SafeHold commands mu_bar exactly; Regulate commands Eq. 10 of the row's own
+    // state (within rounding of the sum order); never anything else.
     let mu_bar = hk["mu_bar_am2"].as_f64().unwrap();
-    for (k, r) in rq.iter().enumerate().skip(300) {
+    for (k, r) in rq.iter().enumerate().skip(250) {
         let mu: f64 = r[im].parse().unwrap();
         match r[imode].as_str() {
             "safehold" => assert_eq!(mu.to_bits(), mu_bar.to_bits(), "row {k}"),
@@ -369,6 +379,7 @@ fn a_killed_board_ends_the_run_cleanly_and_bad_input_is_one_line() {
         "far-kill",
         "far-controlled.toml",
         "lockstep_timeout_s = 0.6",
+        Some(60.0),
     );
     let host = dir.join("host");
     ok(sil(&sc, &host, "host", &[]), "host run");
@@ -442,5 +453,142 @@ fn a_killed_board_ends_the_run_cleanly_and_bad_input_is_one_line() {
     );
     one_line(&o, "firmware built for parameter set");
     assert!(qemu_left_for(pid).is_empty(), "QEMU left running");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The scenario's `[[events]]` reach the board through the bridge and are executed before
+/// its step, as on the host: a shortened manoeuvre (two `set-target` ramps, each a few
+/// dozen on-board re-designs) flies bit-identical to the host, and every re-design fits
+/// one 10 Hz period at 168 MHz (16 M instructions).
+#[test]
+fn a_manoeuvre_from_the_timeline_is_flown_on_board_as_on_the_host() {
+    if !board_available() {
+        return;
+    }
+    let dir = out_dir("pil-manoeuvre");
+    let text =
+        std::fs::read_to_string(repo_root().join("deploy/scenarios/manoeuvre-near-far-near.toml"))
+            .unwrap();
+    // Keep the file's [control], [coil] and [run] (lockstep), replace the timeline.
+    let head = text.split("[[events]]").next().unwrap();
+    let head = head.replace("duration_s = 8000.0", "duration_s = 150.0");
+    assert!(
+        head.contains("duration_s = 150.0"),
+        "the manoeuvre scenario changed: {head}"
+    );
+    let sc = write_scenario(
+        &dir,
+        "manoeuvre-short",
+        &format!(
+            "{head}\n[[events]]\nt_s = 10.0\ncommand = \"set-target\"\nrho_m = 0.6206\nrate_m_s = 3e-5\n\n\
+             [[events]]\nt_s = 80.0\ncommand = \"set-target\"\nrho_m = 0.6201\nrate_m_s = 3e-5\n"
+        ),
+    );
+    let host = dir.join("host");
+    let qemu = dir.join("qemu");
+    ok(sil(&sc, &host, "host", &[]), "host run");
+    ok(sil(&sc, &qemu, "qemu", &[]), "board run");
+    let n = assert_bit_identical(&host, &qemu, None);
+    assert_eq!(n, 1500, "rows");
+    let b = &summary(&qemu)["board"];
+    let redesigns = b["redesigns_in_flight"].as_u64().unwrap();
+    // Two ramps of about 0.5 mm, one re-design per 10 um: dozens, not none.
+    assert!(redesigns >= 40, "{b}");
+    let worst = b["redesign_instructions_max"].as_f64().unwrap();
+    assert!(worst > 0.0 && worst <= 16e6, "{b}");
+    let hk = housekeeping(&qemu);
+    assert_eq!(hk["ground_commands_accepted"], 2, "{hk}");
+    // The target moved on board as on the host: the far end of the first ramp is flown.
+    let (h, r) = rows(&qemu);
+    let rho_max = r
+        .iter()
+        .map(|row| row[col(&h, "rho_m")].parse::<f64>().unwrap())
+        .fold(f64::MIN, f64::max);
+    assert!(rho_max > 0.6204, "rho_m reached only {rho_max}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn sil_cmd(inst: &str, words: &[&str]) -> (i32, String) {
+    let o = Command::new(bin("sil"))
+        .arg("cmd")
+        .arg(inst)
+        .args(words)
+        .output()
+        .expect("sil starts");
+    let text = String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr);
+    (o.status.code().unwrap_or(-1), text)
+}
+
+/// `sil cmd` reaches the board: the bridge forwards the command, the board executes it
+/// before its next step and its acknowledgement (accepted, or rejected with the reason)
+/// comes back to `sil cmd`. Ctrl-C to sil then stops the run and leaves no QEMU behind.
+#[test]
+fn ground_commands_reach_the_board_and_ctrl_c_leaves_nothing() {
+    if !board_available() {
+        return;
+    }
+    let dir = out_dir("pil-cmd");
+    // Full length (about a minute on the board): long enough to be commanded.
+    let text =
+        std::fs::read_to_string(repo_root().join("deploy/scenarios/far-controlled.toml")).unwrap();
+    let sc = write_scenario(&dir, "far-cmd", &text);
+    let out = dir.join("qemu");
+    let mut c = Command::new(bin("sil"));
+    c.arg("run")
+        .arg(&sc)
+        .arg("--out")
+        .arg(&out)
+        .args(["--fsw-target", "qemu"])
+        .env("FLUXPIN_PLANT_SIM_BIN", bin("plant-sim"))
+        .env("FLUXPIN_FSW_BIN", bin("fsw"))
+        .env("FLUXPIN_BOARD_BRIDGE_BIN", bin("fsw-board"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    let child = c.spawn().expect("sil starts");
+    let pid = child.id();
+    let t0 = std::time::Instant::now();
+    let inst = loop {
+        let log = std::fs::read_to_string(out.join("fsw.log")).unwrap_or_default();
+        if let Some(i) = log
+            .split("fsw-board on instance ")
+            .nth(1)
+            .and_then(|r| r.split(':').next())
+        {
+            break i.to_string();
+        }
+        assert!(
+            t0.elapsed() < std::time::Duration::from_secs(600),
+            "the bridge never said its instance: {log}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    let (code, o) = sil_cmd(&inst, &["ping"]);
+    assert_eq!(code, 0, "{o}");
+    assert!(o.contains("accepted: pong"), "{o}");
+    let (code, o) = sil_cmd(&inst, &["set-target", "0.6"]);
+    assert_eq!(code, 1, "{o}");
+    assert!(o.contains("rejected") && o.contains("out of range"), "{o}");
+    let (code, o) = sil_cmd(&inst, &["set-mode", "safehold"]);
+    assert_eq!(code, 0, "{o}");
+    // SIGINT, as a terminal's Ctrl-C reaches sil.
+    // SAFETY: kill(2) on our own child.
+    unsafe {
+        libc::kill(pid as i32, libc::SIGINT);
+    }
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(
+        qemu_left_for(pid).is_empty(),
+        "QEMU left running: {:?}",
+        qemu_left_for(pid)
+    );
+    let (h, r) = rows(&out);
+    let im = col(&h, "mode");
+    assert_eq!(
+        r.last().map(|row| row[im].as_str()),
+        Some("safehold"),
+        "set-mode safehold on board reached the telemetry"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

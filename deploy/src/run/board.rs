@@ -287,8 +287,7 @@ pub fn firmware_for(s: &Scenario) -> Result<PathBuf> {
         let text = std::fs::read_to_string(&log).unwrap_or_default();
         let last = text
             .lines()
-            .filter(|l| l.starts_with("error"))
-            .last()
+            .rfind(|l| l.starts_with("error"))
             .unwrap_or("see the log");
         return Err(Error::failed(
             "the firmware build",
@@ -383,7 +382,9 @@ mod tests {
             take_fsw_target(&s(&["--fsw-target=host"])).unwrap().1,
             FswTarget::Host
         );
-        let e = take_fsw_target(&s(&["--fsw-target", "fpga"])).unwrap_err();
+        let e = take_fsw_target(&s(&["--fsw-target", "fpga"]))
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("unknown --fsw-target `fpga`") && e.contains("host, qemu"),
             "{e}"

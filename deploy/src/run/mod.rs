@@ -137,10 +137,15 @@ pub fn run_verb(paths: &[PathBuf], out: Option<&Path>, fsw_target: FswTarget) ->
     if fsw_target == FswTarget::Qemu {
         let firmware: Result<Vec<PathBuf>> = board::bridge_exe(&fsw_exe).and_then(|b| {
             fsw_exe = b;
-            plan.iter().map(|p| board::firmware_for(&p.scenario)).collect()
+            plan.iter()
+                .map(|p| board::firmware_for(&p.scenario))
+                .collect()
         });
         match firmware {
-            Ok(f) => plan.iter_mut().zip(f).for_each(|(p, f)| p.firmware = Some(f)),
+            Ok(f) => plan
+                .iter_mut()
+                .zip(f)
+                .for_each(|(p, f)| p.firmware = Some(f)),
             Err(e) => {
                 eprintln!("sil: {e}");
                 return e.exit_code();

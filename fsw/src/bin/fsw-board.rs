@@ -692,6 +692,10 @@ fn run() -> Res<()> {
     let ack_pub = open_pubsub::<IpcService, CommandAck>(&node, &args.instance, Channel::CommandAck)
         .ok()
         .and_then(|s| s.publisher_builder().create().ok());
+    tracing::info!(
+        "fsw-board on instance {}: bridging the plant and ground commands to the board",
+        args.instance
+    );
     let timeout = Duration::from_secs_f64(sc.run.lockstep_timeout_s);
     let mut br = Bridge {
         link,

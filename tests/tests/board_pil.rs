@@ -570,7 +570,9 @@ fn ground_commands_reach_the_board_and_ctrl_c_leaves_nothing() {
     assert!(o.contains("rejected") && o.contains("out of range"), "{o}");
     let (code, o) = sil_cmd(&inst, &["set-mode", "safehold"]);
     assert_eq!(code, 0, "{o}");
-    // SIGINT, as a terminal's Ctrl-C reaches sil.
+    // A second of flight (hundreds of lockstep cycles) for the commanded mode to reach
+    // the telemetry, then SIGINT, as a terminal's Ctrl-C reaches sil.
+    std::thread::sleep(std::time::Duration::from_secs(1));
     // SAFETY: kill(2) on our own child.
     unsafe {
         libc::kill(pid as i32, libc::SIGINT);
@@ -585,10 +587,19 @@ fn ground_commands_reach_the_board_and_ctrl_c_leaves_nothing() {
     );
     let (h, r) = rows(&out);
     let im = col(&h, "mode");
-    assert_eq!(
-        r.last().map(|row| row[im].as_str()),
-        Some("safehold"),
-        "set-mode safehold on board reached the telemetry"
+    // set-mode safehold on board reached the telemetry, and held to the end.
+    let first = r
+        .iter()
+        .position(|row| row[im] == "safehold")
+        .expect("no SafeHold row after set-mode safehold");
+    assert!(
+        r[first..].iter().all(|row| row[im] == "safehold"),
+        "SafeHold left without a command"
+    );
+    assert!(
+        r.len() > first + 100,
+        "{} rows, SafeHold from {first}",
+        r.len()
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

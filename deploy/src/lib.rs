@@ -7,7 +7,7 @@
 //!   telemetry reading, the run plots.
 //! - one module per verb: [`run`] (`sil run`), [`overlay`] (`sil overlay`),
 //!   [`bench`] (`sil bench` and its hidden peer), [`campaign`] (`sil campaign`
-//!   and `sil campaign-merge`), [`cmd`] (`sil cmd`).
+//!   and `sil campaign-merge`), [`cmd`] (`sil cmd`), [`ground`] (`sil ground`).
 //! - [`cli`]: the argument parser and the dispatch to the verbs.
 //!
 //! Output files of one run (in `--out DIR`, default `out/<scenario-stem>`):
@@ -21,6 +21,7 @@ pub mod campaign;
 pub mod cli;
 pub mod cmd;
 pub mod core;
+pub mod ground;
 pub mod overlay;
 pub mod run;
 

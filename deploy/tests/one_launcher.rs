@@ -59,6 +59,26 @@ const ALLOWED: &[(&str, &str, &str)] = &[
         "sil itself, the front door",
     ),
     (
+        "deploy/src/ground/mod.rs",
+        "\"bash\"",
+        "deploy/ground/yamcs-ctl.sh, which starts and stops Yamcs (a ground server, no child of a pair)",
+    ),
+    (
+        "tests/src/ground.rs",
+        "\"bash\"",
+        "deploy/ground/yamcs-ctl.sh: its venv's python (the XTCE decoder, yamcs-client)",
+    ),
+    (
+        "tests/src/ground.rs",
+        "\"java\"",
+        "java -version: is Java there for Yamcs",
+    ),
+    (
+        "tests/tests/ground.rs",
+        "fluxpin_tests::bin(\"sil\")",
+        "sil itself, the front door (sil cmd)",
+    ),
+    (
         "interfaces/tests/ipc.rs",
         "std::env::current_exe().unwrap()",
         "the test binary itself as a second iceoryx2 process",

@@ -11,10 +11,26 @@
 //!   simulated time, and a message from a third process could not land on a chosen cycle.)
 //! - `fluxpin/<instance>/ground_cmd`, answered on `fluxpin/<instance>/cmd_ack`
 //!   (`sil cmd` is the ground side), polled once per cycle without blocking.
+//! - CCSDS telecommands over UDP (`[ground] tc_udp`), checked by
+//!   [`crate::ccsds::link`] (APID, length, CRC, range, replay) and executed here like the
+//!   others. Every acknowledgement, from every source, also goes down as an `event`
+//!   packet when a [`GroundLink`] is open.
+//!
+//! The command-once rule ([`sent_before_start`]): a command is executed at most once,
+//! and never by an fsw that started after it was sent. `sil cmd` stamps its command with
+//! CLOCK_MONOTONIC; one stamped before this fsw started listening (iceoryx2 keeps the
+//! last sample for a late subscriber) is answered "rejected: sent before this fsw
+//! started" and changes nothing. A telecommand cannot outlive its fsw (the socket is
+//! opened by the fsw, so an earlier datagram was never queued on it), and one executed
+//! already is refused as replayed.
 //!
 //! It also keeps the reference log (t, rho_ref, mu_ref per cycle) the launcher plots
 //! against the telemetry.
 
+use crate::ccsds::link::{GroundLink, TC_PER_CYCLE};
+use crate::ccsds::table::{SOURCE_SIL_CMD, SOURCE_TC, SOURCE_TIMELINE};
+use crate::ccsds::tc::Telecommand;
+use crate::ccsds::tm::CycleOutput;
 use crate::commands::{execute, CommandCounters};
 use crate::control::{Controller, Scalar};
 use iceoryx2::port::publisher::Publisher;
@@ -121,6 +137,18 @@ pub fn mode_from_str(s: &str) -> Option<FswMode> {
     FswMode::ALL.iter().copied().find(|m| m.as_str() == s)
 }
 
+/// The reason a command stamped before this fsw started is refused with.
+pub const SENT_BEFORE_START: &str =
+    "sent before this fsw started: not executed (a command runs once, on the fsw running when it was sent)";
+
+/// The command-once rule: the refusal of `cmd` when it was sent (`sent_mono_ns`,
+/// CLOCK_MONOTONIC) before `started_mono_ns`, the instant this fsw began listening; an
+/// unstamped command (0) is refused too, since nothing says it is not an old one.
+/// `None`: it may be executed.
+pub fn sent_before_start(cmd: &GroundCommand, started_mono_ns: u64, cycle: u64) -> Option<CommandAck> {
+    (cmd.sent_mono_ns < started_mono_ns).then(|| CommandAck::new(cmd.id, cycle, false, SENT_BEFORE_START))
+}
+
 /// One row of the reference log.
 #[derive(Debug, Clone, Copy)]
 struct RefRow {
@@ -138,6 +166,10 @@ pub struct Ground {
     /// Accepted and rejected counts.
     pub counters: CommandCounters,
     log: Vec<RefRow>,
+    /// The CCSDS link (tm.ccsds, UDP telemetry and telecommands), if open.
+    pub link: Option<GroundLink>,
+    /// CLOCK_MONOTONIC when this fsw began listening for commands, in ns.
+    started_mono_ns: u64,
 }
 
 impl Ground {
@@ -148,6 +180,9 @@ impl Ground {
         node: Option<(&iceoryx2::node::Node<IpcService>, &str)>,
         max_cycles: usize,
     ) -> Result<Self, String> {
+        // Before the subscriber exists: a command sent after this instant can reach this
+        // fsw only as a new sample.
+        let started_mono_ns = crate::runner::monotonic_ns();
         let (sub, ack) = match node {
             None => (None, None),
             Some((node, instance)) => {
@@ -178,7 +213,35 @@ impl Ground {
             ack,
             counters: CommandCounters::default(),
             log: Vec::with_capacity(max_cycles),
+            link: None,
+            started_mono_ns,
         })
+    }
+
+    /// Flies `link` as this fsw's CCSDS link.
+    pub fn with_link(mut self, link: GroundLink) -> Self {
+        self.link = Some(link);
+        self
+    }
+
+    /// After a cycle: its `fsw_state` (and housekeeping when due) to the link.
+    pub fn downlink(&mut self, out: &CycleOutput, hk: &interfaces::Housekeeping, late_ns: u64) {
+        let counts = (self.counters.accepted, self.counters.rejected);
+        if let Some(l) = self.link.as_mut() {
+            l.cycle(out, hk, counts, late_ns);
+        }
+    }
+
+    /// A mode change, as an `event` packet.
+    pub fn mode_change(&mut self, from: FswMode, to: FswMode, t_ns: u64, cycle: u64) {
+        if let Some(l) = self.link.as_mut() {
+            l.mode_change(from, to, t_ns, cycle);
+        }
+    }
+
+    /// Flushes the link's `tm.ccsds`; the error if writing it ever failed.
+    pub fn finish(&mut self) -> Result<(), String> {
+        self.link.as_mut().map_or(Ok(()), GroundLink::finish)
     }
 
     /// Executes every timeline entry due at `t_ns` and every command that arrived, before
@@ -189,9 +252,14 @@ impl Ground {
             if tc.t_s * 1e9 > t_ns as f64 {
                 break;
             }
-            let a = execute(c, &tc.cmd, cycle, &mut self.counters);
-            report(&tc.cmd, &a, "timeline");
+            let cmd = tc.cmd;
+            let before = c.mode();
+            let a = execute(c, &cmd, cycle, &mut self.counters);
+            report(&cmd, &a, "timeline");
             self.publish(&a);
+            if let Some(l) = self.link.as_mut() {
+                l.ack(SOURCE_TIMELINE, &cmd, &a, None, t_ns, before, c.mode());
+            }
             self.next += 1;
         }
         let mut received = [GroundCommand::default(); 8];
@@ -208,9 +276,34 @@ impl Ground {
             }
         }
         for cmd in &received[..n] {
-            let a = execute(c, cmd, cycle, &mut self.counters);
+            let before = c.mode();
+            let a = match sent_before_start(cmd, self.started_mono_ns, cycle) {
+                Some(refused) => {
+                    self.counters.rejected += 1;
+                    refused
+                }
+                None => execute(c, cmd, cycle, &mut self.counters),
+            };
             report(cmd, &a, "ground");
             self.publish(&a);
+            if let Some(l) = self.link.as_mut() {
+                l.ack(SOURCE_SIL_CMD, cmd, &a, None, t_ns, before, c.mode());
+            }
+        }
+        let Some(l) = self.link.as_mut() else {
+            return;
+        };
+        let mut tcs = [Telecommand {
+            cmd: GroundCommand::default(),
+            apid: 0,
+            seq_count: 0,
+        }; TC_PER_CYCLE];
+        let k = l.receive_tc(t_ns, cycle, c.mode(), &mut tcs);
+        for t in &tcs[..k] {
+            let before = c.mode();
+            let a = execute(c, &t.cmd, cycle, &mut self.counters);
+            report(&t.cmd, &a, "telecommand");
+            l.ack(SOURCE_TC, &t.cmd, &a, Some(t), t_ns, before, c.mode());
         }
     }
 

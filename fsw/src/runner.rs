@@ -28,6 +28,10 @@
 //!   controller behind [`NavStage`] (the filter between the received sample and
 //!   Eq. 10, the same stage every runner flies) and keeps one `estimate.csv` row
 //!   per cycle in a buffer reserved at start, written with the reports.
+//! - **Ground link.** With a [`crate::ccsds::link::GroundLink`] on the ground side, every
+//!   cycle's `fsw_state` (and housekeeping, mode-change events) goes to it after the
+//!   command is sent ([`Runner`]'s bookkeeping, not the step): the link is a sink of its
+//!   own (`tm.ccsds`, UDP), so a writer thread can carry it later without touching the cycle.
 //! - The runner never removes iceoryx2 resources itself: a restarted peer's
 //!   node creation reclaims the dead one through iceoryx2's dead-node cleanup
 //!   (`interfaces::ipc::cleanup_dead_nodes`).
@@ -129,6 +133,12 @@ pub struct Supervised<S: Scalar = f64> {
     /// One estimate row per cycle with an estimate (reserved at start).
     estimates: Vec<estimate::Row>,
     estimates_dropped: u64,
+    /// What the last step flew on, for the ground link: rho in m, u1 in m/s (the
+    /// estimate's with a filter, the received state's without; NaN with neither).
+    flown_rho_m: f64,
+    flown_u1_m_s: f64,
+    /// The mode before the last step.
+    mode_before_step: FswMode,
 }
 
 impl<S: Scalar> FlightCore for Supervised<S> {
@@ -174,6 +184,7 @@ impl<S: Scalar> FlightCore for Supervised<S> {
         if !logged {
             self.log_mode_change(mode_before);
         }
+        self.note_flown(state, mode_before);
         cmd
     }
     fn housekeeping(&self) -> &Housekeeping {
@@ -220,6 +231,9 @@ impl<S: Scalar> Runner<S> {
                 nav: None,
                 estimates: Vec::new(),
                 estimates_dropped: 0,
+                flown_rho_m: f64::NAN,
+                flown_u1_m_s: f64::NAN,
+                mode_before_step: FswMode::Standby,
             },
             hk_pub,
             clock: LockstepClock::new(period_ns).with_stopwatch(monotonic_ns),
@@ -315,6 +329,10 @@ impl<S: Scalar> Runner<S> {
             };
             push_reserved(&mut self.timing, row, &mut self.timing_dropped);
         }
+        if let Some(cmd) = c.command {
+            let late = late_ns.unwrap_or_else(|| c.timing.map_or(0, |t| t.wait_ns));
+            self.core.downlink(&cmd, late);
+        }
         match c.fault {
             Some(PortFault::State(e)) => return Err(RunnerFault::State(e)),
             Some(PortFault::Dipole(e)) => return Err(RunnerFault::Dipole(e)),
@@ -380,6 +398,41 @@ impl<S: Scalar> Supervised<S> {
             push_reserved(&mut self.estimates, row, &mut self.estimates_dropped);
         }
         cmd
+    }
+
+    fn note_flown(&mut self, state: Option<&PlantState>, mode_before: FswMode) {
+        self.mode_before_step = mode_before;
+        let (rho, u1) = match (&self.nav, state) {
+            (Some(nav), _) if nav.record().valid => (nav.record().x[2], nav.record().x[3]),
+            (None, Some(s)) => (s.rho_m, s.u1_m_s),
+            _ => (f64::NAN, f64::NAN),
+        };
+        self.flown_rho_m = rho;
+        self.flown_u1_m_s = u1;
+    }
+
+    /// The cycle's telemetry to the ground link (after the command went out): a mode
+    /// change as an event, `fsw_state`, housekeeping when due.
+    fn downlink(&mut self, cmd: &DipoleCommand, late_ns: u64) {
+        let Some(g) = self.ground.as_mut() else {
+            return;
+        };
+        let c = &self.controller;
+        let (before, now) = (self.mode_before_step, c.mode());
+        if now != before {
+            g.mode_change(before, now, cmd.t_ns, c.housekeeping().cycles);
+        }
+        let out = crate::ccsds::tm::CycleOutput {
+            t_ns: cmd.t_ns,
+            seq: cmd.seq,
+            mode: now,
+            flags: cmd.flags,
+            rho_m: self.flown_rho_m,
+            rho_ref_m: c.gains().rho_ref_m,
+            u1_m_s: self.flown_u1_m_s,
+            mu_cmd_am2: cmd.mu_fp_am2,
+        };
+        g.downlink(&out, c.housekeeping(), late_ns);
     }
 
     /// Ground commands due at run time `t_ns` are executed before the step.
@@ -526,6 +579,29 @@ impl<S: Scalar> Runner<S> {
             "wall_s": wall_s,
             "realtime_policy": self.realtime_policy,
         });
+        if let (Some(l), Some(map)) = (
+            self.core.ground.as_ref().and_then(|g| g.link.as_ref()),
+            doc.as_object_mut(),
+        ) {
+            let (tc, tm) = (l.tc_counters, l.tm_counters);
+            for (k, v) in [
+                ("tm_packets", tm.packets),
+                ("tm_udp_sent", tm.udp_sent),
+                ("tm_udp_decimated", tm.udp_decimated),
+                ("tm_udp_errors", tm.udp_errors),
+                ("tc_datagrams", tc.datagrams),
+                ("tc_dropped", tc.dropped()),
+                ("tc_malformed", tc.malformed),
+                ("tc_truncated", tc.truncated),
+                ("tc_oversized", tc.oversized),
+                ("tc_wrong_apid", tc.wrong_apid),
+                ("tc_bad_crc", tc.bad_crc),
+                ("tc_replayed", tc.replayed),
+                ("tc_out_of_range", tc.out_of_range),
+            ] {
+                map.insert(k.into(), v.into());
+            }
+        }
         if let (Some(nav), Some(map)) = (&self.core.nav, doc.as_object_mut()) {
             let f = nav.filter();
             let (sum, n) = self

@@ -271,6 +271,13 @@ table! {
         /// Lockstep peer timeout, in s.
         LOCKSTEP_TIMEOUT_S = Range::closed("run.lockstep_timeout_s", 1e-3, 3600.0);
     }
+    /// `[ground]`: the CCSDS link.
+    ground {
+        /// `fsw_state` decimation: one packet every N control cycles.
+        TM_EVERY_N_CYCLES = Range::closed("ground.tm_every_n_cycles", 1.0, 1e6);
+        /// UDP telemetry rate limit, in datagrams per second of wall time (Hz).
+        TM_UDP_MAX_HZ = Range::closed("ground.tm_udp_max_hz", 1.0, 1e5);
+    }
 }
 
 #[cfg(test)]

@@ -331,6 +331,48 @@ impl Default for RunConfig {
     }
 }
 
+/// `[ground]`: the CCSDS ground link. `tm.ccsds` is always written in the run directory;
+/// UDP telemetry and telecommands only where an address is given.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GroundConfig {
+    /// Telemetry datagrams go to this `ip:port` (e.g. "127.0.0.1:10015"); absent: none.
+    /// A text that is not an address is refused when the file is read, naming the key.
+    pub tm_udp: Option<std::net::SocketAddr>,
+    /// Telecommands are read on this `ip:port` (e.g. "127.0.0.1:10025"); absent: none.
+    pub tc_udp: Option<std::net::SocketAddr>,
+    /// One `fsw_state` packet every N control cycles.
+    pub tm_every_n_cycles: u32,
+    /// Send UDP telemetry in lockstep too (paced by `tm_udp_max_hz`, the rest decimated;
+    /// tm.ccsds keeps every packet either way).
+    pub tm_udp_lockstep: bool,
+    /// Telemetry datagrams per second of wall time at most, in Hz: a faster stream is
+    /// decimated rather than overflowing the receiver's socket buffer.
+    pub tm_udp_max_hz: f64,
+}
+
+impl Default for GroundConfig {
+    fn default() -> Self {
+        Self {
+            tm_udp: None,
+            tc_udp: None,
+            tm_every_n_cycles: 1,
+            tm_udp_lockstep: false,
+            tm_udp_max_hz: 500.0,
+        }
+    }
+}
+
+impl GroundConfig {
+    /// Checks `[ground]` against [`ranges::ground`](crate::ranges::ground).
+    pub fn validate(&self) -> Result<(), ParamError> {
+        use crate::ranges::ground as r;
+        r::TM_EVERY_N_CYCLES.check_int(u64::from(self.tm_every_n_cycles))?;
+        r::TM_UDP_MAX_HZ.check(self.tm_udp_max_hz)?;
+        Ok(())
+    }
+}
+
 /// `[truth]`: the formation as the plant simulates it, where it differs from the
 /// nominal `[formation]` the FSW designs for (Monte Carlo dispersions). Every key is
 /// optional and defaults to the `[formation]` value; the plant still announces the
@@ -428,6 +470,8 @@ pub struct Scenario {
     pub plant: PlantConfig,
     /// `[run]`.
     pub run: RunConfig,
+    /// `[ground]`.
+    pub ground: GroundConfig,
     /// `[[events]]`: timed ground commands (reserved for the command timeline).
     pub events: Vec<toml::Table>,
 }
@@ -677,6 +721,7 @@ impl Scenario {
             });
         }
         self.run.validate()?;
+        self.ground.validate()?;
         Ok(())
     }
 }

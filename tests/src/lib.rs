@@ -7,6 +7,7 @@
 //! [`procs`] starts the children through deploy's one launcher.
 #![deny(missing_docs)]
 
+pub mod ground;
 pub mod procs;
 
 use interfaces::files::telemetry::Table;

@@ -122,6 +122,8 @@ pub fn cmd_verb(args: &[String]) -> i32 {
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_nanos() as u64);
     cmd.id = (u64::from(std::process::id()) << 32) ^ nanos;
+    // The command-once rule: an fsw that starts after this instant never executes it.
+    cmd.sent_mono_ns = fsw::runner::monotonic_ns();
     match send_and_wait(instance, &cmd) {
         Ok(Some(a)) if a.is_accepted() => {
             println!("accepted: {}", a.reason());

@@ -337,6 +337,8 @@ struct Bridge {
     plant: FswLink<IpcService>,
     hk_pub: Option<Publisher<IpcService, Housekeeping, ()>>,
     cmd_sub: Option<Subscriber<IpcService, GroundCommand, ()>>,
+    /// CLOCK_MONOTONIC when the command subscriber was created, in ns.
+    started_mono_ns: u64,
     ack_pub: Option<Publisher<IpcService, CommandAck, ()>>,
     timeline: Vec<fsw::ground::TimedCommand>,
     next_event: usize,
@@ -455,6 +457,16 @@ impl Bridge {
             }
         }
         for c in &received {
+            // The command-once rule, as in the fsw: an old sample kept by the service for
+            // a late subscriber is refused here and never reaches the board.
+            if let Some(refused) = fsw::ground::sent_before_start(c, self.started_mono_ns, k) {
+                tracing::warn!("ground command {} rejected: {}", c.id, refused.reason());
+                self.acks_bad += 1;
+                if let Some(p) = &self.ack_pub {
+                    let _ = p.send_copy(refused);
+                }
+                continue;
+            }
             self.send_ground(c)?;
         }
         let mut b = [0u8; frame::STATE_LEN];
@@ -685,6 +697,7 @@ fn run() -> Res<()> {
         e => Failure::Other(e.to_string()),
     })?;
     let hk_pub = ipc::housekeeping_publisher(&node, &args.instance).ok();
+    let started_mono_ns = fsw::runner::monotonic_ns();
     let cmd_sub =
         open_pubsub::<IpcService, GroundCommand>(&node, &args.instance, Channel::GroundCommand)
             .ok()
@@ -704,6 +717,7 @@ fn run() -> Res<()> {
         plant,
         hk_pub,
         cmd_sub,
+        started_mono_ns,
         ack_pub,
         timeline,
         next_event: 0,

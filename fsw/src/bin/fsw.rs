@@ -119,9 +119,24 @@ fn fly<S: Scalar>(
         );
         runner = runner.with_nav(nav, cycles + 16);
     }
+    // tm.ccsds always, UDP where [ground] names an address (fsw::ccsds::link).
+    std::fs::create_dir_all(&args.out)
+        .map_err(|e| Failure::Other(format!("cannot create {}: {e}", args.out.display())))?;
+    let g = &scenario.ground;
+    let ground_link = fsw::ccsds::link::GroundLink::open(&fsw::ccsds::link::LinkConfig {
+        tm_file: Some(args.out.join("tm.ccsds")),
+        tm_udp: g.tm_udp,
+        tc_udp: g.tc_udp,
+        tm_every_n_cycles: g.tm_every_n_cycles,
+        tm_udp_max_hz: g.tm_udp_max_hz,
+        tm_udp_lockstep: g.tm_udp_lockstep,
+        lockstep: scenario.run.mode == RunMode::Lockstep,
+    })
+    .map_err(|e| Failure::Config(format!("{}: {e}", args.scenario.display())))?;
     runner.core.ground = Some(
         fsw::ground::Ground::new(timeline, Some((&node, &args.instance)), cycles + 16)
-            .map_err(Failure::Other)?,
+            .map_err(Failure::Other)?
+            .with_link(ground_link),
     );
     let start = Instant::now();
     let result = match scenario.run.mode {
@@ -129,6 +144,9 @@ fn fly<S: Scalar>(
         RunMode::Realtime => realtime(&mut runner, &link, scenario, &node),
     };
     let wall_s = start.elapsed().as_secs_f64();
+    if let Some(Err(e)) = runner.core.ground.as_mut().map(fsw::ground::Ground::finish) {
+        tracing::error!("{e}");
+    }
     runner
         .write_reports(&args.out, wall_s)
         .map_err(Failure::Other)?;

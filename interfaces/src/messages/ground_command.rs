@@ -50,7 +50,7 @@ impl CommandKind {
 /// A ground command to the fsw.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[cfg_attr(feature = "ipc", derive(ZeroCopySend))]
-#[cfg_attr(feature = "ipc", type_name("fluxpin::GroundCommandV1"))]
+#[cfg_attr(feature = "ipc", type_name("fluxpin::GroundCommandV2"))]
 #[repr(C)]
 pub struct GroundCommand {
     /// Sender-chosen id, echoed by the acknowledgement.
@@ -71,9 +71,13 @@ pub struct GroundCommand {
     pub mu_bar_am2: f64,
     /// For `LoadGains`: hash of the parameter set the table was designed for.
     pub param_hash: u64,
+    /// When the sender sent it, CLOCK_MONOTONIC in ns (`sil cmd` and the fsw share one
+    /// host): an fsw started after this instant never executes it (the service keeps the
+    /// last sample for a late subscriber). V2 added it; a V1 sender is refused by type.
+    pub sent_mono_ns: u64,
 }
 
-const _: () = assert!(core::mem::size_of::<GroundCommand>() == 104);
+const _: () = assert!(core::mem::size_of::<GroundCommand>() == 112);
 
 /// Length of the reason text in a [`CommandAck`].
 pub const ACK_REASON_LEN: usize = 120;

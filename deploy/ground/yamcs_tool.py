@@ -8,8 +8,10 @@
         zipped by position: {"gen_ms": .., NAME: ..}. Floats are the hex of their
         binary64 bits, so a comparison is exact. --expect waits (polling) until at least
         N samples are archived, up to --timeout seconds (default 60).
-    yamcs_tool.py URL command NAME [ARG=VALUE ...]
-        Issues /fluxpin/NAME through the realtime processor; prints {"id": ..}.
+    yamcs_tool.py URL command NAME [ARG=VALUE ...] [-- NAME [ARG=VALUE ...]] ...
+        Issues each /fluxpin/NAME through the realtime processor, in order, one process
+        for all (python starts slowly under load); prints {"id": ..} per command, or
+        {"refused": ..} when Yamcs refuses one itself.
     yamcs_tool.py URL link NAME
         Prints the data link's status and counters.
 
@@ -55,13 +57,17 @@ def params(client, names, start_ms, stop_ms, source, expect, timeout):
         if have >= expect or time.time() > deadline:
             break
         time.sleep(0.5)
-    first = cols[names[0]]
-    for i, pv in enumerate(first):
-        gen_ms = int(round(pv.generation_time.timestamp() * 1000))
-        row = {"gen_ms": gen_ms}
+    def gen_ms(pv):
+        return int(round(pv.generation_time.timestamp() * 1000))
+
+    # Zipped by generation time (one packet carries every name), not by position.
+    by_time = {n: {gen_ms(pv): pv for pv in cols[n]} for n in names}
+    for pv in cols[names[0]]:
+        t = gen_ms(pv)
+        row = {"gen_ms": t}
         for n in names:
-            if i < len(cols[n]):
-                row[n] = value(cols[n][i].eng_value)
+            if t in by_time[n]:
+                row[n] = value(by_time[n][t].eng_value)
         print(json.dumps(row))
     if have < expect:
         die(f"only {have} of {expect} samples of {','.join(names)} archived within {timeout} s")
@@ -103,13 +109,22 @@ def main():
         if not rest:
             die("command NAME [ARG=VALUE ...]")
         proc = client.get_processor("fluxpin", "realtime")
-        args = dict(parse_arg(a) for a in rest[1:])
-        try:
-            c = proc.issue_command(f"/fluxpin/{rest[0]}", args=args or None)
-        except Exception as e:  # Yamcs refuses out-of-range arguments itself
-            print(json.dumps({"refused": str(e)}))
-            return
-        print(json.dumps({"id": c.id}))
+        groups, cur = [], []
+        for a in rest:
+            if a == "--":
+                groups.append(cur)
+                cur = []
+            else:
+                cur.append(a)
+        groups.append(cur)
+        for g in groups:
+            args = dict(parse_arg(a) for a in g[1:])
+            try:
+                c = proc.issue_command(f"/fluxpin/{g[0]}", args=args or None)
+            except Exception as e:  # Yamcs refuses out-of-range arguments itself
+                print(json.dumps({"refused": str(e)}), flush=True)
+                continue
+            print(json.dumps({"id": c.id}), flush=True)
     elif verb == "link":
         link = client.get_link("fluxpin", rest[0]).get_info()
         print(json.dumps({"status": str(link.status), "in": link.in_count, "out": link.out_count}))

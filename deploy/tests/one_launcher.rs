@@ -79,6 +79,11 @@ const ALLOWED: &[(&str, &str, &str)] = &[
         "sil itself, the front door (sil cmd)",
     ),
     (
+        "tests/tests/yamcs.rs",
+        "\"bash\"",
+        "deploy/ground/yamcs-ctl.sh up|down: the test's own Yamcs",
+    ),
+    (
         "interfaces/tests/ipc.rs",
         "std::env::current_exe().unwrap()",
         "the test binary itself as a second iceoryx2 process",

@@ -145,8 +145,13 @@ pub const SENT_BEFORE_START: &str =
 /// CLOCK_MONOTONIC) before `started_mono_ns`, the instant this fsw began listening; an
 /// unstamped command (0) is refused too, since nothing says it is not an old one.
 /// `None`: it may be executed.
-pub fn sent_before_start(cmd: &GroundCommand, started_mono_ns: u64, cycle: u64) -> Option<CommandAck> {
-    (cmd.sent_mono_ns < started_mono_ns).then(|| CommandAck::new(cmd.id, cycle, false, SENT_BEFORE_START))
+pub fn sent_before_start(
+    cmd: &GroundCommand,
+    started_mono_ns: u64,
+    cycle: u64,
+) -> Option<CommandAck> {
+    (cmd.sent_mono_ns < started_mono_ns)
+        .then(|| CommandAck::new(cmd.id, cycle, false, SENT_BEFORE_START))
 }
 
 /// One row of the reference log.
@@ -244,9 +249,10 @@ impl Ground {
         self.link.as_mut().map_or(Ok(()), GroundLink::finish)
     }
 
-    /// Executes every timeline entry due at `t_ns` and every command that arrived, before
-    /// the cycle's step; then logs the reference the step will fly.
-    pub fn poll<S: Scalar>(&mut self, c: &mut Controller<S>, t_ns: u64) {
+    /// Executes every timeline entry due at run time `t_ns` and every command that
+    /// arrived, before the cycle's step; `now_ns` is the cycle's clock (simulated in
+    /// lockstep, CLOCK_MONOTONIC in real time), the time their events are stamped with.
+    pub fn poll<S: Scalar>(&mut self, c: &mut Controller<S>, t_ns: u64, now_ns: u64) {
         let cycle = c.housekeeping().cycles;
         while let Some(tc) = self.timeline.get(self.next) {
             if tc.t_s * 1e9 > t_ns as f64 {
@@ -258,7 +264,7 @@ impl Ground {
             report(&cmd, &a, "timeline");
             self.publish(&a);
             if let Some(l) = self.link.as_mut() {
-                l.ack(SOURCE_TIMELINE, &cmd, &a, None, t_ns, before, c.mode());
+                l.ack(SOURCE_TIMELINE, &cmd, &a, None, now_ns, before, c.mode());
             }
             self.next += 1;
         }
@@ -287,7 +293,7 @@ impl Ground {
             report(cmd, &a, "ground");
             self.publish(&a);
             if let Some(l) = self.link.as_mut() {
-                l.ack(SOURCE_SIL_CMD, cmd, &a, None, t_ns, before, c.mode());
+                l.ack(SOURCE_SIL_CMD, cmd, &a, None, now_ns, before, c.mode());
             }
         }
         let Some(l) = self.link.as_mut() else {
@@ -298,12 +304,12 @@ impl Ground {
             apid: 0,
             seq_count: 0,
         }; TC_PER_CYCLE];
-        let k = l.receive_tc(t_ns, cycle, c.mode(), &mut tcs);
+        let k = l.receive_tc(now_ns, cycle, c.mode(), &mut tcs);
         for t in &tcs[..k] {
             let before = c.mode();
             let a = execute(c, &t.cmd, cycle, &mut self.counters);
             report(&t.cmd, &a, "telecommand");
-            l.ack(SOURCE_TC, &t.cmd, &a, Some(t), t_ns, before, c.mode());
+            l.ack(SOURCE_TC, &t.cmd, &a, Some(t), now_ns, before, c.mode());
         }
     }
 

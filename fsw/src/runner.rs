@@ -149,7 +149,7 @@ impl<S: Scalar> FlightCore for Supervised<S> {
             LinkPolicy::Lockstep { timeout } => match state {
                 Some(s) => {
                     self.note_state(s);
-                    self.poll_ground(now_ns);
+                    self.poll_ground(now_ns, now_ns);
                     let cmd = self.core_step(Some(s), now_ns);
                     self.log_reference(now_ns);
                     cmd
@@ -163,7 +163,7 @@ impl<S: Scalar> FlightCore for Supervised<S> {
             },
             LinkPolicy::Periodic => {
                 let run_ns = now_ns - *self.rt_start_ns.get_or_insert(now_ns);
-                self.poll_ground(run_ns);
+                self.poll_ground(run_ns, now_ns);
                 let cmd = match state {
                     Some(s) => {
                         self.note_state(s);
@@ -435,10 +435,11 @@ impl<S: Scalar> Supervised<S> {
         g.downlink(&out, c.housekeeping(), late_ns);
     }
 
-    /// Ground commands due at run time `t_ns` are executed before the step.
-    fn poll_ground(&mut self, t_ns: u64) {
+    /// Ground commands due at run time `t_ns` are executed before the step (their
+    /// events stamped with the cycle's clock `now_ns`).
+    fn poll_ground(&mut self, t_ns: u64, now_ns: u64) {
         if let Some(g) = self.ground.as_mut() {
-            g.poll(&mut self.controller, t_ns);
+            g.poll(&mut self.controller, t_ns, now_ns);
         }
     }
 

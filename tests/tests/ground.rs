@@ -141,7 +141,10 @@ fn tc(def: &PacketDef, seq: u16, v: &[Value<'_>]) -> Vec<u8> {
 fn wait_for_link(dir: &Path) {
     let t = Instant::now();
     while !dir.join("tm.ccsds").exists() {
-        assert!(t.elapsed() < Duration::from_secs(30), "the fsw never opened its link");
+        assert!(
+            t.elapsed() < Duration::from_secs(30),
+            "the fsw never opened its link"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
 }
@@ -242,6 +245,16 @@ fn bad_telecommands_are_dropped_counted_and_the_fsw_flies_on_without_a_ground() 
     assert!(s.len() >= 55, "{} states", s.len());
     let (first, last) = (s[0].f("rho_ref_m"), s.last().unwrap().f("rho_ref_m"));
     assert!(last > first && last <= 0.63, "rho_ref {first} -> {last}");
+    // Every event is stamped with the clock of the cycle it happened in (CLOCK_MONOTONIC
+    // here), so Yamcs files it among the run's states.
+    let (ta, tb) = (s[0].u("t_ns"), s.last().unwrap().u("t_ns"));
+    for e in named(&p, "event") {
+        let t = e.u("event_t_ns");
+        assert!(
+            (ta..=tb).contains(&t),
+            "event at {t} ns outside the run's {ta} ..= {tb}: {e:?}"
+        );
+    }
     // The loop was never blocked: no overrun.
     assert_eq!(n("overruns"), 0, "{hk}");
     println!(
@@ -276,8 +289,7 @@ fn a_command_sent_before_the_fsw_started_is_never_executed() {
     let mut fsw = Proc::spawn("fsw", &sc, &inst, &dir, &[], &[]);
     let mut plant = Proc::spawn("plant-sim", &sc, &inst, &dir, &[], &[]);
     let o = cmd.wait_with_output().unwrap();
-    let said =
-        String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr);
+    let said = String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr);
     assert!(plant.wait(Duration::from_secs(60)).0.success());
     let (st, err) = fsw.wait(Duration::from_secs(30));
     assert!(st.success(), "{err}");
@@ -291,7 +303,8 @@ fn a_command_sent_before_the_fsw_started_is_never_executed() {
     let p = tm_packets(&dir);
     let s = named(&p, "fsw_state");
     assert!(
-        s.iter().all(|m| m.bits("rho_ref_m") == s[0].bits("rho_ref_m")),
+        s.iter()
+            .all(|m| m.bits("rho_ref_m") == s[0].bits("rho_ref_m")),
         "rho_ref moved"
     );
     assert!(
@@ -299,8 +312,7 @@ fn a_command_sent_before_the_fsw_started_is_never_executed() {
         "the early set_mode safehold ran"
     );
     // The refusal went down as an event too.
-    assert!(named(&p, "event")
-        .iter()
-        .any(|e| e.u("event_accepted") == 0
-            && e.text("event_reason").contains("sent before this fsw started")));
+    assert!(named(&p, "event").iter().any(|e| e.u("event_accepted") == 0
+        && e.text("event_reason")
+            .contains("sent before this fsw started")));
 }

@@ -99,6 +99,26 @@ fn lockstep_cycle_allocates_nothing() {
         hk,
         n as usize + 16,
     );
+    // With the ground link flying: tm.ccsds, UDP telemetry to a listener, a TC socket
+    // polled every cycle (issue 14: the link allocates nothing per cycle either).
+    let tm_dir = std::env::temp_dir().join(format!("fluxpin-alloc-{}", std::process::id()));
+    std::fs::create_dir_all(&tm_dir).unwrap();
+    let rx = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let ground_link = fsw::ccsds::link::GroundLink::open(&fsw::ccsds::link::LinkConfig {
+        tm_file: Some(tm_dir.join("tm.ccsds")),
+        tm_udp: Some(rx.local_addr().unwrap()),
+        tc_udp: Some("127.0.0.1:0".parse().unwrap()),
+        tm_udp_lockstep: true,
+        tm_udp_max_hz: 1e5,
+        lockstep: true,
+        ..Default::default()
+    })
+    .unwrap();
+    runner.core.ground = Some(
+        fsw::ground::Ground::new(Vec::new(), None, n as usize + 16)
+            .unwrap()
+            .with_link(ground_link),
+    );
     let mut src = LockstepSource::new(&link, timeout);
     let mut counted_cycles = 0;
     for k in 0..n {
@@ -117,6 +137,20 @@ fn lockstep_cycle_allocates_nothing() {
     }
     ON.with(|c| c.set(false));
     plant.join().unwrap();
+    let tm = runner
+        .core
+        .ground
+        .as_ref()
+        .unwrap()
+        .link
+        .as_ref()
+        .unwrap()
+        .tm_counters;
+    assert!(
+        tm.packets > 300 && tm.udp_sent > 300,
+        "the link flew: {tm:?}"
+    );
+    std::fs::remove_dir_all(&tm_dir).ok();
     let allocs = count();
     let bytes = BYTES.with(|c| c.get());
     assert!(counted_cycles > 300);

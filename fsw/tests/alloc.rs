@@ -146,8 +146,9 @@ fn lockstep_cycle_allocates_nothing() {
         .as_ref()
         .unwrap()
         .tm_counters;
+    // Sent or decimated (a lockstep cycle here can outrun the 1e5 Hz rate limit).
     assert!(
-        tm.packets > 300 && tm.udp_sent > 300,
+        tm.packets > 300 && tm.udp_sent > 30 && tm.udp_sent + tm.udp_decimated == tm.packets,
         "the link flew: {tm:?}"
     );
     std::fs::remove_dir_all(&tm_dir).ok();

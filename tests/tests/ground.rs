@@ -316,3 +316,38 @@ fn a_command_sent_before_the_fsw_started_is_never_executed() {
         && e.text("event_reason")
             .contains("sent before this fsw started")));
 }
+
+/// `sil ground up` without Java, and `sil ground install` without python3: one line on
+/// stderr naming what is missing, exit 1, nothing started.
+#[test]
+fn sil_ground_says_in_one_line_what_is_missing() {
+    let dir = out_dir("ground-missing");
+    // A PATH with bash and dirname only: no java, no python3.
+    let bin = dir.join("bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    for tool in ["bash", "dirname"] {
+        let at = ["/usr/bin", "/bin"]
+            .iter()
+            .map(|d| Path::new(d).join(tool))
+            .find(|p| p.exists())
+            .unwrap_or_else(|| panic!("{tool} not found"));
+        std::os::unix::fs::symlink(at, bin.join(tool)).unwrap();
+    }
+    for (verb, want) in [("up", "java not found"), ("install", "python3 not found")] {
+        let o = Command::new(fluxpin_tests::bin("sil"))
+            .args(["ground", verb])
+            .env("PATH", &bin)
+            .env("FLUXPIN_YAMCS_DIR", dir.join("yamcs"))
+            .env("FLUXPIN_YAMCS_VENV", dir.join("no-venv"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "sil ground {verb}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "sil ground {verb}: {err}");
+        assert!(
+            err.starts_with("sil ground: cannot") && err.contains(want),
+            "sil ground {verb}: {err}"
+        );
+        assert!(!dir.join("yamcs/yamcs.pid").exists(), "nothing started");
+    }
+}

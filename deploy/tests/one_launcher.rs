@@ -32,6 +32,11 @@ const ALLOWED: &[(&str, &str, &str)] = &[
         "\"python3\"",
         "the scipy baseline script",
     ),
+    (
+        "deploy/src/bench/floor.rs",
+        "\"cyclictest\"",
+        "rt-tests' cyclictest, the kernel's latency floor",
+    ),
     ("deploy/tests/sil.rs", "SIL", "sil itself, the front door"),
     (
         "deploy/tests/campaign.rs",

@@ -49,7 +49,7 @@ pub use services::{
     open_events, open_housekeeping, open_plant_state, open_pubsub, qos, subscriber, EventService,
     PubSubService, EVENT_NEW_SAMPLE, EVENT_PEER_DIED, EVENT_PEER_JOINED, EVENT_PEER_LEFT,
 };
-pub use wait::{WaitMode, WaitModeError, HYBRID_SPIN_BUDGET, WAIT_ENV};
+pub use wait::{WaitMode, WaitModeError, HYBRID_MIN_SPIN, HYBRID_SPIN_BUDGET, WAIT_ENV};
 
 /// The iceoryx2 crate these helpers are built on, so runners need no direct dependency.
 pub use iceoryx2;

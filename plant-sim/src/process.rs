@@ -233,11 +233,26 @@ pub fn main_with_args(args: impl IntoIterator<Item = OsString>) -> i32 {
         inner: tel,
         delay: Duration::from_micros(delay_us),
     };
-    let tel = match RecordWriter::spawn("telemetry", queue_rows, overflow, sink) {
-        Ok(t) => t,
-        Err(e) => {
-            eprintln!("plant-sim: cannot start the telemetry writer thread: {e}");
-            return EXIT_RUNTIME;
+    let inline = match std::env::var_os(TELEMETRY_WRITER_ENV) {
+        None => false,
+        Some(v) if v == "thread" => false,
+        Some(v) if v == "inline" => true,
+        Some(v) => {
+            eprintln!(
+                "plant-sim: {TELEMETRY_WRITER_ENV} = {v:?} refused: allowed \"thread\" (the default) or \"inline\""
+            );
+            return EXIT_CONFIG;
+        }
+    };
+    let tel = if inline {
+        TelemetryOut::Inline(sink)
+    } else {
+        match RecordWriter::spawn("telemetry", queue_rows, overflow, sink) {
+            Ok(t) => TelemetryOut::Thread(t),
+            Err(e) => {
+                eprintln!("plant-sim: cannot start the telemetry writer thread: {e}");
+                return EXIT_RUNTIME;
+            }
         }
     };
     let mut run = Run::new(scenario, cycle, link, tel, &args.out, wait_mode);
@@ -296,6 +311,17 @@ fn env_u64(key: &str, lo: u64, hi: u64) -> Result<Option<u64>, String> {
         )),
     }
 }
+
+/// Where the loop's telemetry rows go: the writer thread, or (benchmark switch
+/// [`TELEMETRY_WRITER_ENV`]`=inline`) formatted and written on the loop thread.
+enum TelemetryOut {
+    Thread(TelemetryQueue),
+    Inline(SlowSink),
+}
+
+/// Benchmark switch: `thread` (the default) or `inline`, to measure what the writer
+/// thread costs or saves against formatting on the loop thread. Refused by name otherwise.
+pub const TELEMETRY_WRITER_ENV: &str = "FLUXPIN_TELEMETRY_WRITER";
 
 /// The telemetry file behind the writer thread, with the test hook's delay per row.
 struct SlowSink {
@@ -381,7 +407,7 @@ struct Run {
     /// The fsw at the other end of the link.
     peer: Peer,
     /// None once finished.
-    tel: Option<TelemetryQueue>,
+    tel: Option<TelemetryOut>,
     /// Where plant.json goes.
     out: std::path::PathBuf,
     wait_mode: WaitMode,
@@ -507,7 +533,7 @@ impl Run {
         sc: Scenario,
         cycle: PlantCycle,
         link: PlantLink<IpcService>,
-        tel: TelemetryQueue,
+        tel: TelemetryOut,
         out: &Path,
         wait_mode: WaitMode,
     ) -> Self {
@@ -760,9 +786,9 @@ impl Run {
     /// Hands a telemetry row to the writer thread (lockstep: waits if it is
     /// [`TELEMETRY_QUEUE_ROWS`] behind; real time: drops and counts instead).
     fn push_row(&mut self, row: Row) -> io::Result<()> {
-        match self.tel.as_mut().map(|t| t.push(row)) {
-            Some(Ok(_)) => Ok(()),
-            Some(Err(e)) => Err(io::Error::other(e)),
+        match self.tel.as_mut() {
+            Some(TelemetryOut::Inline(w)) => w.inner.write_row(&row),
+            Some(TelemetryOut::Thread(t)) => t.push(row).map(|_| ()).map_err(io::Error::other),
             None => Err(io::Error::other("telemetry already finished")),
         }
     }
@@ -791,8 +817,15 @@ impl Run {
         };
         let t_s = self.cycle.plant().t_ns() as f64 / 1e9;
         // Every queued row written and flushed before the end-of-run state goes out.
-        let (rows, dropped, flushed) = match self.tel.take().map(RecordWriter::finish) {
-            Some((_, r)) => (r.written, r.dropped, r.error.map_or(Ok(()), Err)),
+        let (rows, dropped, flushed) = match self.tel.take() {
+            Some(TelemetryOut::Thread(t)) => {
+                let (_, r) = t.finish();
+                (r.written, r.dropped, r.error.map_or(Ok(()), Err))
+            }
+            Some(TelemetryOut::Inline(mut w)) => {
+                let f = w.inner.flush();
+                (w.inner.rows(), 0, f)
+            }
             None => (0, 0, Ok(())),
         };
         if dropped > 0 {

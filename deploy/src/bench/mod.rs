@@ -19,6 +19,7 @@
 //! Every child (the peers, the real binaries) is started by the one launcher
 //! ([`crate::core::launch`]): own process group, PDEATHSIG, a wall-clock limit.
 
+pub mod floor;
 pub mod wire;
 
 use crate::core::error::{Error, FileOp, IoContext, Result};
@@ -238,8 +239,10 @@ fn bench(opts: &BenchOpts) -> Result<()> {
     let result = (|| {
         in_process(&mut cx)?;
         pairs(&mut cx)?;
+        raw_floors(&mut cx);
         contention(&mut cx)?;
         binaries(&mut cx);
+        default_run(&mut cx);
         realtime(&mut cx);
         python(&mut cx);
         Ok::<(), Error>(())
@@ -560,7 +563,11 @@ fn contention(cx: &mut Ctx) -> Result<()> {
         "\n[3] contention: two lockstep pairs at once ({n} cycles each), as a parallel campaign runs them"
     ));
     let mut out = Map::new();
-    for kind in [TransportKind::IoxBusy, TransportKind::IoxEvent] {
+    for kind in [
+        TransportKind::IoxBusy,
+        TransportKind::IoxEvent,
+        TransportKind::IoxHybrid,
+    ] {
         let t = Instant::now();
         let results: Vec<Result<PairRun>> = std::thread::scope(|s| {
             let hs: Vec<_> = (0..2)
@@ -626,6 +633,9 @@ enum FswTuning {
     TimerSlack1ns,
     /// SCHED_FIFO priority 10 (implies no timer slack), if the machine allows it.
     Fifo,
+    /// As launched, with the scenario's `realtime_policy = "other"` (the SCHED_OTHER
+    /// row to hold against cyclictest under SCHED_OTHER).
+    PolicyOther,
 }
 
 impl FswTuning {
@@ -634,12 +644,13 @@ impl FswTuning {
             FswTuning::AsLaunched => "as launched",
             FswTuning::TimerSlack1ns => "timer slack 1 ns",
             FswTuning::Fifo => "SCHED_FIFO 10",
+            FswTuning::PolicyOther => "realtime_policy = \"other\"",
         }
     }
 
     fn sched(self) -> Sched {
         match self {
-            FswTuning::AsLaunched => Sched::AsLaunched,
+            FswTuning::AsLaunched | FswTuning::PolicyOther => Sched::AsLaunched,
             FswTuning::TimerSlack1ns => Sched::TimerSlack1ns,
             FswTuning::Fifo => Sched::Fifo(10),
         }
@@ -746,7 +757,7 @@ fn binaries(cx: &mut Ctx) {
         }
     };
     let mut out = Map::new();
-    for wait in ["busy", "event"] {
+    for wait in ["hybrid", "busy", "event"] {
         match run_binaries(cx, &format!("sim-{wait}"), &text, wait) {
             Ok(r) => {
                 // Loop time: every fsw cycle (wait + work), less the first wait (start-up).
@@ -772,6 +783,9 @@ fn binaries(cx: &mut Ctx) {
                     cx.put("sim_speed_x", json!(sim_s / loop_s));
                     cx.put("sim_speed_incl_startup_x", json!(sim_s / r.wall_s));
                     cx.put("sil_loop_s", json!(loop_s));
+                }
+                if wait == "hybrid" {
+                    cx.put("sim_speed_default_x", json!(sim_s / loop_s));
                 }
             }
             Err(e) => {
@@ -800,6 +814,7 @@ fn realtime(cx: &mut Ctx) {
         (1000.0, FswTuning::AsLaunched, secs),
         (1000.0, FswTuning::TimerSlack1ns, (secs / 3.0).max(0.1)),
         (1000.0, FswTuning::Fifo, (secs / 3.0).max(0.1)),
+        (1000.0, FswTuning::PolicyOther, (secs / 3.0).max(0.1)),
     ];
     for (rate, tuning, secs) in variants {
         let text = variant(|t| {
@@ -808,9 +823,21 @@ fn realtime(cx: &mut Ctx) {
             let run = section(t, "run");
             run.insert("duration_s".into(), toml::Value::Float(secs));
             run.insert("mode".into(), toml::Value::String("realtime".into()));
+            if tuning == FswTuning::PolicyOther {
+                run.insert(
+                    "realtime_policy".into(),
+                    toml::Value::String("other".into()),
+                );
+            }
         });
         let r = text.and_then(|text| {
-            run_binaries_tuned(cx, &format!("rt-{rate}-{tuning:?}"), &text, "event", tuning)
+            run_binaries_tuned(
+                cx,
+                &format!("rt-{rate}-{tuning:?}"),
+                &text,
+                "hybrid",
+                tuning,
+            )
         });
         let key = format!(
             "rt{}{}",
@@ -819,6 +846,7 @@ fn realtime(cx: &mut Ctx) {
                 FswTuning::AsLaunched => "",
                 FswTuning::TimerSlack1ns => "_timerslack_1ns",
                 FswTuning::Fifo => "_sched_fifo",
+                FswTuning::PolicyOther => "_policy_other",
             }
         );
         match r {
@@ -830,8 +858,9 @@ fn realtime(cx: &mut Ctx) {
                 let dp = Dist::of(&dev);
                 let missed = r.rows.iter().filter(|(l, _)| *l >= period_ns).count();
                 let overruns = r.hk.get("overruns").and_then(Value::as_u64).unwrap_or(0);
+                let policy = r.hk.get("realtime_policy").cloned().unwrap_or(Value::Null);
                 say(&format!(
-                    "  {rate:>6} Hz, {secs} s, fsw {}: lateness {}; |period - nominal| median {:.1} us, p99 {:.1} us; overruns (fsw hk) {overruns}, wake-ups a whole period late {missed}",
+                    "  {rate:>6} Hz, {secs} s, fsw {} (ran {policy}): lateness {}; |period - nominal| median {:.1} us, p99 {:.1} us; overruns (fsw hk) {overruns}, wake-ups a whole period late {missed}",
                     tuning.name(),
                     d.line("us"),
                     dp.p50,
@@ -841,10 +870,12 @@ fn realtime(cx: &mut Ctx) {
                     key.clone(),
                     json!({"rate_hz": rate, "seconds": secs, "lateness_us": d.json(),
                            "period_dev_us": dp.json(), "overruns": overruns,
-                           "late_by_a_period": missed}),
+                           "late_by_a_period": missed, "realtime_policy": policy}),
                 );
                 if rate >= 1000.0 && tuning == FswTuning::AsLaunched {
                     cx.put("rt1k_jitter_p99_us", json!(d.p99));
+                    cx.put("rt1k_policy", policy);
+                    cx.put("rt1k_overruns", json!(overruns));
                 }
             }
             Err(e) => {
@@ -855,8 +886,167 @@ fn realtime(cx: &mut Ctx) {
     }
     if !cx.json.contains_key("rt1k_jitter_p99_us") {
         cx.put("rt1k_jitter_p99_us", Value::Null);
+        cx.put("rt1k_policy", Value::Null);
     }
     cx.put("realtime", Value::Object(out));
+    cyclictest(cx, (secs / 3.0).max(0.1));
+}
+
+/// [5b] the kernel's own floor: cyclictest at the 1 kHz loop's interval, under the
+/// class the 1 kHz run got (`rt1k_policy`, the fsw's FIFO priority, on the fsw's CPU)
+/// and under SCHED_OTHER. `cyclictest_p99_us` is the former; null when cyclictest is
+/// not installed.
+fn cyclictest(cx: &mut Ctx, secs: f64) {
+    let loops = (secs * 1000.0).round().max(100.0) as u64;
+    let ran = cx
+        .json
+        .get("rt1k_policy")
+        .and_then(Value::as_str)
+        .unwrap_or("other")
+        .to_string();
+    say(&format!(
+        "\n[5b] the kernel's floor: cyclictest -i1000 -l{loops} -m, one thread on the fsw's CPU, under {ran} (the 1 kHz run's class) and other"
+    ));
+    let cpu = interfaces::rt::loop_cpu(interfaces::rt::LoopOf::Fsw);
+    let mut out = Map::new();
+    let mut policies = vec![ran.clone()];
+    if ran != "other" {
+        policies.push("other".into());
+    }
+    for policy in policies {
+        match floor::cyclictest(&policy, interfaces::rt::FSW_FIFO_PRIORITY, 1000, loops, cpu) {
+            Ok(Some(c)) => {
+                say(&format!(
+                    "  cyclictest {policy:<5}: lateness p50 {:.0} us, p99 {:.0} us, max {:.0} us ({} wake-ups, {} beyond the histogram)",
+                    c.p50_us, c.p99_us, c.max_us, c.n, c.overflows
+                ));
+                if policy == ran {
+                    cx.put("cyclictest_p99_us", json!(c.p99_us));
+                }
+                out.insert(
+                    policy,
+                    json!({"p50_us": c.p50_us, "p99_us": c.p99_us, "max_us": c.max_us,
+                           "n": c.n, "overflows": c.overflows}),
+                );
+            }
+            Ok(None) => {
+                say("  cyclictest not installed (Debian package rt-tests): cyclictest_p99_us = null");
+                out.insert(
+                    "skipped".into(),
+                    json!("cyclictest not installed (rt-tests)"),
+                );
+                break;
+            }
+            Err(e) => {
+                say(&format!("  cyclictest {policy}: skipped: {e}"));
+                out.insert(policy, json!({"error": e.to_string()}));
+            }
+        }
+    }
+    if !cx.json.contains_key("cyclictest_p99_us") {
+        cx.put("cyclictest_p99_us", Value::Null);
+    }
+    cx.put("cyclictest", Value::Object(out));
+}
+
+/// [2b] the transport's own floors beside the pair's: raw iceoryx2 ports and one atomic,
+/// two threads busy-polling.
+fn raw_floors(cx: &mut Ctx) {
+    let n = (cx.cycles as usize).clamp(1000, 30_000);
+    say(&format!(
+        "\n[2b] raw floors, {n} round trips between two threads busy-polling"
+    ));
+    match floor::raw_iceoryx2_pingpong(n) {
+        Ok(v) => {
+            let d = Dist::of(&v);
+            say(&format!(
+                "  iceoryx2 ports, no events (PlantState out, DipoleCommand back): {}",
+                scaled(&d, 1e-3).line("us")
+            ));
+            cx.put("iceoryx2_raw_pingpong_ns_median", json!(d.p50));
+            cx.put("iceoryx2_raw_pingpong_ns", d.json());
+        }
+        Err(e) => {
+            say(&format!("  iceoryx2 raw ping-pong: skipped: {e}"));
+            cx.put("iceoryx2_raw_pingpong_ns_median", Value::Null);
+        }
+    }
+    match floor::atomic_pingpong(n.max(10_000)) {
+        Ok(v) => {
+            let d = Dist::of(&v);
+            say(&format!(
+                "  one atomic (the cache line's round trip):                     {}",
+                scaled(&d, 1e-3).line("us")
+            ));
+            cx.put("atomic_pingpong_ns_median", json!(d.p50));
+        }
+        Err(e) => {
+            say(&format!("  atomic ping-pong: skipped: {e}"));
+            cx.put("atomic_pingpong_ns_median", Value::Null);
+        }
+    }
+}
+
+/// [4b] the README's main job as `sil run` runs it: `sil run far-controlled.toml`, the
+/// whole command (start-up, both processes, summary and plots), with the default wait.
+/// `default_run_speed_x` = 3000 s of flight / the median wall time.
+fn default_run(cx: &mut Ctx) {
+    let runs = if cx.opts.quick { 3 } else { 5 };
+    let sim_s = cx.far.run.duration_s;
+    say(&format!(
+        "\n[4b] the README's main job: `sil run far-controlled.toml` ({sim_s} s of flight), the whole command, FLUXPIN_WAIT unset, {runs} runs"
+    ));
+    let exe = match std::env::current_exe() {
+        Ok(e) => e,
+        Err(e) => {
+            say(&format!("  skipped: {e}"));
+            cx.put("default_run_speed_x", Value::Null);
+            return;
+        }
+    };
+    let mut walls = Vec::new();
+    for i in 0..runs {
+        let out = cx.dir.join(format!("default-run-{i}"));
+        let p = Program::new("sil", &exe)
+            .arg("run")
+            .arg(&cx.far_path)
+            .arg("--out")
+            .arg(&out)
+            .env_remove("FLUXPIN_WAIT")
+            .stdout(Output::Null)
+            .stderr(Output::Null);
+        let t0 = Instant::now();
+        let status = match launch::spawn(&p) {
+            Ok(mut c) => {
+                let st = c.wait_for(Duration::from_secs(120));
+                let st = st.unwrap_or_else(|| c.kill());
+                c.reap();
+                st
+            }
+            Err(e) => {
+                say(&format!("  skipped: cannot start sil: {e}"));
+                break;
+            }
+        };
+        let wall = t0.elapsed().as_secs_f64();
+        if !status.success() {
+            say(&format!("  run {i}: sil run failed ({status})"));
+            break;
+        }
+        walls.push(wall);
+    }
+    if walls.is_empty() {
+        cx.put("default_run_speed_x", Value::Null);
+        return;
+    }
+    let d = Dist::of(&walls);
+    say(&format!(
+        "  wall {}; default_run_speed_x = {:.0} (median)",
+        d.line("s"),
+        sim_s / d.p50
+    ));
+    cx.put("default_run_speed_x", json!(sim_s / d.p50));
+    cx.put("default_run_wall_s", d.json());
 }
 
 /// `deploy/bench/scipy_baseline.py`, next to the sources this binary was built from, or under the cwd.
@@ -927,7 +1117,7 @@ fn python(cx: &mut Ctx) {
 
 fn summary(cx: &mut Ctx) {
     let f = |k: &str| cx.json.get(k).and_then(Value::as_f64);
-    say("\nsummary (targets of issue 6; met or not, as measured in this run):");
+    say("\nsummary (targets of issues 6 and 13; met or not, as measured in this run):");
     let line = |what: &str, v: Option<f64>, ok: fn(f64) -> bool, shown: String| {
         let verdict = match v {
             Some(v) if ok(v) => "met",
@@ -982,5 +1172,32 @@ fn summary(cx: &mut Ctx) {
         j,
         |v| v <= 50.0,
         format!("{:.1} us", j.unwrap_or(f64::NAN)),
+    );
+    let dr = f("default_run_speed_x");
+    line(
+        "sil run far-controlled (default wait) >= 10 000 x",
+        dr,
+        |v| v >= 10_000.0,
+        format!("{:.0} x", dr.unwrap_or(f64::NAN)),
+    );
+    let hb = match (f("sim_speed_default_x"), f("sim_speed_x")) {
+        (Some(h), Some(b)) if b > 0.0 => Some(h / b),
+        _ => None,
+    };
+    line(
+        "default wait >= 0.8 x busy (sil binaries, same run)",
+        hb,
+        |v| v >= 0.8,
+        format!("{:.2} x", hb.unwrap_or(f64::NAN)),
+    );
+    let cy = match (f("rt1k_jitter_p99_us"), f("cyclictest_p99_us")) {
+        (Some(a), Some(b)) if b > 0.0 => Some(a / b),
+        _ => None,
+    };
+    line(
+        "1 kHz p99 <= 1.5 x cyclictest p99 (same policy)",
+        cy,
+        |v| v <= 1.5,
+        format!("{:.2} x", cy.unwrap_or(f64::NAN)),
     );
 }

@@ -36,6 +36,8 @@ pub enum TransportKind {
     IoxBusy,
     /// iceoryx2, both ends blocking on event listeners ([`WaitMode::Event`]).
     IoxEvent,
+    /// iceoryx2, both ends spinning then blocking ([`WaitMode::Hybrid`], the processes' default).
+    IoxHybrid,
     /// A blocking Unix-domain datagram socket pair.
     UdsBlocking,
     /// A non-blocking Unix-domain datagram socket pair, busy-polled like iceoryx2's busy mode.
@@ -46,9 +48,10 @@ pub enum TransportKind {
 
 impl TransportKind {
     /// Every transport, in report order.
-    pub const ALL: [TransportKind; 5] = [
+    pub const ALL: [TransportKind; 6] = [
         TransportKind::IoxBusy,
         TransportKind::IoxEvent,
+        TransportKind::IoxHybrid,
         TransportKind::UdsBlocking,
         TransportKind::UdsSpin,
         TransportKind::UdpBlocking,
@@ -59,6 +62,7 @@ impl TransportKind {
         match self {
             TransportKind::IoxBusy => "iceoryx2-busy",
             TransportKind::IoxEvent => "iceoryx2-event",
+            TransportKind::IoxHybrid => "iceoryx2-hybrid",
             TransportKind::UdsBlocking => "uds-blocking",
             TransportKind::UdsSpin => "uds-busy-poll",
             TransportKind::UdpBlocking => "udp-blocking",
@@ -298,7 +302,7 @@ pub enum PlantBinding {
 /// Opens the driver's end of `kind` in `dir` (for socket paths) and says where it is.
 pub fn bind_plant(kind: TransportKind, dir: &Path) -> Result<(PlantBinding, Rendezvous)> {
     match kind {
-        TransportKind::IoxBusy | TransportKind::IoxEvent => {
+        TransportKind::IoxBusy | TransportKind::IoxEvent | TransportKind::IoxHybrid => {
             let instance = crate::core::instance::instance_id_with("bench");
             let node = ipc::node(&format!("fluxpin-bench-plant-{instance}"))
                 .map_err(|e| Error::failed("", e))?;
@@ -332,10 +336,10 @@ pub fn bind_plant(kind: TransportKind, dir: &Path) -> Result<(PlantBinding, Rend
 }
 
 fn wait_mode(kind: TransportKind) -> WaitMode {
-    if kind == TransportKind::IoxEvent {
-        WaitMode::Event
-    } else {
-        WaitMode::BusyPoll
+    match kind {
+        TransportKind::IoxEvent => WaitMode::Event,
+        TransportKind::IoxHybrid => WaitMode::Hybrid,
+        _ => WaitMode::BusyPoll,
     }
 }
 
@@ -590,7 +594,7 @@ fn peer(args: &[String]) -> Result<()> {
     let cfg = config_from_scenario(&sc).map_err(|e| Error::failed("", e))?;
     let ctl = Controller::new(&cfg).map_err(|e| Error::failed("", e))?;
     match kind {
-        TransportKind::IoxBusy | TransportKind::IoxEvent => {
+        TransportKind::IoxBusy | TransportKind::IoxEvent | TransportKind::IoxHybrid => {
             let node = ipc::node(&format!("fluxpin-bench-fsw-{addr}"))
                 .map_err(|e| Error::failed("", e))?;
             let link =

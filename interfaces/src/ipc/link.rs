@@ -18,7 +18,7 @@ use super::services::{
     exclusive_publisher, open_events, open_pubsub, subscriber, EventService, PubSubService,
     EVENT_NEW_SAMPLE, EVENT_PEER_DIED, EVENT_PEER_JOINED, EVENT_PEER_LEFT,
 };
-use super::{IpcError, Role, WaitMode};
+use super::{IpcError, Role, WaitMode, HYBRID_MIN_SPIN};
 use crate::messages::{Channel, DipoleCommand, PlantState};
 
 /// Longest single block on the listener. Between blocks the link calls
@@ -51,6 +51,9 @@ pub struct Link<
     role: Role,
     wait_mode: WaitMode,
     spin_budget: Duration,
+    /// The spin of the next hybrid wait: doubles (up to `spin_budget`) when a spin wins,
+    /// halves (down to [`HYBRID_MIN_SPIN`]) when it loses and the wait blocks.
+    spin_now: Cell<Duration>,
     tx_service: PubSubService<S, Tx>,
     rx_service: PubSubService<S, Rx>,
     tx_events: EventService<S>,
@@ -149,6 +152,7 @@ impl<
             role,
             wait_mode,
             spin_budget: wait_mode.spin_budget(),
+            spin_now: Cell::new(wait_mode.spin_budget()),
             tx_service,
             rx_service,
             tx_events,
@@ -187,6 +191,7 @@ impl<
     pub fn set_spin_budget(&mut self, budget: Duration) {
         if self.wait_mode == WaitMode::Hybrid {
             self.spin_budget = budget;
+            self.spin_now.set(budget);
         }
     }
 
@@ -255,9 +260,18 @@ impl<
             return Ok(Some(v));
         }
         if let (Some(_), false) = (&self.listener, self.spin_budget.is_zero()) {
-            if let Some(v) = self.spin(start, self.spin_budget.min(timeout))? {
+            // Adaptive: a peer that answers within the spin (alone on its core) keeps
+            // the whole budget; one that keeps missing it (more runnable threads than
+            // cores, the peer not running) costs a short spin before the block, not
+            // 200 us of the core the peer is waiting for.
+            let budget = self.spin_now.get();
+            if let Some(v) = self.spin(start, budget.min(timeout))? {
+                self.spin_now
+                    .set(budget.saturating_mul(2).min(self.spin_budget));
                 return Ok(Some(v));
             }
+            self.spin_now
+                .set((budget / 2).max(HYBRID_MIN_SPIN.min(self.spin_budget)));
         }
         let mut spins: u32 = 0;
         loop {

@@ -5,7 +5,9 @@
 //! budget. The strategies:
 //!
 //! - [`WaitMode::Hybrid`] (the default): spin on the subscriber for at most
-//!   [`HYBRID_SPIN_BUDGET`], then block on the peer's iceoryx2 event. Alone on
+//!   [`HYBRID_SPIN_BUDGET`], then block on the peer's iceoryx2 event. The spin
+//!   adapts: it doubles after a spin that won and halves (to [`HYBRID_MIN_SPIN`])
+//!   after one that lost. Alone on
 //!   two cores a lockstep answer arrives within a few microseconds, inside the
 //!   spin, so no process ever sleeps and pays the wake-up of an idle virtual
 //!   CPU (measured ~90 us a cycle on these machines, 10x the work of the
@@ -36,6 +38,11 @@ pub const WAIT_ENV: &str = "FLUXPIN_WAIT";
 /// enough that a waiting process whose peer has no core gives its own core
 /// back within a scheduler tick's fraction.
 pub const HYBRID_SPIN_BUDGET: Duration = Duration::from_micros(200);
+
+/// The shortest spin an adaptive [`WaitMode::Hybrid`] wait shrinks to after its
+/// spins keep losing (the peer not running): about one lockstep answer of a peer
+/// that is running, so a wait that could win cheaply still tries.
+pub const HYBRID_MIN_SPIN: Duration = Duration::from_micros(5);
 
 /// How a [`Link`](super::Link) waits for the next sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]

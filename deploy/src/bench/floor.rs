@@ -1,0 +1,301 @@
+//! The platform's own floors, measured in the same `sil bench` run as the loop:
+//!
+//! - [`raw_iceoryx2_pingpong`]: two threads on iceoryx2 publishers and subscribers
+//!   of the real message types, both busy-polling, with none of the link's
+//!   notifications, history delivery or sequence checks: what the zero-copy transport
+//!   itself costs a round trip on this machine;
+//! - [`atomic_pingpong`]: the same round trip on one shared atomic (the cache line's
+//!   trip between two cores, below which no IPC can go);
+//! - [`cyclictest`]: rt-tests' `cyclictest` at the loop's interval and scheduling
+//!   class, the kernel's wake-up lateness that the fsw's real-time loop is held to.
+//!
+//! This module owns how each floor is measured and parsed; the report is `sil bench`'s.
+
+use crate::core::error::{Error, Result};
+use crate::core::instance::instance_id_with;
+use interfaces::ipc::{self, open_pubsub};
+use interfaces::messages::Channel;
+use interfaces::{DipoleCommand, PlantState};
+use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Longest wait for one answer before a floor measurement gives up.
+const ANSWER_TIMEOUT: Duration = Duration::from_secs(5);
+
+fn failed(what: &str, e: impl std::fmt::Display) -> Error {
+    Error::failed(what, e)
+}
+
+/// `n` round trips (after `n / 10` unrecorded) of a [`PlantState`] out and a
+/// [`DipoleCommand`] back between two threads over raw iceoryx2 ports, both ends
+/// busy-polling. Returns each round trip's wall time, in ns.
+pub fn raw_iceoryx2_pingpong(n: usize) -> Result<Vec<f64>> {
+    let instance = instance_id_with("bench-raw");
+    let inst = instance.clone();
+    // The answering end: its own node and ports (iceoryx2's ipc ports stay on their thread).
+    let pong = std::thread::Builder::new()
+        .name("raw-pong".into())
+        .spawn(move || -> Result<()> {
+            let node =
+                ipc::node(&format!("bench-raw-pong-{inst}")).map_err(|e| failed("node", e))?;
+            let states = open_pubsub::<_, PlantState>(&node, &inst, Channel::PlantState)
+                .map_err(|e| failed("service", e))?;
+            let cmds = open_pubsub::<_, DipoleCommand>(&node, &inst, Channel::DipoleCommand)
+                .map_err(|e| failed("service", e))?;
+            let sub = states
+                .subscriber_builder()
+                .create()
+                .map_err(|e| failed("subscriber", e))?;
+            let publ = cmds
+                .publisher_builder()
+                .create()
+                .map_err(|e| failed("publisher", e))?;
+            let mut last = Instant::now();
+            loop {
+                match sub.receive().map_err(|e| failed("receive", e))? {
+                    Some(s) => {
+                        let seq = s.payload().seq;
+                        let cmd = DipoleCommand {
+                            seq,
+                            ..DipoleCommand::default()
+                        };
+                        publ.send_copy(cmd).map_err(|e| failed("send", e))?;
+                        if seq == u64::MAX {
+                            return Ok(());
+                        }
+                        last = Instant::now();
+                    }
+                    None if last.elapsed() > ANSWER_TIMEOUT => {
+                        return Err(failed("raw ping-pong", "no state for 5 s"))
+                    }
+                    None => core::hint::spin_loop(),
+                }
+            }
+        })
+        .map_err(|e| failed("thread", e))?;
+    let node = ipc::node(&format!("bench-raw-ping-{instance}")).map_err(|e| failed("node", e))?;
+    let states = open_pubsub::<_, PlantState>(&node, &instance, Channel::PlantState)
+        .map_err(|e| failed("service", e))?;
+    let cmds = open_pubsub::<_, DipoleCommand>(&node, &instance, Channel::DipoleCommand)
+        .map_err(|e| failed("service", e))?;
+    let publ = states
+        .publisher_builder()
+        .create()
+        .map_err(|e| failed("publisher", e))?;
+    let sub = cmds
+        .subscriber_builder()
+        .create()
+        .map_err(|e| failed("subscriber", e))?;
+    let round = |seq: u64, resend: bool| -> Result<()> {
+        let msg = PlantState {
+            seq,
+            ..PlantState::default()
+        };
+        publ.send_copy(msg).map_err(|e| failed("send", e))?;
+        let t0 = Instant::now();
+        let mut sent = t0;
+        loop {
+            if let Some(c) = sub.receive().map_err(|e| failed("receive", e))? {
+                if c.payload().seq == seq {
+                    return Ok(());
+                }
+            }
+            // Until both ends are connected a sample can reach nobody: say it again.
+            if resend && sent.elapsed() > Duration::from_millis(1) {
+                publ.send_copy(msg).map_err(|e| failed("send", e))?;
+                sent = Instant::now();
+            }
+            if t0.elapsed() > ANSWER_TIMEOUT {
+                return Err(failed(
+                    "raw ping-pong",
+                    format!("no answer to {seq} for 5 s"),
+                ));
+            }
+            core::hint::spin_loop();
+        }
+    };
+    let warm = (n / 10).max(10);
+    let mut out = Vec::with_capacity(n);
+    let mut result = round(0, true);
+    for k in 1..=(warm + n) as u64 {
+        if result.is_err() {
+            break;
+        }
+        let t0 = Instant::now();
+        result = round(k, false);
+        if k as usize > warm {
+            out.push(t0.elapsed().as_nanos() as f64);
+        }
+    }
+    // The end message is answered too (u64::MAX), then the pong thread returns.
+    let _ = publ.send_copy(PlantState {
+        seq: u64::MAX,
+        ..PlantState::default()
+    });
+    let joined = pong.join().map_err(|_| failed("raw-pong", "panicked"))?;
+    result?;
+    joined?;
+    Ok(out)
+}
+
+/// `n` round trips (after `n / 10` unrecorded) of a counter between two threads
+/// through one atomic: each thread waits for the other's value and writes the next.
+/// Returns each round trip's wall time, in ns.
+pub fn atomic_pingpong(n: usize) -> Result<Vec<f64>> {
+    let cell = Arc::new(AtomicU64::new(0));
+    let theirs = Arc::clone(&cell);
+    let warm = (n / 10).max(10) as u64;
+    let total = warm + n as u64;
+    let pong = std::thread::spawn(move || {
+        let t0 = Instant::now();
+        let mut want = 1u64;
+        while want < 2 * total {
+            if theirs.load(Ordering::Acquire) == want {
+                theirs.store(want + 1, Ordering::Release);
+                want += 2;
+            } else if t0.elapsed() > Duration::from_secs(60) {
+                return;
+            } else {
+                core::hint::spin_loop();
+            }
+        }
+    });
+    let mut out = Vec::with_capacity(n);
+    for k in 0..total {
+        let t0 = Instant::now();
+        cell.store(2 * k + 1, Ordering::Release);
+        let start = Instant::now();
+        while cell.load(Ordering::Acquire) != 2 * k + 2 {
+            if start.elapsed() > ANSWER_TIMEOUT {
+                return Err(failed("atomic ping-pong", "no answer for 5 s"));
+            }
+            core::hint::spin_loop();
+        }
+        if k >= warm {
+            out.push(t0.elapsed().as_nanos() as f64);
+        }
+    }
+    pong.join().map_err(|_| failed("atomic pong", "panicked"))?;
+    Ok(out)
+}
+
+/// What one cyclictest run reported, in us.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cyclic {
+    /// Wake-ups measured.
+    pub n: u64,
+    /// Median lateness, from the histogram (1 us buckets).
+    pub p50_us: f64,
+    /// 99th percentile lateness, from the histogram.
+    pub p99_us: f64,
+    /// Largest lateness (cyclictest's own "Max Latencies").
+    pub max_us: f64,
+    /// Wake-ups beyond the histogram's range (counted at its end for the percentiles).
+    pub overflows: u64,
+}
+
+/// Histogram range in us: anything later is an overflow.
+const HIST_US: u64 = 20_000;
+
+/// Runs `cyclictest` with one thread at `interval_us` for `loops` wake-ups under
+/// `policy` (`fifo`: priority `fifo_priority`; `other`), memory locked, on `cpu` if
+/// given. `Ok(None)` when cyclictest is not installed (Debian package `rt-tests`).
+pub fn cyclictest(
+    policy: &str,
+    fifo_priority: i32,
+    interval_us: u64,
+    loops: u64,
+    cpu: Option<usize>,
+) -> Result<Option<Cyclic>> {
+    let mut cmd = Command::new("cyclictest");
+    cmd.args(["-q", "-m", "-t1"])
+        .arg(format!("-i{interval_us}"))
+        .arg(format!("-l{loops}"))
+        .arg(format!("-h{HIST_US}"));
+    match policy {
+        "fifo" => cmd.arg("--policy=fifo").arg(format!("-p{fifo_priority}")),
+        _ => cmd.arg("--policy=other").arg("-p0"),
+    };
+    if let Some(c) = cpu {
+        cmd.arg(format!("-a{c}"));
+    }
+    let o = match cmd.stdin(Stdio::null()).stderr(Stdio::piped()).output() {
+        Ok(o) => o,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(failed("cyclictest", e)),
+    };
+    let text = String::from_utf8_lossy(&o.stdout);
+    if !o.status.success() {
+        return Err(failed(
+            "cyclictest",
+            format!(
+                "{}: {}",
+                o.status,
+                String::from_utf8_lossy(&o.stderr).trim()
+            ),
+        ));
+    }
+    parse_histogram(&text).map(Some)
+}
+
+/// Percentiles from cyclictest's `-h` output (`USEC COUNT` lines, then `# ...` totals).
+pub fn parse_histogram(text: &str) -> Result<Cyclic> {
+    let mut buckets: Vec<(u64, u64)> = Vec::new();
+    let (mut max_us, mut overflows) = (None, 0u64);
+    for line in text.lines() {
+        let mut w = line.split_whitespace();
+        if let Some(rest) = line.strip_prefix("# Max Latencies:") {
+            max_us = rest.trim().parse::<f64>().ok();
+        } else if let Some(rest) = line.strip_prefix("# Histogram Overflows:") {
+            overflows = rest.trim().parse().unwrap_or(0);
+        } else if let (Some(a), Some(b), None) = (w.next(), w.next(), w.next()) {
+            if let (Ok(us), Ok(c)) = (a.parse::<u64>(), b.parse::<u64>()) {
+                buckets.push((us, c));
+            }
+        }
+    }
+    let n: u64 = buckets.iter().map(|b| b.1).sum::<u64>() + overflows;
+    let max_us = max_us.ok_or_else(|| failed("cyclictest", "no \"# Max Latencies\" line"))?;
+    if n == 0 {
+        return Err(failed("cyclictest", "an empty histogram"));
+    }
+    let at = |q: f64| {
+        let want = (q * n as f64).ceil().max(1.0) as u64;
+        let mut seen = 0;
+        for (us, c) in &buckets {
+            seen += c;
+            if seen >= want {
+                return *us as f64;
+            }
+        }
+        HIST_US as f64
+    };
+    Ok(Cyclic {
+        n,
+        p50_us: at(0.5),
+        p99_us: at(0.99),
+        max_us,
+        overflows,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn histogram_percentiles_count_every_wake_up() {
+        // 100 wake-ups: 50 at 10 us, 49 at 20 us, 1 at 300 us.
+        let text = "000010 000050\n000020 000049\n000300 000001\n# Total: 000000100\n# Min Latencies: 00010\n# Avg Latencies: 00018\n# Max Latencies: 00300\n# Histogram Overflows: 00000\n";
+        let c = parse_histogram(text).unwrap();
+        assert_eq!(c.n, 100);
+        assert_eq!((c.p50_us, c.p99_us, c.max_us), (10.0, 20.0, 300.0));
+        // Overflows are beyond every bucket: two of 100 move the p99 off the histogram.
+        let text = "000010 000098\n# Max Latencies: 25000\n# Histogram Overflows: 00002\n";
+        let c = parse_histogram(text).unwrap();
+        assert_eq!((c.n, c.p99_us), (100, HIST_US as f64));
+        assert!(parse_histogram("# Total: 0\n").is_err());
+    }
+}

@@ -28,9 +28,19 @@ pub const HEADER_LEN: usize = 5;
 /// Bytes of the CRC.
 pub const CRC_LEN: usize = 4;
 /// The largest body of any kind.
-pub const MAX_BODY: usize = 240;
+pub const MAX_BODY: usize = 256;
 /// The largest payload (header, body, CRC).
 pub const MAX_PAYLOAD: usize = HEADER_LEN + MAX_BODY + CRC_LEN;
+// Every body fits the frame buffers both ends size by MAX_BODY.
+const _: () = assert!(
+    BoardConfig::LEN <= MAX_BODY
+        && CommandReply::LEN <= MAX_BODY
+        && Report::LEN <= MAX_BODY
+        && Ready::LEN <= MAX_BODY
+        && STATE_LEN <= MAX_BODY
+        && GROUND_LEN <= MAX_BODY
+        && ACK_LEN <= MAX_BODY
+);
 /// The largest frame on the wire: COBS adds one byte per 254 and the delimiter.
 pub const MAX_FRAME: usize = MAX_PAYLOAD + MAX_PAYLOAD / 254 + 2;
 
@@ -515,11 +525,64 @@ pub struct BoardConfig {
     pub max_future_ns: u64,
     /// Largest accepted sequence step.
     pub max_seq_step: u64,
+    /// The navigation filter (`[nav] filter = "kalman"`), if the board flies one.
+    pub nav: Option<BoardNav>,
+}
+
+/// The navigation filter's configuration as the host sends it: every field of
+/// [`crate::nav::NavConfig`] but the formation, which the firmware is built for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoardNav {
+    /// Control period the filter predicts over, in s (sent as the host computed it, so
+    /// that both ends predict over the same bits).
+    pub period_s: f64,
+    /// Bearing noise, one sigma, in rad.
+    pub angle_noise_rad: f64,
+    /// Range noise, one sigma, in m.
+    pub rho_noise_m: f64,
+    /// Relative acceleration noise per axis, one sigma, in m/s^2.
+    pub accel_noise_m_s2: f64,
+    /// NIS gate.
+    pub gate_nis: f64,
+    /// Initial one-sigma of each speed, in m/s.
+    pub initial_speed_sd_m_s: f64,
+    /// Consecutive rejections before a restart (0: never).
+    pub restart_after_rejections: u32,
+}
+
+impl BoardNav {
+    /// From the host's filter configuration.
+    pub fn from_config(c: &crate::nav::NavConfig) -> Self {
+        Self {
+            period_s: c.period_s,
+            angle_noise_rad: c.angle_noise_rad,
+            rho_noise_m: c.rho_noise_m,
+            accel_noise_m_s2: c.accel_noise_m_s2,
+            gate_nis: c.gate_nis,
+            initial_speed_sd_m_s: c.initial_speed_sd_m_s,
+            restart_after_rejections: c.restart_after_rejections,
+        }
+    }
+
+    /// The filter's configuration on the board's formation `params`.
+    pub fn config(&self, params: interfaces::FormationParams) -> crate::nav::NavConfig {
+        let mut c = crate::nav::NavConfig::new(
+            params,
+            self.period_s,
+            self.angle_noise_rad,
+            self.rho_noise_m,
+            self.accel_noise_m_s2,
+        );
+        c.gate_nis = self.gate_nis;
+        c.initial_speed_sd_m_s = self.initial_speed_sd_m_s;
+        c.restart_after_rejections = self.restart_after_rejections;
+        c
+    }
 }
 
 impl BoardConfig {
     /// Body length.
-    pub const LEN: usize = 8 + 4 + 7 * 8 + 8 * 3 + 4 * 2 + 8 * 3;
+    pub const LEN: usize = 8 + 4 + 7 * 8 + 8 * 3 + 4 * 2 + 8 * 3 + 6 * 8 + 4;
 
     /// As a body.
     pub fn put(&self, out: &mut [u8; Self::LEN]) {
@@ -528,7 +591,8 @@ impl BoardConfig {
         let flags = u32::from(self.enabled)
             | u32::from(self.target_far) << 1
             | u32::from(self.law_f32) << 2
-            | u32::from(self.weights.is_some()) << 3;
+            | u32::from(self.weights.is_some()) << 3
+            | u32::from(self.nav.is_some()) << 4;
         w.u32(flags);
         let (q, r) = self.weights.unwrap_or(([0.0; 6], 0.0));
         for v in q {
@@ -543,6 +607,26 @@ impl BoardConfig {
         w.u64(self.max_state_age_ns);
         w.u64(self.max_future_ns);
         w.u64(self.max_seq_step);
+        let n = self.nav.unwrap_or(BoardNav {
+            period_s: 0.0,
+            angle_noise_rad: 0.0,
+            rho_noise_m: 0.0,
+            accel_noise_m_s2: 0.0,
+            gate_nis: 0.0,
+            initial_speed_sd_m_s: 0.0,
+            restart_after_rejections: 0,
+        });
+        for v in [
+            n.period_s,
+            n.angle_noise_rad,
+            n.rho_noise_m,
+            n.accel_noise_m_s2,
+            n.gate_nis,
+            n.initial_speed_sd_m_s,
+        ] {
+            w.f64(v);
+        }
+        w.u32(n.restart_after_rejections);
     }
 
     /// From a body.
@@ -555,7 +639,7 @@ impl BoardConfig {
             *v = r.f64();
         }
         let rr = r.f64();
-        Self {
+        let mut c = Self {
             param_hash,
             enabled: flags & 1 != 0,
             target_far: flags & 2 != 0,
@@ -569,7 +653,19 @@ impl BoardConfig {
             max_state_age_ns: r.u64(),
             max_future_ns: r.u64(),
             max_seq_step: r.u64(),
-        }
+            nav: None,
+        };
+        let nav = BoardNav {
+            period_s: r.f64(),
+            angle_noise_rad: r.f64(),
+            rho_noise_m: r.f64(),
+            accel_noise_m_s2: r.f64(),
+            gate_nis: r.f64(),
+            initial_speed_sd_m_s: r.f64(),
+            restart_after_rejections: r.u32(),
+        };
+        c.nav = (flags & 16 != 0).then_some(nav);
+        c
     }
 }
 
@@ -583,7 +679,7 @@ pub struct Hello {
 }
 
 /// The link protocol version: bump on any change of a body.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 
 impl Hello {
     /// Body length.
@@ -713,11 +809,14 @@ pub struct CommandReply {
     pub rho_ref_m: f64,
     /// mu_bar(rho_ref) flown this cycle, A m^2.
     pub mu_ref_am2: f64,
+    /// The navigation filter's record of this cycle (`valid` false without a filter or
+    /// before its first measurement): a row of estimate.csv.
+    pub nav: crate::nav::NavRecord,
 }
 
 impl CommandReply {
     /// Body length.
-    pub const LEN: usize = 40 + 8 + 4 + 8 + 8;
+    pub const LEN: usize = 40 + 8 + 4 + 8 + 8 + (4 + 8 + 8 + 6 * 8 + 8 + 8 + 8 + 8);
     /// As a body.
     pub fn put(&self, out: &mut [u8; Self::LEN]) {
         let mut w = W { b: out, at: 0 };
@@ -732,6 +831,17 @@ impl CommandReply {
         w.u32(u32::from(self.redesigned));
         w.f64(self.rho_ref_m);
         w.f64(self.mu_ref_am2);
+        let n = &self.nav;
+        w.u32(u32::from(n.valid) | u32::from(n.nis.is_some()) << 1);
+        w.u64(n.t_ns);
+        w.u64(n.seq);
+        for v in n.x {
+            w.f64(v);
+        }
+        w.f64(n.rho_sd_m);
+        w.f64(n.u1_sd_m_s);
+        w.f64(n.nis.unwrap_or(0.0));
+        w.u64(n.rejected);
     }
     /// From a body.
     pub fn get(b: &[u8]) -> Self {
@@ -749,6 +859,28 @@ impl CommandReply {
             redesigned: r.u32() != 0,
             rho_ref_m: r.f64(),
             mu_ref_am2: r.f64(),
+            nav: {
+                let flags = r.u32();
+                let t_ns = r.u64();
+                let seq = r.u64();
+                let mut x = [0.0; 6];
+                for v in x.iter_mut() {
+                    *v = r.f64();
+                }
+                let rho_sd_m = r.f64();
+                let u1_sd_m_s = r.f64();
+                let nis = r.f64();
+                crate::nav::NavRecord {
+                    t_ns,
+                    seq,
+                    x,
+                    rho_sd_m,
+                    u1_sd_m_s,
+                    nis: (flags & 2 != 0).then_some(nis),
+                    rejected: r.u64(),
+                    valid: flags & 1 != 0,
+                }
+            },
         }
     }
 }
@@ -799,11 +931,26 @@ pub struct Report {
     pub flight_stack_bytes: u32,
     /// Largest re-design in flight, guest instructions (0 if none).
     pub redesign_instructions_max: u64,
+    /// The navigation filter's counters (all 0 without one).
+    pub nav: NavCounters,
+}
+
+/// The navigation filter's counters at the end of a run (housekeeping.json's `nav_*`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct NavCounters {
+    /// Measurements taken into the estimate.
+    pub updates: u64,
+    /// Measurements rejected (gate or non-finite).
+    pub rejected: u64,
+    /// Restarts of the filter.
+    pub restarts: u64,
+    /// Predictions that failed (each restarted the filter).
+    pub prediction_errors: u64,
 }
 
 impl Report {
     /// Body length.
-    pub const LEN: usize = 8 * 8 + 10 * 8 + 8 + 4 + 4 * 8 + 8 + 4 + 4 + 8;
+    pub const LEN: usize = 8 * 8 + 10 * 8 + 8 + 4 + 4 * 8 + 8 + 4 + 4 + 8 + 4 * 8;
     /// As a body.
     pub fn put(&self, out: &mut [u8; Self::LEN]) {
         let mut w = W { b: out, at: 0 };
@@ -833,6 +980,10 @@ impl Report {
         w.u32(self.stack_bytes_max);
         w.u32(self.flight_stack_bytes);
         w.u64(self.redesign_instructions_max);
+        let n = &self.nav;
+        for v in [n.updates, n.rejected, n.restarts, n.prediction_errors] {
+            w.u64(v);
+        }
     }
     /// From a body; `hk` carries the counters above (other fields default).
     pub fn get(b: &[u8]) -> Self {
@@ -876,6 +1027,12 @@ impl Report {
             stack_bytes_max: r.u32(),
             flight_stack_bytes: r.u32(),
             redesign_instructions_max: r.u64(),
+            nav: NavCounters {
+                updates: r.u64(),
+                rejected: r.u64(),
+                restarts: r.u64(),
+                prediction_errors: r.u64(),
+            },
         }
     }
 }
@@ -883,6 +1040,7 @@ impl Report {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use interfaces::FormationParams;
 
     fn frame(kind: Kind, body: &[u8]) -> ([u8; MAX_FRAME], usize) {
         let mut out = [0u8; MAX_FRAME];
@@ -1035,10 +1193,24 @@ mod tests {
             max_state_age_ns: 50_000_000,
             max_future_ns: 50_000_000,
             max_seq_step: 1,
+            nav: None,
         };
         let mut b = [0u8; BoardConfig::LEN];
         cfg.put(&mut b);
         assert_eq!(BoardConfig::get(&b), cfg);
+        let nav = crate::nav::NavConfig::new(FormationParams::default(), 0.1, 1e-5, 2e-6, 3e-7);
+        let cfg = BoardConfig {
+            nav: Some(BoardNav::from_config(&nav)),
+            ..cfg
+        };
+        cfg.put(&mut b);
+        let back = BoardConfig::get(&b);
+        assert_eq!(back, cfg);
+        assert_eq!(
+            back.nav.unwrap().config(FormationParams::default()),
+            nav,
+            "the filter's configuration crosses the link whole"
+        );
         let r = CommandReply {
             cmd: DipoleCommand {
                 seq: u64::MAX,
@@ -1052,16 +1224,36 @@ mod tests {
             redesigned: true,
             rho_ref_m: 0.7,
             mu_ref_am2: 0.3,
+            nav: crate::nav::NavRecord::default(),
         };
         let mut b = [0u8; CommandReply::LEN];
         r.put(&mut b);
         assert_eq!(CommandReply::get(&b), r);
+        for nis in [None, Some(2.5)] {
+            let r = CommandReply {
+                nav: crate::nav::NavRecord {
+                    t_ns: 7,
+                    seq: 8,
+                    x: [1e-9, -2e-9, 0.70001, 1e-7, 7.6e-4, -3e-8],
+                    rho_sd_m: 1e-6,
+                    u1_sd_m_s: 2e-7,
+                    nis,
+                    rejected: 3,
+                    valid: true,
+                },
+                ..r
+            };
+            r.put(&mut b);
+            assert_eq!(CommandReply::get(&b), r);
+        }
         let mut rep = Report {
             stack_bytes_max: 1234,
             redesign_instructions_max: 99,
             ..Report::default()
         };
         rep.hk.cycles = 30_000;
+        rep.nav.updates = 29_999;
+        rep.nav.prediction_errors = 1;
         rep.hk.rejects.increment(interfaces::RejectReason::Stale);
         rep.hk.rho_target_m = 0.75;
         rep.link.crc_errors = 2;
@@ -1072,6 +1264,7 @@ mod tests {
         assert_eq!(back.hk.rejects.get(interfaces::RejectReason::Stale), 1);
         assert_eq!(back.hk.rho_target_m, 0.75);
         assert_eq!((back.link, back.stack_bytes_max), (rep.link, 1234));
+        assert_eq!(back.nav, rep.nav);
         let mut a = [0u8; ACK_LEN];
         let ack = CommandAck::new(3, 9, true, "pong");
         put_ack(&ack, &mut a);

@@ -603,3 +603,42 @@ fn ground_commands_reach_the_board_and_ctrl_c_leaves_nothing() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The navigation filter on the board: far-relative (bearing and range only, speeds
+/// absent, acceleration noise in the truth; `[nav] filter = "kalman"`) flies on the board
+/// with the same filter in f64 as on the host. Telemetry's mu_cmd_am2 and rho_m bit for bit,
+/// estimate.csv byte for byte, and the filter's cost inside the cycle's instruction count.
+#[test]
+fn the_navigation_filter_flies_on_the_board_as_on_the_host() {
+    if !board_available() {
+        return;
+    }
+    let dir = out_dir("pil-nav");
+    let sc = scenario(&dir, "far-relative", "far-relative.toml", "", Some(300.0));
+    let host = dir.join("host");
+    let qemu = dir.join("qemu");
+    ok(sil(&sc, &host, "host", &[]), "host run");
+    ok(sil(&sc, &qemu, "qemu", &[]), "board run");
+    let n = assert_bit_identical(&host, &qemu, None);
+    assert_eq!(n, 3000, "rows");
+    let est = |d: &Path| std::fs::read(d.join("estimate.csv")).expect("estimate.csv");
+    let (eh, eq) = (est(&host), est(&qemu));
+    assert!(eh.len() > 100_000, "{} bytes", eh.len());
+    assert!(eh == eq, "estimate.csv differs between host and board");
+    let (sh, sq) = (summary(&host), summary(&qemu));
+    for k in ["nav_rho_err_rms_m", "nav_u1_err_rms_m_s", "nav_mean_nis"] {
+        assert!(sh[k].as_f64().is_some(), "{k}: {}", sh[k]);
+        assert_eq!(sh[k], sq[k], "{k}");
+    }
+    // A filter cycle (RK4 prediction, exp(A T), the update) costs far more than Eq. 10
+    // alone (a few thousand instructions), and is counted: the step figures include it.
+    let b = &sq["board"];
+    let step = b["step_instructions_median"].as_f64().unwrap();
+    assert!(step > 100_000.0, "the filter is not in the step count: {b}");
+    assert!(
+        step < 16e6,
+        "a filtered step no longer fits one 10 Hz period at 168 MHz: {b}"
+    );
+    eprintln!("navigation on board: {b}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

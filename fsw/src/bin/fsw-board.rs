@@ -35,11 +35,12 @@
 
 use fsw::control::config_from_scenario;
 use fsw::frame::{
-    self, BoardConfig, CommandReply, Deframer, Hello, Kind, LinkCounters, Ready, Report,
+    self, BoardConfig, BoardNav, CommandReply, Deframer, Hello, Kind, LinkCounters, Ready, Report,
 };
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use interfaces::child_args::{ChildArgs, Parsed};
+use interfaces::files::estimate;
 use interfaces::ipc::{self, open_pubsub, FswLink, IpcError, IpcService, WaitMode};
 use interfaces::scenario::{RunMode, Scenario};
 use interfaces::{Channel, CommandAck, GroundCommand, Housekeeping, PlantState, RejectReason};
@@ -357,6 +358,10 @@ struct Bridge {
     hk: Housekeeping,
     lost: Option<String>,
     qemu_pid: u32,
+    /// The board flies the navigation filter (`[nav] filter = "kalman"`).
+    nav: bool,
+    /// The estimate of every board cycle with one (estimate.csv).
+    estimates: Vec<estimate::Row>,
 }
 
 impl Bridge {
@@ -396,6 +401,19 @@ impl Bridge {
     fn publish(&mut self, r: &CommandReply, wait_ns: u64, rt_ns: u64) {
         if r.cmd.seq == NO_STATE_SEQ {
             self.c.stale_commands += 1;
+        }
+        // Every board cycle the host hears of, as the Linux runner keeps every cycle's.
+        let n = &r.nav;
+        if n.valid {
+            self.estimates.push(estimate::Row {
+                t_s: n.t_ns as f64 * 1e-9,
+                seq: n.seq,
+                x: n.x,
+                rho_sd_m: n.rho_sd_m,
+                u1_sd_m_s: n.u1_sd_m_s,
+                nis: n.nis,
+                rejected: n.rejected,
+            });
         }
         let _ = self.plant.send(&r.cmd);
         self.timing.push((r.cmd.seq, wait_ns, rt_ns));
@@ -558,6 +576,19 @@ fn run() -> Res<()> {
         .map_err(|e| Failure::Config(format!("{}: {e}", args.scenario.display())))?;
     let timeline = fsw::ground::parse_timeline(&sc.events)
         .map_err(|e| Failure::Config(format!("{}: {e}", args.scenario.display())))?;
+    // `[nav] filter = "kalman"`: the board flies the filter in front of Eq. 10, in f64.
+    let nav_cfg = fsw::nav::config_from_scenario(&sc);
+    if let Some(c) = &nav_cfg {
+        c.validate()
+            .map_err(|e| Failure::Config(format!("{}: {e}", args.scenario.display())))?;
+        tracing::info!(
+            "navigation on board: Kalman filter on bearing and range (sigma theta {} rad, sigma rho {} m, sigma a {} m/s^2, gate NIS {})",
+            c.angle_noise_rad,
+            c.rho_noise_m,
+            c.accel_noise_m_s2,
+            c.gate_nis
+        );
+    }
     let faults = parse_faults(&std::env::var("FLUXPIN_BOARD_FAULTS").unwrap_or_default())
         .map_err(Failure::Config)?;
     let elf = std::env::var_os("FLUXPIN_BOARD_ELF")
@@ -659,6 +690,7 @@ fn run() -> Res<()> {
         max_state_age_ns: cfg.max_state_age_ns,
         max_future_ns: cfg.max_future_ns,
         max_seq_step: cfg.max_seq_step,
+        nav: nav_cfg.as_ref().map(BoardNav::from_config),
     };
     let mut b = [0u8; BoardConfig::LEN];
     bc.put(&mut b);
@@ -738,6 +770,14 @@ fn run() -> Res<()> {
         },
         lost: None,
         qemu_pid: qemu.pid as u32,
+        nav: nav_cfg.is_some(),
+        // One row per cycle of the run, reserved once (a host process: no flight loop
+        // here, but no reallocation in the middle of one either).
+        estimates: Vec::with_capacity(if nav_cfg.is_some() {
+            (sc.run.duration_s * sc.control.rate_hz) as usize + 2
+        } else {
+            0
+        }),
     };
     let start = Instant::now();
     let mut interrupted = false;
@@ -919,6 +959,28 @@ fn write_outputs(
         "silent_cycles": br.c.reply_timeouts,
         "wall_s": wall_s,
     });
+    let mut doc = doc;
+    if let (true, Some(map)) = (br.nav, doc.as_object_mut()) {
+        let n = report.map(|r| r.nav).unwrap_or_default();
+        let (sum, k) = br
+            .estimates
+            .iter()
+            .filter_map(|r| r.nis)
+            .fold((0.0, 0u64), |(s, k), v| (s + v, k + 1));
+        map.insert("nav_updates".into(), n.updates.into());
+        map.insert("nav_rejected".into(), n.rejected.into());
+        map.insert("nav_restarts".into(), n.restarts.into());
+        map.insert("nav_prediction_errors".into(), n.prediction_errors.into());
+        map.insert(
+            "nav_mean_nis".into(),
+            (if k > 0 { sum / k as f64 } else { f64::NAN }).into(),
+        );
+        map.insert("estimate_rows_dropped".into(), 0u64.into());
+        let p = dir.join(estimate::FILE_NAME);
+        std::fs::File::create(&p)
+            .and_then(|f| estimate::write_rows(f, &br.estimates))
+            .map_err(|e| io(&p, e))?;
+    }
     let p = dir.join("housekeeping.json");
     std::fs::write(
         &p,

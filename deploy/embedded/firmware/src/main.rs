@@ -14,6 +14,12 @@
 //! commands ([`Kind::Ground`]) execute on arrival, i.e. before the next step, and are
 //! acknowledged. A frame that fails its CRC or framing is counted and dropped; it is
 //! never decoded into a value. [`Kind::End`]: a [`Kind::Report`] and a semihosting exit.
+//!
+//! With `[nav] filter = "kalman"` (the Config frame carries the filter's configuration)
+//! the board flies the host's flight core, `fsw::nav::NavStage` in front of the
+//! controller, in f64 whatever the law's scalar: the filter's cost is inside each
+//! cycle's instruction count, and every Command frame carries the cycle's estimate (the
+//! host writes it to estimate.csv).
 #![deny(missing_docs)]
 #![no_std]
 #![no_main]
@@ -26,9 +32,11 @@ use fsw::design::TargetRoot;
 use fsw::frame::{
     self, BoardConfig, CommandReply, Deframer, Hello, Kind, LinkCounters, Ready, Report,
 };
+use fsw::control::Scalar;
 use fsw::lqr::LqrWeights;
+use fsw::nav::{NavRecord, NavStage};
 use fsw::ports::{
-    run_cycle, DipoleSink, LockstepClock, NoHousekeeping, StateSource, NO_STATE_SEQ,
+    run_cycle, DipoleSink, FlightCore, LockstepClock, NoHousekeeping, StateSource, NO_STATE_SEQ,
 };
 use interfaces::{DipoleCommand, PlantState};
 use panic_semihosting as _;
@@ -56,6 +64,26 @@ macro_rules! with_core {
     };
 }
 
+/// The flight core of one cycle: the controller, behind the filter when there is one
+/// (the same pair `fsw::nav::Navigated` makes on the host, borrowed apart here because
+/// the law's scalar is chosen at run time).
+struct Flight<'a, S: Scalar> {
+    ctl: &'a mut Controller<S>,
+    nav: Option<&'a mut NavStage>,
+}
+
+impl<S: Scalar> FlightCore for Flight<'_, S> {
+    fn step(&mut self, state: Option<&PlantState>, now_ns: u64) -> DipoleCommand {
+        match self.nav.as_mut() {
+            Some(n) => n.step(self.ctl, state, now_ns),
+            None => self.ctl.step(state, now_ns),
+        }
+    }
+    fn housekeeping(&self) -> &interfaces::Housekeeping {
+        self.ctl.housekeeping()
+    }
+}
+
 /// This cycle's state, handed to run_cycle once.
 struct OneState(Option<PlantState>);
 impl StateSource for OneState {
@@ -80,6 +108,7 @@ struct Board {
     rx: LinkCounters,
     last_rx_seq: Option<u16>,
     core: Option<Core>,
+    nav: Option<NavStage>,
     clock: LockstepClock,
     commands: CommandCounters,
     stale_ticks: u64,
@@ -116,7 +145,13 @@ impl Board {
         cfg.max_state_age_ns = c.max_state_age_ns;
         cfg.max_future_ns = c.max_future_ns;
         cfg.max_seq_step = c.max_seq_step;
-        if c.param_hash != FORMATION.hash() {
+        let nav = c.nav.map(|n| NavStage::new(&n.config(FORMATION)));
+        if let Some(Err(e)) = &nav {
+            ready.status = 1;
+            let mut t: heapless::String<{ frame::READY_TEXT_LEN }> = heapless::String::new();
+            let _ = core::fmt::write(&mut t, format_args!("navigation filter: {e}"));
+            ready.set_text(&t);
+        } else if c.param_hash != FORMATION.hash() {
             ready.status = 2;
             let mut t: heapless::String<{ frame::READY_TEXT_LEN }> = heapless::String::new();
             let _ = core::fmt::write(
@@ -146,6 +181,7 @@ impl Board {
                     ready.rho_ref_m = ctl.gains().rho_ref_m;
                     ready.mu_bar_am2 = ctl.gains().mu_bar_am2;
                     self.clock = LockstepClock::new(cfg.period_ns);
+                    self.nav = nav.and_then(Result::ok);
                     self.core = Some(if c.law_f32 {
                         Core::F32(ctl.into_law::<f32>())
                     } else {
@@ -177,8 +213,10 @@ impl Board {
         let t0 = icount::now();
         let mut src = OneState(state);
         let mut sink = Keep(DipoleCommand::default());
+        let nav = self.nav.as_mut();
         let c = with_core!(&mut *core, c => {
-            run_cycle(c, &mut self.clock, &mut src, &mut sink, &mut NoHousekeeping).command
+            let mut flight = Flight { ctl: c, nav };
+            run_cycle(&mut flight, &mut self.clock, &mut src, &mut sink, &mut NoHousekeeping).command
         });
         let instructions = icount::instructions_since(t0);
         // The bridge never forwards the plant's end-of-run state: every cycle here steps.
@@ -203,6 +241,10 @@ impl Board {
             redesigned,
             rho_ref_m,
             mu_ref_am2,
+            nav: self
+                .nav
+                .as_ref()
+                .map_or(NavRecord::default(), |n| *n.record()),
         };
         let mut b = [0u8; CommandReply::LEN];
         reply.put(&mut b);
@@ -239,6 +281,15 @@ impl Board {
             stack_bytes_max: self.design_stack.max(flight),
             flight_stack_bytes: flight,
             redesign_instructions_max: self.redesign_max,
+            nav: self.nav.as_ref().map_or(Default::default(), |n| {
+                let f = n.filter();
+                frame::NavCounters {
+                    updates: f.updates(),
+                    rejected: f.rejected(),
+                    restarts: f.restarts(),
+                    prediction_errors: n.errors(),
+                }
+            }),
         };
         let mut b = [0u8; Report::LEN];
         r.put(&mut b);
@@ -255,6 +306,7 @@ fn main() -> ! {
         rx: LinkCounters::default(),
         last_rx_seq: None,
         core: None,
+        nav: None,
         clock: LockstepClock::new(100_000_000),
         commands: CommandCounters::default(),
         stale_ticks: 0,

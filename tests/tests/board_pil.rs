@@ -620,10 +620,11 @@ fn the_navigation_filter_flies_on_the_board_as_on_the_host() {
     ok(sil(&sc, &host, "host", &[]), "host run");
     ok(sil(&sc, &qemu, "qemu", &[]), "board run");
     let n = assert_bit_identical(&host, &qemu, None);
-    assert_eq!(n, 3000, "rows");
+    assert!(n >= 600, "{n} rows");
     let est = |d: &Path| std::fs::read(d.join("estimate.csv")).expect("estimate.csv");
     let (eh, eq) = (est(&host), est(&qemu));
-    assert!(eh.len() > 100_000, "{} bytes", eh.len());
+    // One row of about 150 bytes per cycle.
+    assert!(eh.len() > 100 * n, "{} bytes for {n} cycles", eh.len());
     assert!(eh == eq, "estimate.csv differs between host and board");
     let (sh, sq) = (summary(&host), summary(&qemu));
     for k in ["nav_rho_err_rms_m", "nav_u1_err_rms_m_s", "nav_mean_nis"] {

@@ -855,17 +855,14 @@ impl<S: Scalar> Controller<S> {
 pub fn config_from_scenario(
     s: &interfaces::scenario::Scenario,
 ) -> Result<ControllerConfig, ConfigError> {
-    use interfaces::scenario::{RunMode, Target};
+    use interfaces::scenario::RunMode;
     let c = &s.control;
     let period_ns = libm::round(1e9 / c.rate_hz) as u64;
     let lockstep = s.run.mode == RunMode::Lockstep;
     let cfg = ControllerConfig {
         params: s.formation,
         enabled: c.enabled,
-        target: match c.target {
-            Target::Near => TargetRoot::Near,
-            Target::Far => TargetRoot::Far,
-        },
+        target: c.target,
         weights: c.q_diag.map(|q| LqrWeights { q_diag: q, r: c.r }),
         period_ns,
         mu_min_am2: c.mu_min_am2,

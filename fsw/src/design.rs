@@ -20,14 +20,9 @@ use crate::model::{equilibria, omega_rad_s, Equilibrium, ModelError};
 use core::fmt;
 use interfaces::FormationParams;
 
-/// Which root of Fig. 4 to design about.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum TargetRoot {
-    /// The smallest equilibrium separation.
-    Near,
-    /// The largest equilibrium separation.
-    Far,
-}
+/// Which root of Fig. 4 to design about: the scenario's own `control.target` type
+/// (one enum from the file to the design, no conversions), named for the design here.
+pub use interfaces::Target as TargetRoot;
 
 /// Why a design failed.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -46,4 +46,4 @@ pub use messages::{
     InstanceIdError, PlantState, RejectCounts, RejectReason, ServiceNameBuf, UnknownModeError,
     INSTANCE_ID_MAX_LEN,
 };
-pub use params::{check_range, FormationParams, ParamError, MU0_H_M, S_VALIDATED_M};
+pub use params::{check_range, FormationParams, ParamError, Target, MU0_H_M, S_VALIDATED_M};

@@ -32,6 +32,18 @@ pub const MU0_H_M: f64 = 4.0e-7 * core::f64::consts::PI;
 /// Shoer and Peck validated the image model up to 10 cm; beyond it we warn but do not refuse.
 pub const S_VALIDATED_M: f64 = 0.10;
 
+/// Which equilibrium root of Fig. 4: the scenario's `control.target` and the root the
+/// design is about (`fsw::design::TargetRoot` is this type).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
+pub enum Target {
+    /// The smallest root: near the field-cooled separation, passively stable (Eq. 11).
+    Near,
+    /// The largest root: farther out, open-loop unstable (Eq. 13).
+    Far,
+}
+
 /// The physical parameters of the two-spacecraft flux-pinned formation.
 ///
 /// Defaults are Table 1 of the paper plus Earth's constants.

@@ -21,15 +21,9 @@ use std::path::Path;
 use std::string::{String, ToString};
 use std::vec::Vec;
 
-/// Which exact equilibrium root of Fig. 4 the run is about.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Target {
-    /// The smallest root: near the field-cooled separation, passively stable (Eq. 11).
-    Near,
-    /// The largest root: farther out, open-loop unstable (Eq. 13).
-    Far,
-}
+/// Which exact equilibrium root of Fig. 4 the run is about (the one type the scenario,
+/// the design and the tools share; defined with the parameters, which need no std).
+pub use crate::params::Target;
 
 /// How the two processes share time.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

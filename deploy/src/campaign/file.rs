@@ -435,11 +435,7 @@ fn read_back(s: &Scenario, section: &str, field: &str) -> Option<f64> {
 /// `target` root of `p` in the fsw's design model (`fsw::design::target_equilibrium`),
 /// NaN if none: the separation the fsw holds.
 pub fn design_target_rho_m(p: &interfaces::FormationParams, target: Target) -> f64 {
-    let root = match target {
-        Target::Near => fsw::design::TargetRoot::Near,
-        Target::Far => fsw::design::TargetRoot::Far,
-    };
-    fsw::design::target_equilibrium(p, root).map_or(f64::NAN, |e| e.rho_m)
+    fsw::design::target_equilibrium(p, target).map_or(f64::NAN, |e| e.rho_m)
 }
 
 fn absolute(p: &Path) -> PathBuf {

@@ -27,8 +27,8 @@
 use crate::core::error::{Error, FileOp, Result};
 use crate::core::launch::{Outcome, Record};
 use crate::core::telemetry::{unit_of, Stats, Telemetry};
-use fsw::design::{target_equilibrium, TargetRoot};
-use interfaces::scenario::{Scenario, Target};
+use fsw::design::target_equilibrium;
+use interfaces::scenario::Scenario;
 use serde_json::{json, Map, Value};
 use std::io::Write;
 use std::path::Path;
@@ -68,11 +68,8 @@ pub fn reference(hk: Option<&Value>, scenario: &Scenario) -> Reference {
     let rho = hk_f64(hk, "rho_target_m");
     let mu = hk_f64(hk, "mu_bar_am2");
     let rho0_m = rho.unwrap_or_else(|| {
-        let root = match scenario.control.target {
-            Target::Near => TargetRoot::Near,
-            Target::Far => TargetRoot::Far,
-        };
-        target_equilibrium(&scenario.formation, root).map_or(f64::NAN, |e| e.rho_m)
+        target_equilibrium(&scenario.formation, scenario.control.target)
+            .map_or(f64::NAN, |e| e.rho_m)
     });
     Reference {
         rho0_m,

@@ -188,11 +188,7 @@ fn run() -> Result<(), String> {
         report += &format!("\nplots written to {}\n", dir.display());
     }
     if let Some(path) = &args.gains {
-        let target = match scenario.control.target {
-            interfaces::scenario::Target::Near => TargetRoot::Near,
-            interfaces::scenario::Target::Far => TargetRoot::Far,
-        };
-        let text = fsw::gainfile::write_gain_file(&p, target, user_w.as_ref())
+        let text = fsw::gainfile::write_gain_file(&p, scenario.control.target, user_w.as_ref())
             .map_err(|e| e.to_string())?;
         std::fs::write(path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
         report += &format!("gain file written to {}\n", path.display());

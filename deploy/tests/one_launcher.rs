@@ -59,11 +59,6 @@ const ALLOWED: &[(&str, &str, &str)] = &[
         "sil itself, the front door",
     ),
     (
-        "tests/tests/ground_cmd.rs",
-        "bin(\"sil\")",
-        "sil itself, the front door",
-    ),
-    (
         "deploy/src/ground/mod.rs",
         "\"bash\"",
         "deploy/ground/yamcs-ctl.sh, which starts and stops Yamcs (a ground server, no child of a pair)",

@@ -86,6 +86,18 @@ pub fn sil_run(scenario: &Path, out: &Path) -> Output {
     o
 }
 
+/// `sil cmd INSTANCE WORDS...`: its exit code (-1 if killed) and its stdout and stderr.
+pub fn sil_cmd(inst: &str, words: &[&str]) -> (i32, String) {
+    let o = Command::new(bin("sil"))
+        .arg("cmd")
+        .arg(inst)
+        .args(words)
+        .output()
+        .expect("sil starts");
+    let text = String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr);
+    (o.status.code().unwrap_or(-1), text)
+}
+
 /// A telemetry file: columns by header name, read by the file's own reader
 /// (`interfaces::files::telemetry::Table`), as `sil` reads it.
 pub struct Telemetry {

@@ -9,7 +9,7 @@
 //! the fault runs are shortened to 60 s of simulated time. `FLUXPIN_PIL_SECONDS` shortens
 //! them all (a quicker look while working on the link).
 
-use fluxpin_tests::{bin, out_dir, repo_root, write_scenario};
+use fluxpin_tests::{bin, out_dir, repo_root, sil_cmd, write_scenario};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -78,23 +78,40 @@ fn scenario(dir: &Path, name: &str, file: &str, run_extra: &str, secs: Option<f6
     write_scenario(dir, name, &out)
 }
 
-fn sil(scenario: &Path, out: &Path, target: &str, env: &[(&str, &str)]) -> Output {
+/// `sil run SCENARIO --out OUT EXTRA...` with the test's binaries and `env`.
+fn sil_command(scenario: &Path, out: &Path, env: &[(&str, &str)], extra: &[&str]) -> Command {
     let mut c = Command::new(bin("sil"));
     c.arg("run")
         .arg(scenario)
         .arg("--out")
         .arg(out)
-        .args(["--fsw-target", target])
+        .args(extra)
         .env("FLUXPIN_PLANT_SIM_BIN", bin("plant-sim"))
         .env("FLUXPIN_FSW_BIN", bin("fsw"))
-        .env("FLUXPIN_BOARD_BRIDGE_BIN", bin("fsw-board"))
-        // The board designs for seconds at boot: with the short lockstep timeouts of the
-        // fault runs the plant would give up on it (10 timeouts) before its first answer.
-        .env("FLUXPIN_PLANT_WAIT_FOREVER", "1");
+        .env("FLUXPIN_BOARD_BRIDGE_BIN", bin("fsw-board"));
     for (k, v) in env {
         c.env(k, v);
     }
-    c.output().expect("sil starts")
+    c
+}
+
+fn sil(scenario: &Path, out: &Path, target: &str, env: &[(&str, &str)]) -> Output {
+    sil_command(scenario, out, env, &["--fsw-target", target])
+        // The board designs for seconds at boot: with the short lockstep timeouts of the
+        // fault runs the plant would give up on it (10 timeouts) before its first answer.
+        .env("FLUXPIN_PLANT_WAIT_FOREVER", "1")
+        .output()
+        .expect("sil starts")
+}
+
+/// `sc` flown on the host into `dir/host` and on the board into `dir/qemu`, both must
+/// complete; returns the two run directories.
+fn fly_both(sc: &Path, dir: &Path) -> (PathBuf, PathBuf) {
+    let host = dir.join("host");
+    let qemu = dir.join("qemu");
+    ok(sil(sc, &host, "host", &[]), "host run");
+    ok(sil(sc, &qemu, "qemu", &[]), "board run");
+    (host, qemu)
 }
 
 fn ok(o: Output, what: &str) -> Output {
@@ -210,10 +227,7 @@ fn far_and_near_on_the_board_are_bit_identical_to_the_host() {
     for file in ["far-controlled.toml", "near-controlled.toml"] {
         let dir = out_dir(&format!("pil-{file}"));
         let sc = scenario(&dir, file.trim_end_matches(".toml"), file, "", None);
-        let host = dir.join("host");
-        let qemu = dir.join("qemu");
-        ok(sil(&sc, &host, "host", &[]), "host run");
-        ok(sil(&sc, &qemu, "qemu", &[]), "board run");
+        let (host, qemu) = fly_both(&sc, &dir);
         let n = assert_bit_identical(&host, &qemu, None);
         assert!(n >= 600, "{n} rows");
         assert_eq!(
@@ -349,21 +363,11 @@ fn qemu_left_for(sil_pid: u32) -> Vec<String> {
 }
 
 fn sil_spawned(scenario: &Path, out: &Path, env: &[(&str, &str)], extra: &[&str]) -> (u32, Output) {
-    let mut c = Command::new(bin("sil"));
-    c.arg("run")
-        .arg(scenario)
-        .arg("--out")
-        .arg(out)
-        .args(extra)
-        .env("FLUXPIN_PLANT_SIM_BIN", bin("plant-sim"))
-        .env("FLUXPIN_FSW_BIN", bin("fsw"))
-        .env("FLUXPIN_BOARD_BRIDGE_BIN", bin("fsw-board"))
+    let child = sil_command(scenario, out, env, extra)
         .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped());
-    for (k, v) in env {
-        c.env(k, v);
-    }
-    let child = c.spawn().expect("sil starts");
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("sil starts");
     let pid = child.id();
     (pid, child.wait_with_output().unwrap())
 }
@@ -484,10 +488,7 @@ fn a_manoeuvre_from_the_timeline_is_flown_on_board_as_on_the_host() {
              [[events]]\nt_s = 80.0\ncommand = \"set-target\"\nrho_m = 0.6201\nrate_m_s = 3e-5\n"
         ),
     );
-    let host = dir.join("host");
-    let qemu = dir.join("qemu");
-    ok(sil(&sc, &host, "host", &[]), "host run");
-    ok(sil(&sc, &qemu, "qemu", &[]), "board run");
+    let (host, qemu) = fly_both(&sc, &dir);
     let n = assert_bit_identical(&host, &qemu, None);
     assert_eq!(n, 1500, "rows");
     let b = &summary(&qemu)["board"];
@@ -508,17 +509,6 @@ fn a_manoeuvre_from_the_timeline_is_flown_on_board_as_on_the_host() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-fn sil_cmd(inst: &str, words: &[&str]) -> (i32, String) {
-    let o = Command::new(bin("sil"))
-        .arg("cmd")
-        .arg(inst)
-        .args(words)
-        .output()
-        .expect("sil starts");
-    let text = String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr);
-    (o.status.code().unwrap_or(-1), text)
-}
-
 /// `sil cmd` reaches the board: the bridge forwards the command, the board executes it
 /// before its next step and its acknowledgement (accepted, or rejected with the reason)
 /// comes back to `sil cmd`. Ctrl-C to sil then stops the run and leaves no QEMU behind.
@@ -533,18 +523,11 @@ fn ground_commands_reach_the_board_and_ctrl_c_leaves_nothing() {
         std::fs::read_to_string(repo_root().join("deploy/scenarios/far-controlled.toml")).unwrap();
     let sc = write_scenario(&dir, "far-cmd", &text);
     let out = dir.join("qemu");
-    let mut c = Command::new(bin("sil"));
-    c.arg("run")
-        .arg(&sc)
-        .arg("--out")
-        .arg(&out)
-        .args(["--fsw-target", "qemu"])
-        .env("FLUXPIN_PLANT_SIM_BIN", bin("plant-sim"))
-        .env("FLUXPIN_FSW_BIN", bin("fsw"))
-        .env("FLUXPIN_BOARD_BRIDGE_BIN", bin("fsw-board"))
+    let child = sil_command(&sc, &out, &[], &["--fsw-target", "qemu"])
         .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped());
-    let child = c.spawn().expect("sil starts");
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("sil starts");
     let pid = child.id();
     let t0 = std::time::Instant::now();
     let inst = loop {
@@ -615,10 +598,7 @@ fn the_navigation_filter_flies_on_the_board_as_on_the_host() {
     }
     let dir = out_dir("pil-nav");
     let sc = scenario(&dir, "far-relative", "far-relative.toml", "", Some(300.0));
-    let host = dir.join("host");
-    let qemu = dir.join("qemu");
-    ok(sil(&sc, &host, "host", &[]), "host run");
-    ok(sil(&sc, &qemu, "qemu", &[]), "board run");
+    let (host, qemu) = fly_both(&sc, &dir);
     let n = assert_bit_identical(&host, &qemu, None);
     assert!(n >= 600, "{n} rows");
     let est = |d: &Path| std::fs::read(d.join("estimate.csv")).expect("estimate.csv");

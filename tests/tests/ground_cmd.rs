@@ -2,20 +2,8 @@
 //! rejected with the reason and changing nothing.
 
 use fluxpin_tests::procs::{instance, Proc};
-use fluxpin_tests::{bin, out_dir, write_scenario};
-use std::process::Command;
+use fluxpin_tests::{out_dir, sil_cmd, write_scenario};
 use std::time::Duration;
-
-fn sil_cmd(inst: &str, words: &[&str]) -> (i32, String) {
-    let o = Command::new(bin("sil"))
-        .arg("cmd")
-        .arg(inst)
-        .args(words)
-        .output()
-        .expect("sil starts");
-    let text = String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr);
-    (o.status.code().unwrap_or(-1), text)
-}
 
 #[test]
 fn ground_commands_over_iceoryx2_are_acknowledged() {

@@ -6,10 +6,11 @@
 //! one launcher ([`crate::core::launch::run_pair`]) without a per-run progress
 //! line (parallel runs cannot share one), under the campaign's wall timeout.
 //!
-//! Both children wait as `sil run`'s do: the default `FLUXPIN_WAIT=hybrid`
-//! (spin briefly, then block on the iceoryx2 event), so a pair alone on its
-//! cores never pays a wake-up and more pairs than cores still share them; an
-//! exported `FLUXPIN_WAIT` is passed through. Each child runs in its own
+//! Both children are started with `FLUXPIN_WAIT=event` unless the user exported
+//! a `FLUXPIN_WAIT` (passed through as it is): a campaign runs a pair per core,
+//! so every spin takes the core another pair's process is waiting for. Measured
+//! on 2 cores (far-200 shard 0/8, 25 runs, 2 workers, load average 9.5-10.5, two
+//! alternations): event 180.8 and 183.1 runs/min, hybrid 80.6 and 86.7. Each child runs in its own
 //! process group with `PR_SET_PDEATHSIG`, and every way out of a run (done,
 //! a child died, the wall timeout, Ctrl-C) ends both groups.
 //!
@@ -23,6 +24,7 @@ use crate::core::error::{Error, FileOp, IoContext, Result};
 use crate::core::instance::instance_id;
 use crate::core::launch::{self, pending_signal, Outcome, Pair, Program};
 use crate::core::programs::{self, Child};
+use interfaces::ipc;
 use interfaces::ChildArgs;
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -66,7 +68,9 @@ enum End {
 /// Runs the pair of one run in `dir` (which holds `scenario.toml`) through the launcher.
 fn run_pair(exes: &Exes, dir: &Path, timeout: Duration) -> End {
     let args = ChildArgs::new(dir.join("scenario.toml"), instance_id(), dir);
-    let child = |which, exe: &Path| Program::child(which, exe, &args);
+    // Event waits unless exported: a pair per core must not spin on another's core.
+    let wait = std::env::var_os(ipc::WAIT_ENV).unwrap_or_else(|| "event".into());
+    let child = |which, exe: &Path| Program::child(which, exe, &args).env(ipc::WAIT_ENV, &wait);
     let mut pair = Pair::new(
         child(Child::PlantSim, &exes.plant),
         child(Child::Fsw, &exes.fsw),

@@ -180,6 +180,33 @@ fn assert_bit_identical(a: &Path, b: &Path, upto: Option<usize>) -> usize {
     n
 }
 
+/// Every `fsw_state` packet of `dir/tm.ccsds` (whole, CRC checked by the codec), as
+/// (field name, value bits) without the generation time (wall-clock based).
+fn fsw_state_packets(dir: &Path) -> Vec<Vec<(&'static str, u64)>> {
+    use fsw::ccsds::codec::{decode, split_packets};
+    use fsw::ccsds::table::{Direction, APID_FSW_STATE, FSW_STATE};
+    let bytes = std::fs::read(dir.join("tm.ccsds")).expect("tm.ccsds");
+    let mut out = Vec::new();
+    for p in split_packets(&bytes) {
+        let p = p.expect("whole packets");
+        let apid = u16::from_be_bytes([p[0], p[1]]) & 0x07ff;
+        if apid != APID_FSW_STATE {
+            continue;
+        }
+        let d = decode::<16>(Direction::Tm, p).expect("a valid fsw_state packet");
+        out.push(
+            FSW_STATE
+                .fields
+                .iter()
+                .zip(d.values.iter())
+                .filter(|(f, _)| f.name != "time_unix_ms")
+                .map(|(f, v)| (f.name, v.as_u64()))
+                .collect(),
+        );
+    }
+    out
+}
+
 fn check_board_figures(dir: &Path) {
     let s = summary(dir);
     assert_eq!(s["fsw_target"], "qemu-mps2-an386");
@@ -214,6 +241,7 @@ fn check_board_figures(dir: &Path) {
         "timing.csv",
         "reference.csv",
         "board.csv",
+        "tm.ccsds",
     ] {
         assert!(dir.join(f).exists(), "{f} missing");
     }
@@ -230,6 +258,10 @@ fn far_and_near_on_the_board_are_bit_identical_to_the_host() {
         let (host, qemu) = fly_both(&sc, &dir);
         let n = assert_bit_identical(&host, &qemu, None);
         assert!(n >= 600, "{n} rows");
+        // The CCSDS downlink too: one fsw_state per cycle, the same fields bit for bit.
+        let (ph, pq) = (fsw_state_packets(&host), fsw_state_packets(&qemu));
+        assert_eq!(ph.len(), n, "host fsw_state packets");
+        assert!(ph == pq, "fsw_state packets differ between host and board");
         assert_eq!(
             summary(&qemu)["telemetry_rows"],
             summary(&host)["telemetry_rows"]

@@ -33,6 +33,9 @@
 //! no socket named), 3 another fsw holds the instance, 1 other errors (board lost).
 #![deny(missing_docs)]
 
+use fsw::ccsds::link::{GroundLink, LinkConfig};
+use fsw::ccsds::table::{SOURCE_SIL_CMD, SOURCE_TIMELINE};
+use fsw::ccsds::tm::CycleOutput;
 use fsw::control::config_from_scenario;
 use fsw::frame::{
     self, BoardConfig, BoardNav, CommandReply, Deframer, Hello, Kind, LinkCounters, Ready, Report,
@@ -43,6 +46,7 @@ use interfaces::child_args::{ChildArgs, Parsed};
 use interfaces::files::estimate;
 use interfaces::ipc::{self, open_pubsub, FswLink, IpcError, IpcService, WaitMode};
 use interfaces::scenario::{RunMode, Scenario};
+use interfaces::FswMode;
 use interfaces::{Channel, CommandAck, GroundCommand, Housekeeping, PlantState, RejectReason};
 use std::io::{Read, Write};
 use std::os::unix::net::UnixStream;
@@ -362,6 +366,17 @@ struct Bridge {
     nav: bool,
     /// The estimate of every board cycle with one (estimate.csv).
     estimates: Vec<estimate::Row>,
+    /// The CCSDS downlink (tm.ccsds, UDP telemetry where `[ground] tm_udp` names one),
+    /// fed from the board's answers as the Linux fsw feeds it from its own cycles.
+    tm: Option<GroundLink>,
+    /// Ground commands sent to the board and where they came from (for their ack events).
+    sent_cmds: Vec<(GroundCommand, u8)>,
+    /// The state the board is answering (`rho_m`, `u1_m_s` of `fsw_state`).
+    last_state: Option<PlantState>,
+    /// The board's mode after its last answer.
+    mode: FswMode,
+    /// Fsw time of the current state, in ns.
+    now_ns: u64,
 }
 
 impl Bridge {
@@ -385,6 +400,14 @@ impl Bridge {
                 if let Some(p) = &self.ack_pub {
                     let _ = p.send_copy(a);
                 }
+                if let (Some(tm), Some((cmd, source))) = (
+                    self.tm.as_mut(),
+                    self.sent_cmds.iter().rev().find(|(c, _)| c.id == a.id),
+                ) {
+                    // Executed on arrival, before the step: the mode change (if any)
+                    // follows as its own event with the cycle's answer.
+                    tm.ack(*source, cmd, &a, None, self.now_ns, self.mode, self.mode);
+                }
             }
             FromBoard::Refused(e) => {
                 self.c.frames_refused += 1;
@@ -402,6 +425,7 @@ impl Bridge {
         if r.cmd.seq == NO_STATE_SEQ {
             self.c.stale_commands += 1;
         }
+        self.downlink(r);
         // Every board cycle the host hears of, as the Linux runner keeps every cycle's.
         let n = &r.nav;
         if n.valid {
@@ -447,11 +471,46 @@ impl Bridge {
         }
     }
 
-    fn send_ground(&mut self, cmd: &GroundCommand) -> Res<()> {
+    /// The board's answer to the ground link, as the Linux runner sends its cycle: a mode
+    /// change as an event, then `fsw_state` (rho_m and u1_m_s as the board used them: the
+    /// filter's estimate with one, the state answered without, NaN on a stale cycle) and
+    /// housekeeping when due.
+    fn downlink(&mut self, r: &CommandReply) {
+        let mode = r.cmd.mode().unwrap_or(FswMode::Standby);
+        let answered = self
+            .last_state
+            .filter(|s| r.cmd.seq != NO_STATE_SEQ && s.seq == r.cmd.seq);
+        let (rho_m, u1_m_s) = match (self.nav, answered) {
+            (true, _) if r.nav.valid => (r.nav.x[2], r.nav.x[3]),
+            (false, Some(s)) => (s.rho_m, s.u1_m_s),
+            _ => (f64::NAN, f64::NAN),
+        };
+        let Some(tm) = self.tm.as_mut() else {
+            return;
+        };
+        if mode != self.mode {
+            tm.mode_change(self.mode, mode, r.cmd.t_ns, self.hk.cycles);
+        }
+        self.mode = mode;
+        let out = CycleOutput {
+            t_ns: r.cmd.t_ns,
+            seq: r.cmd.seq,
+            mode,
+            flags: r.cmd.flags,
+            rho_m,
+            rho_ref_m: r.rho_ref_m,
+            u1_m_s,
+            mu_cmd_am2: r.cmd.mu_fp_am2,
+        };
+        tm.cycle(&out, &self.hk, (self.acks_ok, self.acks_bad), 0);
+    }
+
+    fn send_ground(&mut self, cmd: &GroundCommand, source: u8) -> Res<()> {
         let mut b = [0u8; frame::GROUND_LEN];
         frame::put_ground(cmd, &mut b);
         self.link.send(Kind::Ground, &b, None)?;
         self.c.ground_sent += 1;
+        self.sent_cmds.push((*cmd, source));
         Ok(())
     }
 
@@ -460,12 +519,14 @@ impl Bridge {
         self.c.states_received += 1;
         let k = s.seq;
         let now_ns = k.saturating_mul(self.period_ns);
+        self.now_ns = now_ns;
+        self.last_state = Some(*s);
         while let Some(tc) = self.timeline.get(self.next_event) {
             if tc.t_s * 1e9 > now_ns as f64 {
                 break;
             }
             let cmd = tc.cmd;
-            self.send_ground(&cmd)?;
+            self.send_ground(&cmd, SOURCE_TIMELINE)?;
             self.next_event += 1;
         }
         let mut received = Vec::new();
@@ -483,9 +544,20 @@ impl Bridge {
                 if let Some(p) = &self.ack_pub {
                     let _ = p.send_copy(refused);
                 }
+                if let Some(tm) = self.tm.as_mut() {
+                    tm.ack(
+                        SOURCE_SIL_CMD,
+                        c,
+                        &refused,
+                        None,
+                        now_ns,
+                        self.mode,
+                        self.mode,
+                    );
+                }
                 continue;
             }
-            self.send_ground(c)?;
+            self.send_ground(c, SOURCE_SIL_CMD)?;
         }
         let mut b = [0u8; frame::STATE_LEN];
         frame::put_state(s, &mut b);
@@ -741,6 +813,24 @@ fn run() -> Res<()> {
         "fsw-board on instance {}: bridging the plant and ground commands to the board",
         args.instance
     );
+    // tm.ccsds always, UDP telemetry where [ground] tm_udp names an address, as the Linux
+    // fsw. Telecommands are not bridged: the board takes `sil cmd` and the timeline.
+    let g = &sc.ground;
+    if g.tc_udp.is_some() {
+        tracing::warn!(
+            "[ground] tc_udp: telecommands over UDP are not bridged to the board (sil cmd and [[events]] are); not listening"
+        );
+    }
+    let tm = GroundLink::open(&LinkConfig {
+        tm_file: Some(args.out.join("tm.ccsds")),
+        tm_udp: g.tm_udp,
+        tc_udp: None,
+        tm_every_n_cycles: g.tm_every_n_cycles,
+        tm_udp_max_hz: g.tm_udp_max_hz,
+        tm_udp_lockstep: g.tm_udp_lockstep,
+        lockstep: true,
+    })
+    .map_err(|e| Failure::Config(format!("{}: {e}", args.scenario.display())))?;
     let timeout = Duration::from_secs_f64(sc.run.lockstep_timeout_s);
     let mut br = Bridge {
         link,
@@ -778,6 +868,11 @@ fn run() -> Res<()> {
         } else {
             0
         }),
+        tm: Some(tm),
+        sent_cmds: Vec::new(),
+        last_state: None,
+        mode: FswMode::Standby,
+        now_ns: 0,
     };
     let start = Instant::now();
     let mut interrupted = false;
@@ -822,6 +917,9 @@ fn run() -> Res<()> {
                 }
             }
         }
+    }
+    if let Some(Err(e)) = br.tm.as_mut().map(GroundLink::finish) {
+        tracing::error!("{e}");
     }
     write_outputs(&args.out, &br, &ready, report.as_ref(), text_bytes, wall_s)?;
     if let Some(why) = &br.lost {

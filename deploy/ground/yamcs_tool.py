@@ -42,17 +42,28 @@ def value(v):
 
 
 def params(client, names, start_ms, stop_ms, source, expect, timeout):
+    from yamcs.client.core.exceptions import YamcsError
+
     archive = client.get_archive("fluxpin")
     deadline = time.time() + timeout
     while True:
         cols = {}
-        for n in names:
-            vals = list(
-                archive.list_parameter_values(
-                    f"/fluxpin/{n}", start=ts(start_ms), stop=ts(stop_ms + 1), source=source
+        try:
+            for n in names:
+                vals = list(
+                    archive.list_parameter_values(
+                        f"/fluxpin/{n}", start=ts(start_ms), stop=ts(stop_ms + 1), source=source
+                    )
                 )
-            )
-            cols[n] = vals
+                cols[n] = vals
+        except YamcsError:
+            # A replay over a range the file link is still ingesting can fail on the
+            # server ("ArchiveRetrieval ... FAILED", seen in CI): asked again until the
+            # deadline, then the server's error is the answer.
+            if time.time() > deadline:
+                raise
+            time.sleep(0.5)
+            continue
         have = min(len(v) for v in cols.values())
         if have >= expect or time.time() > deadline:
             break
@@ -60,14 +71,24 @@ def params(client, names, start_ms, stop_ms, source, expect, timeout):
     def gen_ms(pv):
         return int(round(pv.generation_time.timestamp() * 1000))
 
-    # Zipped by generation time (one packet carries every name), not by position.
-    by_time = {n: {gen_ms(pv): pv for pv in cols[n]} for n in names}
+    # Zipped by generation time (one packet carries every name), not by position; two
+    # packets of one millisecond (the two acks of one cycle) are told apart by their order
+    # within it, which the archive keeps for every name alike.
+    by_time = {}
+    for n in names:
+        by_time[n] = {}
+        for pv in cols[n]:
+            by_time[n].setdefault(gen_ms(pv), []).append(pv)
+    seen = {}
     for pv in cols[names[0]]:
         t = gen_ms(pv)
+        k = seen.get(t, 0)
+        seen[t] = k + 1
         row = {"gen_ms": t}
         for n in names:
-            if t in by_time[n]:
-                row[n] = value(by_time[n][t].eng_value)
+            same_ms = by_time[n].get(t, [])
+            if k < len(same_ms):
+                row[n] = value(same_ms[k].eng_value)
         print(json.dumps(row))
     if have < expect:
         die(f"only {have} of {expect} samples of {','.join(names)} archived within {timeout} s")

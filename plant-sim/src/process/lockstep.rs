@@ -1,0 +1,58 @@
+//! Lockstep: every state waits for the fsw's answer, so a run is the same whatever the
+//! machine's speed; the plant's side of a cycle is [`PlantCycle::step`](crate::cycle::PlantCycle::step)
+//! (shared with `sil bench` and the in-process tests), this file adds only the waiting.
+
+use super::run::{End, Run, Stop};
+use crate::cycle::CycleError;
+use crate::error::PlantError;
+
+impl Run {
+    pub(super) fn lockstep(&mut self) -> i32 {
+        let n = self.cycles;
+        let every = Self::progress_every(n);
+        let mut end = End::Complete;
+        for k in 0..n {
+            let step = (|| -> Result<Option<PlantError>, Stop> {
+                if let Some(sig) = self.peer.poll_signal() {
+                    return Err(Stop::Signal(sig));
+                }
+                let t_s = self.cycle.plant().t_ns() as f64 / 1e9;
+                let peer = &mut self.peer;
+                let done = self
+                    .cycle
+                    .step(k, |s| {
+                        peer.send(s)?;
+                        peer.wait_command(k, t_s)
+                    })
+                    .map_err(|e| match e {
+                        CycleError::Answer(stop) => stop,
+                        CycleError::ParamMismatch(m) => Stop::ParamMismatch { fsw: m.fsw_hash },
+                    })?;
+                if let Some(e) = &done.refused {
+                    self.note_refused(done.cmd.seq, e);
+                }
+                self.push_row(done.row)?;
+                Ok(done.advanced.err())
+            })();
+            match step {
+                Ok(None) => {}
+                Ok(Some(e)) => {
+                    end = End::Early(e);
+                    break;
+                }
+                Err(stop) => {
+                    end = End::Stopped(stop);
+                    break;
+                }
+            }
+            if (k + 1) % every == 0 || k + 1 == n {
+                self.progress(self.cycle.plant().t_ns() as f64 / 1e9);
+            }
+        }
+        if n == 0 {
+            self.progress(0.0);
+        }
+        let t_ns = self.cycle.plant().t_ns();
+        self.finish(end, t_ns, true)
+    }
+}

@@ -8,6 +8,7 @@
 //! `housekeeping.json` and `timing.csv` and exits 0. `FAKE_PLANT` and
 //! `FAKE_FSW` select misbehaviours.
 
+use interfaces::files::timing::{self, Figure, TimingFile};
 use serde_json::Value;
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
@@ -271,14 +272,30 @@ fn completed_run_writes_every_file_and_exits_0() {
     assert!(sep.contains("rho [m]") && sep.contains("t [s]") && sep.contains("rho0"));
     let dip = std::fs::read_to_string(dir.join("dipole.svg")).unwrap();
     assert!(dip.contains("A m^2") && dip.contains("mu_bar") && dip.contains("mu_cmd"));
-    // timing.csv: fsw's rows kept, sil's appended.
-    let timing = std::fs::read_to_string(dir.join("timing.csv")).unwrap();
-    assert!(
-        timing.starts_with("source,metric,value,unit\nfsw,step_max,12345,ns\n"),
-        "{timing}"
+    // timing.csv: fsw's figure kept (from the older long layout the fake writes, now in
+    // the one layout), sil's appended.
+    let csv = std::fs::read_to_string(dir.join("timing.csv")).unwrap();
+    assert!(csv.starts_with(timing::HEADER), "{csv}");
+    let t = TimingFile::parse(&csv).unwrap();
+    assert_eq!(
+        t.figures[0],
+        Figure::new("fsw", "step_max", 12345.0, "ns"),
+        "{csv}"
     );
-    assert!(
-        timing.contains("sil,wall_total_s,") && timing.contains("sil,startup_to_first_progress_s,")
+    let sil: Vec<&str> = t
+        .figures
+        .iter()
+        .filter(|f| f.source == "sil")
+        .map(|f| f.metric.as_str())
+        .collect();
+    assert_eq!(
+        sil,
+        [
+            "startup_to_first_progress_s",
+            "wall_total_s",
+            "progress_lines"
+        ],
+        "{csv}"
     );
     assert!(
         s["launcher"]["startup_to_first_progress_s"]
@@ -357,11 +374,16 @@ fn without_housekeeping_rho0_comes_from_the_design_model() {
     assert_eq!(s["overruns"], Value::Null);
     assert_eq!(s["cycles"], 4);
     assert_eq!(s["mode_changes"], 1); // standby -> regulate
-                                      // sil writes timing.csv itself.
-    let timing = std::fs::read_to_string(f.out("res/timing.csv")).unwrap();
+                                      // sil writes timing.csv itself, in the one layout.
+    let csv = std::fs::read_to_string(f.out("res/timing.csv")).unwrap();
+    let t = TimingFile::parse(&csv).unwrap();
     assert!(
-        timing.starts_with("source,metric,value,unit\nsil,"),
-        "{timing}"
+        csv.starts_with(timing::HEADER) && t.cycles.is_empty(),
+        "{csv}"
+    );
+    assert!(
+        t.figures.iter().all(|f| f.source == "sil") && t.figures.len() == 3,
+        "{csv}"
     );
 }
 

@@ -43,26 +43,17 @@ use crate::ports::{
 };
 use iceoryx2::port::publisher::Publisher;
 use interfaces::files::estimate;
+use interfaces::files::housekeeping::HousekeepingFile;
+use interfaces::files::timing::{self, TimingFile};
 use interfaces::ipc::IpcService;
 use interfaces::{DipoleCommand, FswMode, Housekeeping, PlantState, RejectReason};
-use std::io::Write;
+use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Duration;
 
-/// One row of timing.csv: wall-clock figures of one cycle, never part of telemetry.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct TimingRow {
-    /// Cycle index.
-    pub cycle: u64,
-    /// Sequence number of the state answered (or last seen).
-    pub seq: u64,
-    /// Wall time spent waiting for the state (lockstep) or wake-up lateness (real time), in ns.
-    pub wait_or_late_ns: u64,
-    /// Execution time of `step`, in ns.
-    pub step_ns: u64,
-    /// Execution time of the whole cycle (step + send + housekeeping), in ns.
-    pub cycle_ns: u64,
-}
+/// One row of timing.csv: wall-clock figures of one cycle, never part of telemetry
+/// (the file's contract is [`interfaces::files::timing`]).
+pub use interfaces::files::timing::CycleRow as TimingRow;
 
 /// What a cycle saw.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -535,15 +526,12 @@ impl<S: Scalar> Supervised<S> {
 }
 
 impl<S: Scalar> Runner<S> {
-    /// Writes housekeeping.json and timing.csv into `dir`.
+    /// Writes housekeeping.json and timing.csv into `dir` (their contracts are
+    /// [`interfaces::files::housekeeping`] and [`interfaces::files::timing`]).
     pub fn write_reports(&self, dir: &Path, wall_s: f64) -> Result<(), String> {
         std::fs::create_dir_all(dir)
             .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
         let hk = self.core.controller.housekeeping();
-        let mut rejects = serde_json::Map::new();
-        for r in RejectReason::ALL {
-            rejects.insert(r.as_str().into(), hk.rejects.get(r).into());
-        }
         let (p50, p99, max) = percentiles(self.timing.iter().map(|r| r.step_ns));
         let (cmd_ok, cmd_bad) = self
             .core
@@ -553,101 +541,71 @@ impl<S: Scalar> Runner<S> {
         if let Some(g) = &self.core.ground {
             g.write_reference(dir)?;
         }
-        let mut doc = serde_json::json!({
-            "ground_commands_accepted": cmd_ok,
-            "ground_commands_rejected": cmd_bad,
-            "cycles": hk.cycles,
-            "commands_sent": hk.commands_sent,
-            "rejects": rejects,
-            "rejects_total": hk.rejects.total(),
-            "mode_changes": hk.mode_changes,
-            "overruns": hk.overruns,
-            "worst_step_ns": hk.worst_step_ns,
-            "step_ns_p50": p50,
-            "step_ns_p99": p99,
-            "step_ns_max": max,
-            "rho_target_m": hk.rho_target_m,
-            "mu_bar_am2": self.core.controller.gains().mu_bar_am2,
-            "k": self.core.controller.gains().k,
-            "final_mode": self.core.controller.mode().as_str(),
-            "law_scalar": self.core.controller.law_scalar(),
-            "param_hash": format!("{:#018x}", hk.param_hash),
-            "timing_rows_dropped": self.timing_dropped,
-            "states_received": self.core.counters.states_received,
-            "silent_cycles": self.core.counters.silent_cycles,
-            "peer_losses": self.core.counters.peer_losses,
-            "plant_restarts": self.core.counters.plant_restarts,
-            "wall_s": wall_s,
-            "realtime_policy": self.realtime_policy,
-        });
-        if let (Some(l), Some(map)) = (
-            self.core.ground.as_ref().and_then(|g| g.link.as_ref()),
-            doc.as_object_mut(),
-        ) {
+        let gains = self.core.controller.gains();
+        let mut file = HousekeepingFile {
+            ground_commands_accepted: Some(cmd_ok),
+            ground_commands_rejected: Some(cmd_bad),
+            cycles: Some(hk.cycles),
+            commands_sent: Some(hk.commands_sent),
+            rejects: Some(reject_map(&hk.rejects)),
+            rejects_total: Some(hk.rejects.total()),
+            mode_changes: Some(hk.mode_changes),
+            overruns: Some(hk.overruns),
+            worst_step_ns: Some(hk.worst_step_ns),
+            step_ns_p50: Some(p50),
+            step_ns_p99: Some(p99),
+            step_ns_max: Some(max),
+            rho_target_m: Some(hk.rho_target_m),
+            mu_bar_am2: Some(gains.mu_bar_am2),
+            k: Some(gains.k),
+            final_mode: Some(self.core.controller.mode().as_str().into()),
+            law_scalar: Some(self.core.controller.law_scalar().into()),
+            param_hash: Some(format!("{:#018x}", hk.param_hash)),
+            timing_rows_dropped: Some(self.timing_dropped),
+            states_received: Some(self.core.counters.states_received),
+            silent_cycles: Some(self.core.counters.silent_cycles),
+            peer_losses: Some(self.core.counters.peer_losses),
+            plant_restarts: Some(self.core.counters.plant_restarts),
+            wall_s: Some(wall_s),
+            realtime_policy: self.realtime_policy.map(Into::into),
+            ..Default::default()
+        };
+        if let Some(l) = self.core.ground.as_ref().and_then(|g| g.link.as_ref()) {
             let (tc, tm) = (l.tc_counters, l.tm_counters);
-            for (k, v) in [
-                ("tm_packets", tm.packets),
-                ("tm_udp_sent", tm.udp_sent),
-                ("tm_udp_decimated", tm.udp_decimated),
-                ("tm_udp_errors", tm.udp_errors),
-                ("tc_datagrams", tc.datagrams),
-                ("tc_dropped", tc.dropped()),
-                ("tc_malformed", tc.malformed),
-                ("tc_truncated", tc.truncated),
-                ("tc_oversized", tc.oversized),
-                ("tc_wrong_apid", tc.wrong_apid),
-                ("tc_bad_crc", tc.bad_crc),
-                ("tc_replayed", tc.replayed),
-                ("tc_out_of_range", tc.out_of_range),
-            ] {
-                map.insert(k.into(), v.into());
-            }
+            file.tm_packets = Some(tm.packets);
+            file.tm_udp_sent = Some(tm.udp_sent);
+            file.tm_udp_decimated = Some(tm.udp_decimated);
+            file.tm_udp_errors = Some(tm.udp_errors);
+            file.tc_datagrams = Some(tc.datagrams);
+            file.tc_dropped = Some(tc.dropped());
+            file.tc_malformed = Some(tc.malformed);
+            file.tc_truncated = Some(tc.truncated);
+            file.tc_oversized = Some(tc.oversized);
+            file.tc_wrong_apid = Some(tc.wrong_apid);
+            file.tc_bad_crc = Some(tc.bad_crc);
+            file.tc_replayed = Some(tc.replayed);
+            file.tc_out_of_range = Some(tc.out_of_range);
         }
-        if let (Some(nav), Some(map)) = (&self.core.nav, doc.as_object_mut()) {
+        if let Some(nav) = &self.core.nav {
             let f = nav.filter();
-            let (sum, n) = self
-                .core
-                .estimates
-                .iter()
-                .filter_map(|r| r.nis)
-                .fold((0.0, 0u64), |(s, n), v| (s + v, n + 1));
-            let mean = if n > 0 { sum / n as f64 } else { f64::NAN };
-            map.insert("nav_updates".into(), f.updates().into());
-            map.insert("nav_rejected".into(), f.rejected().into());
-            map.insert("nav_restarts".into(), f.restarts().into());
-            map.insert("nav_prediction_errors".into(), nav.errors().into());
-            map.insert("nav_mean_nis".into(), mean.into());
-            map.insert(
-                "estimate_rows_dropped".into(),
-                self.core.estimates_dropped.into(),
-            );
+            file.nav_updates = Some(f.updates());
+            file.nav_rejected = Some(f.rejected());
+            file.nav_restarts = Some(f.restarts());
+            file.nav_prediction_errors = Some(nav.errors());
+            file.nav_mean_nis = Some(mean_nis(&self.core.estimates));
+            file.estimate_rows_dropped = Some(self.core.estimates_dropped);
             let path = dir.join(estimate::FILE_NAME);
             std::fs::File::create(&path)
                 .and_then(|f| estimate::write_rows(f, &self.core.estimates))
                 .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
         }
-        let path = dir.join("housekeeping.json");
-        std::fs::write(
-            &path,
-            serde_json::to_string_pretty(&doc).unwrap_or_default() + "\n",
-        )
-        .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-        let path = dir.join("timing.csv");
-        let f = std::fs::File::create(&path)
-            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-        let mut w = std::io::BufWriter::new(f);
-        let mut res = writeln!(w, "cycle,seq,wait_or_late_ns,step_ns,cycle_ns");
-        for r in &self.timing {
-            res = res.and_then(|_| {
-                writeln!(
-                    w,
-                    "{},{},{},{},{}",
-                    r.cycle, r.seq, r.wait_or_late_ns, r.step_ns, r.cycle_ns
-                )
-            });
+        file.write(dir).map_err(|e| e.to_string())?;
+        TimingFile {
+            cycles: self.timing.clone(),
+            figures: Vec::new(),
         }
-        res.and_then(|_| w.flush())
-            .map_err(|e| format!("cannot write {}: {e}", path.display()))
+        .write_file(&dir.join(timing::FILE_NAME))
+        .map_err(|e| e.to_string())
     }
 
     /// The timing rows so far.
@@ -663,6 +621,28 @@ fn push_reserved<T>(rows: &mut Vec<T>, row: T, dropped: &mut u64) {
         rows.push(row);
     } else {
         *dropped += 1;
+    }
+}
+
+/// housekeeping.json's `rejects`: every reason by its name, zeros included.
+pub fn reject_map(r: &interfaces::RejectCounts) -> BTreeMap<String, u64> {
+    RejectReason::ALL
+        .iter()
+        .map(|&why| (why.as_str().into(), r.get(why)))
+        .collect()
+}
+
+/// housekeeping.json's `nav_mean_nis`: the mean over the cycles with an update, NaN
+/// (written as null) without one.
+pub fn mean_nis(rows: &[estimate::Row]) -> f64 {
+    let (sum, n) = rows
+        .iter()
+        .filter_map(|r| r.nis)
+        .fold((0.0, 0u64), |(s, n), v| (s + v, n + 1));
+    if n > 0 {
+        sum / n as f64
+    } else {
+        f64::NAN
     }
 }
 

@@ -5,6 +5,7 @@
 //! still running when dropped. Plus an observer that listens to an instance's
 //! commands and housekeeping without taking part in the loop.
 
+use interfaces::files::housekeeping::HousekeepingFile;
 use std::ffi::OsStr;
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
@@ -295,11 +296,9 @@ impl Observer {
     }
 }
 
-/// Reads DIR/housekeeping.json.
-pub fn housekeeping_json(dir: &Path) -> serde_json::Value {
-    let p = dir.join("housekeeping.json");
-    let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
-    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+/// Reads DIR/housekeeping.json into its one type (never by string keys).
+pub fn housekeeping(dir: &Path) -> HousekeepingFile {
+    HousekeepingFile::read(dir).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// True when stderr shows a panic or a backtrace.

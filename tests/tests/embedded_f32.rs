@@ -190,13 +190,8 @@ fn law_scalar_selects_the_law_in_the_fsw_process() {
         let sc = write_scenario(&dir, name, &base.replace("{law}", law));
         let out = dir.join(name);
         sil_run(&sc, &out);
-        let hk: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("housekeeping.json")).unwrap())
-                .unwrap();
-        (
-            Telemetry::read(&out),
-            hk["law_scalar"].as_str().unwrap().to_string(),
-        )
+        let hk = fluxpin_tests::procs::housekeeping(&out);
+        (Telemetry::read(&out), hk.law_scalar.unwrap())
     };
     let (t64, l64) = run("default", "");
     let (t32, l32) = run("f32", "law_scalar = \"f32\"");

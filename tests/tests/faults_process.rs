@@ -7,7 +7,7 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use fluxpin_tests::procs::{housekeeping_json, instance, panicked, Observer, Proc};
+use fluxpin_tests::procs::{housekeeping, instance, panicked, Observer, Proc};
 use fluxpin_tests::{out_dir, write_scenario, Telemetry};
 use fsw::runner::NO_STATE_SEQ;
 use interfaces::ipc::iceoryx2::node::{Node, NodeState, NodeView};
@@ -139,11 +139,11 @@ fn plant_killed_in_lockstep_fsw_safeholds_within_the_timeout_and_resumes_on_rest
     assert!(!panicked(&ferr) && !panicked(&err));
     assert_eq!(ferr.matches("plant lost").count(), 1, "{ferr}");
     assert!(ferr.contains("plant restarted (epoch"), "{ferr}");
-    let hk = housekeeping_json(&dir.join("fsw"));
-    assert_eq!(hk["plant_restarts"], 1, "{hk}");
-    assert_eq!(hk["peer_losses"], 1, "{hk}");
-    assert_eq!(hk["final_mode"], "regulate", "{hk}");
-    let stale = hk["rejects"]["stale"].as_u64().unwrap();
+    let hk = housekeeping(&dir.join("fsw"));
+    assert_eq!(hk.plant_restarts, Some(1), "{hk}");
+    assert_eq!(hk.peer_losses, Some(1), "{hk}");
+    assert_eq!(hk.final_mode.as_deref(), Some("regulate"), "{hk}");
+    let stale = hk.rejects.as_ref().unwrap()["stale"];
     assert!(stale >= 3, "{hk}");
     let t = Telemetry::read(&dir.join("plant2"));
     assert_eq!(t.rows, 30);
@@ -210,9 +210,9 @@ fn plant_killed_in_real_time_fsw_safeholds_on_the_third_silent_period_and_resume
     assert_eq!(st.code(), Some(0), "{ferr}");
     assert!(!panicked(&ferr));
     assert_eq!(ferr.matches("plant lost").count(), 1, "{ferr}");
-    let hk = housekeeping_json(&dir.join("fsw"));
-    assert_eq!(hk["plant_restarts"], 1, "{hk}");
-    assert_eq!(hk["peer_losses"], 1, "{hk}");
+    let hk = housekeeping(&dir.join("fsw"));
+    assert_eq!(hk.plant_restarts, Some(1), "{hk}");
+    assert_eq!(hk.peer_losses, Some(1), "{hk}");
     assert_eq!(dead_nodes(&id), 0);
     println!(
         "MEASURED plant kill -9 (real time, 10 Hz): SafeHold on silent cycle 3, {:.3} periods after the last good command by the fsw clock, {:.3} s after the kill; Regulate {:.3} s after the restarted plant started",
@@ -475,8 +475,8 @@ fn bad_states_to_the_real_fsw_are_rejected_counted_and_commands_stay_in_limits()
         1,
         "param mismatch logged once: {err}"
     );
-    let hk = housekeeping_json(&dir.join("fsw"));
-    let r = &hk["rejects"];
+    let hk = housekeeping(&dir.join("fsw"));
+    let r = hk.rejects.clone().unwrap();
     let want = [
         ("non_finite", 3),
         ("contact", 1),
@@ -490,10 +490,10 @@ fn bad_states_to_the_real_fsw_are_rejected_counted_and_commands_stay_in_limits()
         ("stale", 0),
     ];
     for (k, n) in want {
-        assert_eq!(r[k], n, "{k}: {hk}");
+        assert_eq!(r.get(k), Some(&n), "{k}: {hk}");
     }
-    assert_eq!(hk["rejects_total"], 11, "{hk}");
-    assert_eq!(hk["cycles"], answers.get());
-    println!("MEASURED bad states through the real fsw: {}", r);
+    assert_eq!(hk.rejects_total, Some(11), "{hk}");
+    assert_eq!(hk.cycles, Some(answers.get()));
+    println!("MEASURED bad states through the real fsw: {r:?}");
     drop(node);
 }

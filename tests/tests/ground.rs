@@ -6,7 +6,7 @@
 use fluxpin_tests::ground::{
     free_udp_port, have, hex_bits, named, python, python_ok, telemetry_bits, tm_packets,
 };
-use fluxpin_tests::procs::{housekeeping_json, instance, Proc};
+use fluxpin_tests::procs::{housekeeping, instance, Proc};
 use fluxpin_tests::{out_dir, repo_root, sil_run, write_scenario};
 use fsw::ccsds::codec::{encode, Value};
 use fsw::ccsds::table::{PacketDef, TC_SET_MODE, TC_SET_TARGET};
@@ -56,8 +56,8 @@ fn lockstep_tm_ccsds_holds_every_cycle_and_an_xtce_driven_decoder_reads_telemetr
             .any(|e| e.text("event_reason").contains("standby -> regulate")),
         "{ev:?}"
     );
-    let hkj = housekeeping_json(&dir);
-    assert_eq!(hkj["tm_packets"].as_u64(), Some(p.len() as u64), "{hkj}");
+    let hkj = housekeeping(&dir);
+    assert_eq!(hkj.tm_packets, Some(p.len() as u64), "{hkj}");
 
     if !have("python3 with pip (for ccsdspy)", python_ok()) {
         return;
@@ -193,34 +193,43 @@ fn bad_telecommands_are_dropped_counted_and_the_fsw_flies_on_without_a_ground() 
     assert!(status.success());
     let (status, err) = fsw.wait(Duration::from_secs(30));
     assert!(status.success(), "{err}");
-    let hk = housekeeping_json(&dir);
-    let n = |k: &str| {
-        hk[k]
-            .as_u64()
-            .unwrap_or_else(|| panic!("{k} in housekeeping.json: {hk}"))
-    };
-    assert_eq!(n("tc_datagrams"), 10, "{hk}");
+    let hk = housekeeping(&dir);
+    assert_eq!(hk.tc_datagrams, Some(10), "{hk}");
     assert_eq!(
         (
-            n("tc_malformed"),
-            n("tc_truncated"),
-            n("tc_oversized"),
-            n("tc_bad_crc"),
-            n("tc_wrong_apid"),
-            n("tc_replayed"),
-            n("tc_out_of_range")
+            hk.tc_malformed,
+            hk.tc_truncated,
+            hk.tc_oversized,
+            hk.tc_bad_crc,
+            hk.tc_wrong_apid,
+            hk.tc_replayed,
+            hk.tc_out_of_range
         ),
-        (1, 2, 1, 1, 1, 1, 1),
+        (
+            Some(1),
+            Some(2),
+            Some(1),
+            Some(1),
+            Some(1),
+            Some(1),
+            Some(1)
+        ),
         "{hk}"
     );
-    assert_eq!(n("tc_dropped"), 8);
+    assert_eq!(hk.tc_dropped.unwrap(), 8);
     // Executed: the good one (accepted) and the unreachable target (refused by the fsw).
     assert_eq!(
-        (n("ground_commands_accepted"), n("ground_commands_rejected")),
+        (
+            hk.ground_commands_accepted.unwrap(),
+            hk.ground_commands_rejected.unwrap()
+        ),
         (1, 1),
         "{hk}"
     );
-    assert!(n("tm_udp_errors") > 0, "nobody listening is counted: {hk}");
+    assert!(
+        hk.tm_udp_errors.unwrap() > 0,
+        "nobody listening is counted: {hk}"
+    );
     let p = tm_packets(&dir);
     let reasons: Vec<String> = named(&p, "event")
         .iter()
@@ -256,11 +265,11 @@ fn bad_telecommands_are_dropped_counted_and_the_fsw_flies_on_without_a_ground() 
         );
     }
     // The loop was never blocked: no overrun.
-    assert_eq!(n("overruns"), 0, "{hk}");
+    assert_eq!(hk.overruns.unwrap(), 0, "{hk}");
     println!(
         "MEASURED 10 telecommand datagrams: 8 dropped with their reason, 1 refused by the fsw, 1 executed (rho_ref {first} -> {last} m); {} telemetry datagrams refused (nobody listening), {} cycles, 0 overruns",
-        n("tm_udp_errors"),
-        n("cycles")
+        hk.tm_udp_errors.unwrap(),
+        hk.cycles.unwrap()
     );
 }
 
@@ -296,10 +305,10 @@ fn a_command_sent_before_the_fsw_started_is_never_executed() {
     // The fsw saw it and refused it, with the reason, to sil cmd (exit 1).
     assert_eq!(o.status.code(), Some(1), "{said}\n{err}");
     assert!(said.contains("sent before this fsw started"), "{said}");
-    let hk = housekeeping_json(&dir);
-    assert_eq!(hk["ground_commands_accepted"], 0, "{hk}");
-    assert_eq!(hk["ground_commands_rejected"], 1, "{hk}");
-    assert_eq!(hk["tc_datagrams"], 0, "{hk}");
+    let hk = housekeeping(&dir);
+    assert_eq!(hk.ground_commands_accepted, Some(0), "{hk}");
+    assert_eq!(hk.ground_commands_rejected, Some(1), "{hk}");
+    assert_eq!(hk.tc_datagrams, Some(0), "{hk}");
     let p = tm_packets(&dir);
     let s = named(&p, "fsw_state");
     assert!(

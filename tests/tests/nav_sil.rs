@@ -360,6 +360,6 @@ fn sil_a_filter_told_ten_times_too_little_acceleration_fails_the_nis_check() {
         f.mean_nis, f.n_nis, f.rejected
     );
     assert!(f.mean_nis > hi, "a 10x mistuned filter passed: {f:?}");
-    let hk = fluxpin_tests::procs::housekeeping_json(&run);
-    assert!(hk["nav_mean_nis"].as_f64().is_some_and(|v| v > hi), "{hk}");
+    let hk = fluxpin_tests::procs::housekeeping(&run);
+    assert!(hk.nav_mean_nis.is_some_and(|v| v > hi), "{hk}");
 }

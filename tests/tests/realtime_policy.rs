@@ -28,13 +28,10 @@ fn a_realtime_run_reports_the_class_it_got_and_lockstep_none() {
         );
         let out = dir.join(format!("out-{policy}"));
         sil_run(&sc, &out);
-        let hk = json(&out, "housekeeping.json");
+        let hk = fluxpin_tests::procs::housekeeping(&out);
         let plant = json(&out, "plant.json");
         let summary = json(&out, "summary.json");
-        let fsw_class = hk["realtime_policy"]
-            .as_str()
-            .expect("fsw reports its class")
-            .to_string();
+        let fsw_class = hk.realtime_policy.expect("fsw reports its class");
         let plant_class = plant["realtime_policy"]
             .as_str()
             .expect("plant reports its class")

@@ -17,7 +17,7 @@ use fluxpin_tests::ground::{
     ctl, free_tcp_port, free_udp_port, have, hex_bits, java_ok, named, python, python_ok,
     telemetry_bits, tm_packets,
 };
-use fluxpin_tests::procs::housekeeping_json;
+use fluxpin_tests::procs::housekeeping;
 use fluxpin_tests::{out_dir, repo_root, sil_run, write_scenario, Telemetry};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -143,11 +143,15 @@ fn a_real_yamcs_archives_a_live_run_bit_for_bit_ingests_tm_ccsds_and_commands_th
 
     let p = tm_packets(&run);
     let s = named(&p, "fsw_state");
-    let hk = housekeeping_json(&run);
-    assert_eq!(hk["tm_udp_sent"].as_u64(), Some(p.len() as u64), "{hk}");
-    assert_eq!(hk["tm_udp_decimated"], 0, "{hk}");
-    assert_eq!(hk["tm_udp_errors"], 0, "{hk}");
-    assert_eq!(hk["tc_datagrams"], 2, "both commands reached the fsw: {hk}");
+    let hk = housekeeping(&run);
+    assert_eq!(hk.tm_udp_sent, Some(p.len() as u64), "{hk}");
+    assert_eq!(hk.tm_udp_decimated, Some(0), "{hk}");
+    assert_eq!(hk.tm_udp_errors, Some(0), "{hk}");
+    assert_eq!(
+        hk.tc_datagrams,
+        Some(2),
+        "both commands reached the fsw: {hk}"
+    );
     let (t0, t1) = (s[0].u("time_unix_ms"), s.last().unwrap().u("time_unix_ms"));
     let names = "seq,t_ns,mode,flags,rho_m,rho_ref_m,u1_m_s,mu_cmd_am2";
     let got = y
@@ -274,10 +278,10 @@ fn a_real_yamcs_archives_a_live_run_bit_for_bit_ingests_tm_ccsds_and_commands_th
     std::thread::sleep(Duration::from_secs(2));
     y.ctl("down").expect("yamcs-ctl.sh down");
     sil.join().expect("sil run completes without Yamcs");
-    let hk = housekeeping_json(&run2);
-    let errors = hk["tm_udp_errors"].as_u64().unwrap();
+    let hk = housekeeping(&run2);
+    let errors = hk.tm_udp_errors.unwrap();
     assert!(errors > 0, "{hk}");
-    assert_eq!(hk["overruns"], 0, "{hk}");
+    assert_eq!(hk.overruns, Some(0), "{hk}");
     let rows = Telemetry::read(&run2).rows;
     assert!(rows >= 45, "{rows} telemetry rows");
     println!(

@@ -30,6 +30,8 @@ use fsw::control::{config_from_scenario, Controller, GainSet};
 use fsw::design::{paper_weights, target_equilibrium, TargetRoot};
 use fsw::linear::linearize_equilibrium;
 use fsw::lqr::lqr_in_plane;
+use interfaces::files::housekeeping::HousekeepingFile;
+use interfaces::files::timing::{self, TimingFile};
 use interfaces::scenario::Scenario;
 use interfaces::ChildArgs;
 use interfaces::PlantState;
@@ -621,7 +623,7 @@ struct BinRun {
     wall_s: f64,
     /// (wait_or_late_ns, cycle_ns) per fsw cycle.
     rows: Vec<(f64, f64)>,
-    hk: Value,
+    hk: HousekeepingFile,
 }
 
 /// What the bench changes in the fsw child's scheduling before it starts (real-time variants).
@@ -724,20 +726,12 @@ fn run_binaries_tuned(
             ));
         }
     }
-    let timing_path = dir.join("timing.csv");
-    let timing = std::fs::read_to_string(&timing_path).at(&timing_path, FileOp::Read)?;
-    let rows = timing
-        .lines()
-        .skip(1)
-        .filter_map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            Some((f.get(2)?.parse().ok()?, f.get(4)?.parse().ok()?))
-        })
+    let rows = TimingFile::read(&dir.join(timing::FILE_NAME))?
+        .cycles
+        .iter()
+        .map(|r| (r.wait_or_late_ns as f64, r.cycle_ns as f64))
         .collect();
-    let hk = std::fs::read_to_string(dir.join("housekeeping.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
-        .unwrap_or(Value::Null);
+    let hk = HousekeepingFile::read(&dir)?;
     Ok(BinRun { wall_s, rows, hk })
 }
 
@@ -857,8 +851,8 @@ fn realtime(cx: &mut Ctx) {
                 let dev: Vec<f64> = late.windows(2).map(|w| (w[1] - w[0]).abs()).collect();
                 let dp = Dist::of(&dev);
                 let missed = r.rows.iter().filter(|(l, _)| *l >= period_ns).count();
-                let overruns = r.hk.get("overruns").and_then(Value::as_u64).unwrap_or(0);
-                let policy = r.hk.get("realtime_policy").cloned().unwrap_or(Value::Null);
+                let overruns = r.hk.overruns.unwrap_or(0);
+                let policy = json!(r.hk.realtime_policy);
                 say(&format!(
                     "  {rate:>6} Hz, {secs} s, fsw {} (ran {policy}): lateness {}; |period - nominal| median {:.1} us, p99 {:.1} us; overruns (fsw hk) {overruns}, wake-ups a whole period late {missed}",
                     tuning.name(),

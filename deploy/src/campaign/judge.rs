@@ -76,7 +76,7 @@ pub fn judge(c: &Campaign, run: &DrawnRun, dir: &Path) -> RunRow {
     row.mode_changes = Some(st.mode_changes);
     row.sim_end_s = st.t_last_s;
     // The filter's figures, when the run flew one (its estimate.csv against the truth).
-    if let Ok(Some(n)) = crate::run::nav::read(dir, &tel) {
+    if let Ok(Some(n)) = crate::core::nav::read(dir, &tel) {
         row.nav_rho_err_rms_m = n.rho_err_rms_m;
         row.nav_u1_err_rms_m_s = n.u1_err_rms_m_s;
         row.nav_mean_nis = n.mean_nis;

@@ -342,6 +342,26 @@ impl fmt::Display for Error {
 
 impl std::error::Error for Error {}
 
+/// A run file that could not be read or written ([`interfaces::files`]); `op` is
+/// [`FileOp::Read`] for a format error, the only one reading finds.
+impl From<interfaces::files::FileError> for Error {
+    fn from(e: interfaces::files::FileError) -> Self {
+        match e {
+            interfaces::files::FileError::Io { path, error } => Error::File {
+                path,
+                op: FileOp::Write,
+                cause: error,
+            },
+            interfaces::files::FileError::Format { path, message } => Error::Content {
+                path,
+                at: String::new(),
+                what: message,
+            },
+            other => Error::failed("run file", other),
+        }
+    }
+}
+
 impl From<interfaces::scenario::ScenarioError> for Error {
     fn from(e: interfaces::scenario::ScenarioError) -> Self {
         Error::Scenario(e)

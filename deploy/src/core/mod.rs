@@ -10,11 +10,14 @@
 //! - [`progress`]: the one-line progress display on stderr;
 //! - [`telemetry`]: reading `telemetry.csv` by header name, column units,
 //!   plot decimation;
-//! - [`plots`]: `separation.svg` and `dipole.svg` of a run and of an overlay.
+//! - [`plots`]: `separation.svg` and `dipole.svg` of a run and of an overlay;
+//! - [`nav`]: a run's navigation figures (`estimate.csv` against the truth), its
+//!   summary keys and plots, for `sil run` and the campaign's judge alike.
 
 pub mod error;
 pub mod instance;
 pub mod launch;
+pub mod nav;
 pub mod plots;
 pub mod programs;
 pub mod progress;

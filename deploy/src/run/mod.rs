@@ -5,17 +5,18 @@
 //! This module owns the run plan (every scenario checked before anything is
 //! spawned), the run directory and what `sil run` prints and exits with;
 //! [`report`] owns `summary.json`, `timing.csv` and the stdout summary;
-//! [`nav`] the navigation figures and plots of a run with a filter; [`board`] the
+//! [`crate::core::nav`] the navigation figures and plots of a run with a filter
+//! (shared with the campaign's judge); [`board`] the
 //! processor-in-the-loop run (`--fsw-target qemu`): its checks, the firmware, and the
 //! bridge and QEMU in the fsw's place.
 
 pub mod board;
-pub mod nav;
 pub mod report;
 
 use crate::core::error::{Error, FileOp, IoContext, Result};
 use crate::core::instance::instance_id;
 use crate::core::launch::{self, Outcome, Pair, Program, Record, Who};
+use crate::core::nav;
 use crate::core::plots::{self, RunCurves};
 use crate::core::programs::{self, Child};
 use crate::core::stem;

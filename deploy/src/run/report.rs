@@ -9,32 +9,28 @@
 //! `launcher` (sil's own wall-clock figures), `fsw_target` (`"host"`, or
 //! `"qemu-mps2-an386"` in a board run, with its `board` figures and `board_link`
 //! counters; `null` on the host), and the navigation keys of
-//! [`super::nav`] (`nav_rho_err_rms_m`, `nav_u1_err_rms_m_s`, `nav_mean_nis`,
+//! [`crate::core::nav`] (`nav_rho_err_rms_m`, `nav_u1_err_rms_m_s`, `nav_mean_nis`,
 //! `nav_rejected`, `nav_rows`; `null` without a filter). `max_abs_mu_minus_mu_bar_am2`
 //! is about the applied dipole mu_FP (`mu_applied_am2`). Figures that are
 //! not known are `null` (for example `overruns` without a housekeeping file).
 //! Exit codes in `exit` are the children's codes, negative for "killed by
 //! that signal".
 //!
-//! `timing.csv`: fsw writes it into the run directory (today one row per
-//! cycle: `cycle,seq,wait_or_late_ns,step_ns,cycle_ns`). sil's launcher
-//! figures (`startup_to_first_progress_s`, `wall_total_s`, ...) always go to
-//! `summary.json` under `launcher`; they are also appended as rows when
-//! `timing.csv` is in the long format `source,metric,value,unit`, and sil
-//! writes that format itself when fsw left no `timing.csv`. A `timing.csv`
-//! of any other format is left exactly as fsw wrote it.
+//! `timing.csv` ([`interfaces::files::timing`], one layout for every writer): fsw
+//! writes its per-cycle rows into the run directory, and sil appends its launcher
+//! figures (`startup_to_first_progress_s`, `wall_total_s`, `progress_lines`, also in
+//! `summary.json` under `launcher`) to it, or writes them alone when fsw left none.
 
-use crate::core::error::{Error, FileOp, Result};
+use crate::core::error::Result;
 use crate::core::launch::{Outcome, Record};
 use crate::core::telemetry::{unit_of, Stats, Telemetry};
 use fsw::design::target_equilibrium;
+use interfaces::files::housekeeping::HousekeepingFile;
+use interfaces::files::timing::{self, Figure};
+use interfaces::files::FileError;
 use interfaces::scenario::Scenario;
 use serde_json::{json, Map, Value};
-use std::io::Write;
 use std::path::Path;
-
-/// Header of the long-format timing file.
-pub const TIMING_HEADER: &str = "source,metric,value,unit";
 
 /// rho0 and mu_bar, and where they came from.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -47,26 +43,24 @@ pub struct Reference {
     pub source: &'static str,
 }
 
-/// Reads `housekeeping.json` of fsw, if there is one that parses.
-pub fn read_housekeeping(dir: &Path) -> Option<Value> {
-    let text = std::fs::read_to_string(dir.join("housekeeping.json")).ok()?;
-    serde_json::from_str::<Value>(&text)
-        .ok()
-        .filter(Value::is_object)
-}
-
-fn hk_f64(hk: Option<&Value>, key: &str) -> Option<f64> {
-    hk?.get(key)?.as_f64()
-}
-
-fn hk_u64(hk: Option<&Value>, key: &str) -> Option<u64> {
-    hk?.get(key)?.as_u64()
+/// Reads fsw's `housekeeping.json` ([`HousekeepingFile`]): `None` when there is none
+/// (fsw did not get that far), and also when it does not parse, which is said once on
+/// stderr with the file and the reason (the summary then falls back to the design).
+pub fn read_housekeeping(dir: &Path) -> Option<HousekeepingFile> {
+    match HousekeepingFile::read(dir) {
+        Ok(hk) => Some(hk),
+        Err(FileError::Io { error, .. }) if error.kind() == std::io::ErrorKind::NotFound => None,
+        Err(e) => {
+            eprintln!("sil: warning: {e}; the summary uses the design model instead");
+            None
+        }
+    }
 }
 
 /// rho0 and mu_bar: from housekeeping, else from the design model.
-pub fn reference(hk: Option<&Value>, scenario: &Scenario) -> Reference {
-    let rho = hk_f64(hk, "rho_target_m");
-    let mu = hk_f64(hk, "mu_bar_am2");
+pub fn reference(hk: Option<&HousekeepingFile>, scenario: &Scenario) -> Reference {
+    let rho = hk.and_then(|h| h.rho_target_m);
+    let mu = hk.and_then(|h| h.mu_bar_am2);
     let rho0_m = rho.unwrap_or_else(|| {
         target_equilibrium(&scenario.formation, scenario.control.target)
             .map_or(f64::NAN, |e| e.rho_m)
@@ -95,7 +89,7 @@ pub struct SummaryInput<'a> {
     /// The telemetry.
     pub telemetry: &'a Telemetry,
     /// fsw's housekeeping, if any.
-    pub housekeeping: Option<&'a Value>,
+    pub housekeeping: Option<&'a HousekeepingFile>,
     /// The supervisor's record.
     pub record: &'a Record,
 }
@@ -129,15 +123,9 @@ pub fn summary(inp: &SummaryInput<'_>) -> Value {
         Outcome::Timeout { after_s } => format!("timed out after {after_s} s"),
         Outcome::Interrupted { signal } => format!("interrupted by signal {signal}"),
     };
-    let rejects = hk
-        .and_then(|h| h.get("rejects"))
-        .filter(|v| v.is_object())
-        .cloned()
-        .unwrap_or_else(|| json!({}));
+    let rejects = json!(hk.and_then(|h| h.rejects.clone()).unwrap_or_default());
     let final_mode = hk
-        .and_then(|h| h.get("final_mode"))
-        .and_then(Value::as_str)
-        .map(str::to_string)
+        .and_then(|h| h.final_mode.clone())
         .or_else(|| inp.telemetry.mode.last().cloned());
     json!({
         "schema_version": crate::SCHEMA_VERSION,
@@ -145,7 +133,7 @@ pub fn summary(inp: &SummaryInput<'_>) -> Value {
         "scenario_name": inp.scenario_name,
         "instance": inp.instance,
         "columns": columns,
-        "cycles": hk_u64(hk, "cycles").unwrap_or(st.rows as u64),
+        "cycles": hk.and_then(|h| h.cycles).unwrap_or(st.rows as u64),
         "telemetry_rows": st.rows,
         "duration_s": num(duration_s),
         "rho0_m": num(r.rho0_m),
@@ -156,8 +144,8 @@ pub fn summary(inp: &SummaryInput<'_>) -> Value {
         "max_abs_mu_minus_mu_bar_am2": num(st.max_abs_mu_applied_dev_am2),
         "max_abs_mu_cmd_minus_mu_bar_am2": num(st.max_abs_mu_cmd_dev_am2),
         "min_surface_separation_m": num(st.min_rho_m - f.delta1_m - f.delta2_m),
-        "overruns": hk_u64(hk, "overruns"),
-        "mode_changes": hk_u64(hk, "mode_changes").unwrap_or(st.mode_changes),
+        "overruns": hk.and_then(|h| h.overruns),
+        "mode_changes": hk.and_then(|h| h.mode_changes).unwrap_or(st.mode_changes),
         "rejects": rejects,
         "final_mode": final_mode,
         "wall_s": num(rec.wall_s),
@@ -168,12 +156,9 @@ pub fn summary(inp: &SummaryInput<'_>) -> Value {
         "launcher": launcher(rec),
         // Processor-in-the-loop: fsw-board writes these into housekeeping.json; the
         // Linux fsw writes none, and is the host.
-        "fsw_target": hk
-            .and_then(|h| h.get("fsw_target"))
-            .cloned()
-            .unwrap_or_else(|| json!("host")),
-        "board": hk.and_then(|h| h.get("board")).cloned().unwrap_or(Value::Null),
-        "board_link": hk.and_then(|h| h.get("link")).cloned().unwrap_or(Value::Null),
+        "fsw_target": hk.and_then(|h| h.fsw_target.as_deref()).unwrap_or("host"),
+        "board": hk.and_then(|h| h.board.clone()),
+        "board_link": hk.and_then(|h| h.link.clone()),
     })
 }
 
@@ -183,7 +168,7 @@ pub fn summary(inp: &SummaryInput<'_>) -> Value {
 /// processes parsed from `FLUXPIN_WAIT`), `telemetry_rows_dropped` (plant.json: rows
 /// the real-time plant's writer thread could not queue; 0 in lockstep, which waits)
 /// and `timing_rows_dropped` (housekeeping.json); `null` where a file is absent.
-pub fn loop_figures(dir: &Path, hk: Option<&Value>) -> [(&'static str, Value); 5] {
+pub fn loop_figures(dir: &Path, hk: Option<&HousekeepingFile>) -> [(&'static str, Value); 5] {
     let plant: Option<Value> = std::fs::read_to_string(dir.join("plant.json"))
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok());
@@ -194,14 +179,8 @@ pub fn loop_figures(dir: &Path, hk: Option<&Value>) -> [(&'static str, Value); 5
             .cloned()
             .unwrap_or(Value::Null)
     };
-    let timing = hk
-        .and_then(|h| h.get("timing_rows_dropped"))
-        .cloned()
-        .unwrap_or(Value::Null);
-    let fsw_policy = hk
-        .and_then(|h| h.get("realtime_policy"))
-        .cloned()
-        .unwrap_or(Value::Null);
+    let timing = json!(hk.and_then(|h| h.timing_rows_dropped));
+    let fsw_policy = json!(hk.and_then(|h| h.realtime_policy.clone()));
     [
         ("realtime_policy", fsw_policy),
         ("plant_realtime_policy", pget("realtime_policy")),
@@ -212,12 +191,12 @@ pub fn loop_figures(dir: &Path, hk: Option<&Value>) -> [(&'static str, Value); 5
 }
 
 /// fsw's step-time figures from its housekeeping (`null` where absent).
-fn fsw_step(hk: Option<&Value>) -> Value {
+fn fsw_step(hk: Option<&HousekeepingFile>) -> Value {
     json!({
-        "worst": hk_u64(hk, "worst_step_ns"),
-        "p50": hk_u64(hk, "step_ns_p50"),
-        "p99": hk_u64(hk, "step_ns_p99"),
-        "max": hk_u64(hk, "step_ns_max"),
+        "worst": hk.and_then(|h| h.worst_step_ns),
+        "p50": hk.and_then(|h| h.step_ns_p50),
+        "p99": hk.and_then(|h| h.step_ns_p99),
+        "max": hk.and_then(|h| h.step_ns_max),
     })
 }
 
@@ -230,47 +209,26 @@ fn launcher(rec: &Record) -> Value {
     })
 }
 
-/// sil's rows of `timing.csv` (long format).
-fn timing_rows(rec: &Record) -> Vec<String> {
-    let mut rows = Vec::new();
+/// sil's figures for `timing.csv`.
+fn timing_figures(rec: &Record) -> Vec<Figure> {
+    let mut figures = Vec::new();
     if let Some(s) = rec.startup_s {
-        rows.push(format!("sil,startup_to_first_progress_s,{s:.6},s"));
+        figures.push(Figure::new("sil", "startup_to_first_progress_s", s, "s"));
     }
-    rows.push(format!("sil,wall_total_s,{:.6},s", rec.wall_s));
-    rows.push(format!("sil,progress_lines,{},1", rec.progress_lines));
-    rows
+    figures.push(Figure::new("sil", "wall_total_s", rec.wall_s, "s"));
+    figures.push(Figure::new(
+        "sil",
+        "progress_lines",
+        rec.progress_lines as f64,
+        "1",
+    ));
+    figures
 }
 
 /// Completes `dir/timing.csv` as described in the module doc.
 pub fn write_timing(dir: &Path, rec: &Record) -> Result<()> {
-    let path = dir.join("timing.csv");
-    let err = |e: std::io::Error| Error::file(&path, FileOp::Write, e);
-    match std::fs::read_to_string(&path) {
-        Ok(text) => {
-            if text.lines().next().map(str::trim) != Some(TIMING_HEADER) {
-                return Ok(());
-            }
-            let mut f = std::fs::OpenOptions::new()
-                .append(true)
-                .open(&path)
-                .map_err(err)?;
-            if !text.ends_with('\n') && !text.is_empty() {
-                writeln!(f).map_err(err)?;
-            }
-            for r in timing_rows(rec) {
-                writeln!(f, "{r}").map_err(err)?;
-            }
-            Ok(())
-        }
-        Err(_) => {
-            let mut text = format!("{TIMING_HEADER}\n");
-            for r in timing_rows(rec) {
-                text.push_str(&r);
-                text.push('\n');
-            }
-            std::fs::write(&path, text).map_err(err)
-        }
-    }
+    let path = dir.join(timing::FILE_NAME);
+    Ok(timing::append_figures(&path, &timing_figures(rec))?)
 }
 
 /// The short stdout summary: a few aligned lines.

@@ -40,14 +40,17 @@ use fsw::control::config_from_scenario;
 use fsw::frame::{
     self, BoardConfig, BoardNav, CommandReply, Deframer, Hello, Kind, LinkCounters, Ready, Report,
 };
+use fsw::runner::{mean_nis, reject_map, TimingRow};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use interfaces::child_args::{ChildArgs, Parsed};
 use interfaces::files::estimate;
+use interfaces::files::housekeeping::HousekeepingFile;
+use interfaces::files::timing::{self, TimingFile};
 use interfaces::ipc::{self, open_pubsub, FswLink, IpcError, IpcService, WaitMode};
 use interfaces::scenario::{RunMode, Scenario};
 use interfaces::FswMode;
-use interfaces::{Channel, CommandAck, GroundCommand, Housekeeping, PlantState, RejectReason};
+use interfaces::{Channel, CommandAck, GroundCommand, Housekeeping, PlantState};
 use std::io::{Read, Write};
 use std::os::unix::net::UnixStream;
 use std::path::{Path, PathBuf};
@@ -1000,10 +1003,6 @@ fn write_outputs(
         .max()
         .unwrap_or(0);
     let (step_med, step_max) = median_max(steps);
-    let mut rejects = serde_json::Map::new();
-    for r in RejectReason::ALL {
-        rejects.insert(r.as_str().into(), hk.rejects.get(r).into());
-    }
     let board = serde_json::json!({
         "units": "guest instructions (QEMU -icount shift=0 via the CMSDK timer, resolution 40), not Cortex-M4 cycles; bytes",
         "step_instructions_median": step_med,
@@ -1036,63 +1035,66 @@ fn write_outputs(
         },
         "board_report": report.is_some(),
     });
-    let doc = serde_json::json!({
-        "fsw_target": FSW_TARGET,
-        "board": board,
-        "link": link,
-        "ground_commands_accepted": br.acks_ok,
-        "ground_commands_rejected": br.acks_bad,
-        "cycles": hk.cycles,
-        "commands_sent": br.hk.commands_sent,
-        "rejects": rejects,
-        "rejects_total": hk.rejects.total(),
-        "mode_changes": hk.mode_changes,
-        "overruns": hk.overruns,
-        "rho_target_m": hk.rho_target_m,
-        "mu_bar_am2": ready.mu_bar_am2,
-        "k": ready.k,
-        "final_mode": interfaces::FswMode::try_from(hk.mode).map_or("unknown", |m| m.as_str()),
-        "param_hash": format!("{:#018x}", br.hk.param_hash),
-        "states_received": br.c.states_received,
-        "silent_cycles": br.c.reply_timeouts,
-        "wall_s": wall_s,
-    });
-    let mut doc = doc;
-    if let (true, Some(map)) = (br.nav, doc.as_object_mut()) {
+    let mut file = HousekeepingFile {
+        fsw_target: Some(FSW_TARGET.into()),
+        board: Some(board),
+        link: Some(link),
+        ground_commands_accepted: Some(br.acks_ok),
+        ground_commands_rejected: Some(br.acks_bad),
+        cycles: Some(hk.cycles),
+        commands_sent: Some(br.hk.commands_sent),
+        rejects: Some(reject_map(&hk.rejects)),
+        rejects_total: Some(hk.rejects.total()),
+        mode_changes: Some(hk.mode_changes),
+        overruns: Some(hk.overruns),
+        rho_target_m: Some(hk.rho_target_m),
+        mu_bar_am2: Some(ready.mu_bar_am2),
+        k: Some(ready.k),
+        final_mode: Some(
+            interfaces::FswMode::try_from(hk.mode)
+                .map_or("unknown", |m| m.as_str())
+                .into(),
+        ),
+        param_hash: Some(format!("{:#018x}", br.hk.param_hash)),
+        states_received: Some(br.c.states_received),
+        silent_cycles: Some(br.c.reply_timeouts),
+        wall_s: Some(wall_s),
+        ..Default::default()
+    };
+    if br.nav {
         let n = report.map(|r| r.nav).unwrap_or_default();
-        let (sum, k) = br
-            .estimates
-            .iter()
-            .filter_map(|r| r.nis)
-            .fold((0.0, 0u64), |(s, k), v| (s + v, k + 1));
-        map.insert("nav_updates".into(), n.updates.into());
-        map.insert("nav_rejected".into(), n.rejected.into());
-        map.insert("nav_restarts".into(), n.restarts.into());
-        map.insert("nav_prediction_errors".into(), n.prediction_errors.into());
-        map.insert(
-            "nav_mean_nis".into(),
-            (if k > 0 { sum / k as f64 } else { f64::NAN }).into(),
-        );
-        map.insert("estimate_rows_dropped".into(), 0u64.into());
+        file.nav_updates = Some(n.updates);
+        file.nav_rejected = Some(n.rejected);
+        file.nav_restarts = Some(n.restarts);
+        file.nav_prediction_errors = Some(n.prediction_errors);
+        file.nav_mean_nis = Some(mean_nis(&br.estimates));
+        file.estimate_rows_dropped = Some(0);
         let p = dir.join(estimate::FILE_NAME);
         std::fs::File::create(&p)
             .and_then(|f| estimate::write_rows(f, &br.estimates))
             .map_err(|e| io(&p, e))?;
     }
-    let p = dir.join("housekeeping.json");
-    std::fs::write(
-        &p,
-        serde_json::to_string_pretty(&doc).unwrap_or_default() + "\n",
-    )
-    .map_err(|e| io(&p, e))?;
+    file.write(dir).map_err(|e| Failure::Other(e.to_string()))?;
 
-    let p = dir.join("timing.csv");
-    let mut s = String::from("cycle,seq,wait_or_late_ns,step_ns,cycle_ns\n");
-    for (i, (seq, wait, rt)) in br.timing.iter().enumerate() {
-        // step_ns and cycle_ns: the host's wall time from sending the state to the answer.
-        s += &format!("{},{},{wait},{rt},{rt}\n", i + 1, seq);
+    // step_ns and cycle_ns: the host's wall time from sending the state to the answer.
+    let cycles = br
+        .timing
+        .iter()
+        .enumerate()
+        .map(|(i, &(seq, wait, rt))| TimingRow {
+            cycle: i as u64 + 1,
+            seq,
+            wait_or_late_ns: wait,
+            step_ns: rt,
+            cycle_ns: rt,
+        })
+        .collect();
+    TimingFile {
+        cycles,
+        figures: Vec::new(),
     }
-    std::fs::write(&p, s).map_err(|e| io(&p, e))?;
+    .write_file(&dir.join(timing::FILE_NAME))
+    .map_err(|e| Failure::Other(e.to_string()))?;
 
     let p = dir.join("board.csv");
     let mut s = String::from("cycle,seq,instructions,redesigned\n");

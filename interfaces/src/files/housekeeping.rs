@@ -30,15 +30,25 @@ pub const FILE_NAME: &str = "housekeeping.json";
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default)]
 pub struct HousekeepingFile {
+    /// Processor-in-the-loop: the board's figures (instructions, stack, text), as
+    /// `fsw-board` measured them; copied whole into summary.json's `board`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub board: Option<serde_json::Value>,
     /// Dipole commands sent.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub commands_sent: Option<u64>,
     /// Control cycles run.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cycles: Option<u64>,
+    /// Navigation: estimate rows not kept (the buffer was full).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub estimate_rows_dropped: Option<u64>,
     /// The mode at the end (`standby`, `regulate`, `safehold`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub final_mode: Option<String>,
+    /// Where the fsw flew: absent on the host, `qemu-mps2-an386` on the board.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fsw_target: Option<String>,
     /// Ground commands accepted.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ground_commands_accepted: Option<u64>,
@@ -48,12 +58,35 @@ pub struct HousekeepingFile {
     /// The gain K in force at the end, order [theta1, theta2, rho, u1, u2, u3].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub k: Option<[f64; 6]>,
+    /// The scalar Eq. 10 was flown in (`f64` or `f32`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub law_scalar: Option<String>,
+    /// Processor-in-the-loop: the UART link's counters, board and host side; copied
+    /// whole into summary.json's `board_link`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub link: Option<serde_json::Value>,
     /// Mode changes.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mode_changes: Option<u64>,
     /// Feedforward dipole mu_bar in force at the end, in A m^2.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mu_bar_am2: Option<f64>,
+    /// Navigation: mean normalized innovation squared over the updates (NaN/null
+    /// without one).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub nav_mean_nis: Option<f64>,
+    /// Navigation: predictions the filter could not make (a state out of range).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub nav_prediction_errors: Option<u64>,
+    /// Navigation: measurements rejected by the innovation gate.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub nav_rejected: Option<u64>,
+    /// Navigation: filter restarts (first measurement, plant restarts, long gaps).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub nav_restarts: Option<u64>,
+    /// Navigation: measurement updates.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub nav_updates: Option<u64>,
     /// Cycles whose step overran the period.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub overruns: Option<u64>,
@@ -66,6 +99,9 @@ pub struct HousekeepingFile {
     /// Plant restarts seen (a new epoch).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub plant_restarts: Option<u64>,
+    /// The scheduling class the real-time loop got (`fifo` or `other`); `null` in
+    /// lockstep, which never changes it (written, as it always was).
+    pub realtime_policy: Option<String>,
     /// Rejected states by reason (the `RejectReason` names).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rejects: Option<BTreeMap<String, u64>>,
@@ -90,9 +126,48 @@ pub struct HousekeepingFile {
     /// 99th percentile controller step, in ns.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub step_ns_p99: Option<u64>,
+    /// Ground link: telecommands with a wrong CRC.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tc_bad_crc: Option<u64>,
+    /// Ground link: telecommand datagrams received.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tc_datagrams: Option<u64>,
+    /// Ground link: telecommands rejected, all reasons.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tc_dropped: Option<u64>,
+    /// Ground link: malformed telecommands.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tc_malformed: Option<u64>,
+    /// Ground link: telecommands with an out-of-range argument.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tc_out_of_range: Option<u64>,
+    /// Ground link: oversized telecommand datagrams.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tc_oversized: Option<u64>,
+    /// Ground link: replayed telecommands (an APID and sequence count already executed).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tc_replayed: Option<u64>,
+    /// Ground link: truncated telecommands.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tc_truncated: Option<u64>,
+    /// Ground link: telecommands on an unknown APID.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tc_wrong_apid: Option<u64>,
     /// Per-cycle timing rows not kept (the buffer was full).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub timing_rows_dropped: Option<u64>,
+    /// Ground link: CCSDS telemetry packets written to tm.ccsds.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tm_packets: Option<u64>,
+    /// Ground link: telemetry packets not sent by UDP (decimated to keep the receiver whole).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tm_udp_decimated: Option<u64>,
+    /// Ground link: telemetry datagrams the socket refused.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tm_udp_errors: Option<u64>,
+    /// Ground link: telemetry datagrams sent to `[ground] tm_udp`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tm_udp_sent: Option<u64>,
     /// Wall-clock time of the run, in seconds.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub wall_s: Option<f64>,
@@ -130,6 +205,13 @@ impl HousekeepingFile {
             error,
         })?;
         Self::from_json(&text).map_err(|message| FileError::Format { path, message })
+    }
+}
+
+/// The file's text, so that a failing check can show the whole file.
+impl core::fmt::Display for HousekeepingFile {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(&self.to_json())
     }
 }
 
@@ -191,11 +273,12 @@ mod tests {
             timing_rows_dropped: Some(16),
             wall_s: Some(1.25),
             worst_step_ns: Some(17),
-            other: BTreeMap::new(),
+            ..Default::default()
         };
         // serde_json's Value keeps an object's keys sorted, as `json!` did.
         let value = serde_json::to_value(&hk).unwrap();
-        assert_eq!(value.as_object().unwrap().len(), 23);
+        // 23 keys and `realtime_policy`, which is always written (null in lockstep).
+        assert_eq!(value.as_object().unwrap().len(), 24);
         let sorted = serde_json::to_string_pretty(&value).unwrap() + "\n";
         assert_eq!(hk.to_json(), sorted);
     }

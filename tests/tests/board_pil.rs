@@ -9,7 +9,9 @@
 //! the fault runs are shortened to 60 s of simulated time. `FLUXPIN_PIL_SECONDS` shortens
 //! them all (a quicker look while working on the link).
 
+use fluxpin_tests::procs::housekeeping;
 use fluxpin_tests::{bin, out_dir, repo_root, sil_cmd, write_scenario};
+use interfaces::files::housekeeping::HousekeepingFile;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -149,8 +151,11 @@ fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
 }
 
-fn housekeeping(dir: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("housekeeping.json")).unwrap()).unwrap()
+/// The link counters of a board run's housekeeping (fsw-board always writes them).
+fn link(hk: &HousekeepingFile) -> &serde_json::Value {
+    hk.link
+        .as_ref()
+        .expect("a board run's housekeeping has `link`")
 }
 
 /// mu_cmd_am2 and rho_m of every row of `b` equal `a`'s, bit for bit; returns the rows.
@@ -269,8 +274,8 @@ fn far_and_near_on_the_board_are_bit_identical_to_the_host() {
         check_board_figures(&qemu);
         assert_eq!(summary(&host)["fsw_target"], "host");
         let hk = housekeeping(&qemu);
-        assert_eq!(hk["link"]["host"]["frames_refused"], 0, "{hk}");
-        assert_eq!(hk["link"]["board"]["crc_errors"], 0, "{hk}");
+        assert_eq!(link(&hk)["host"]["frames_refused"], 0, "{hk}");
+        assert_eq!(link(&hk)["board"]["crc_errors"], 0, "{hk}");
         eprintln!(
             "{file}: {n} rows bit-identical; board {}",
             summary(&qemu)["board"]
@@ -281,15 +286,10 @@ fn far_and_near_on_the_board_are_bit_identical_to_the_host() {
 
 /// Eq. 10 from the row's own state with the board's gains: the independent check that a
 /// regulating command is the law's answer to that state (not merely the host's number).
-fn eq10(hk: &serde_json::Value, row: &[String], h: &[String]) -> f64 {
-    let k: Vec<f64> = hk["k"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_f64().unwrap())
-        .collect();
-    let rho0 = hk["rho_target_m"].as_f64().unwrap();
-    let mu_bar = hk["mu_bar_am2"].as_f64().unwrap();
+fn eq10(hk: &HousekeepingFile, row: &[String], h: &[String]) -> f64 {
+    let k = hk.k.expect("housekeeping has k");
+    let rho0 = hk.rho_target_m.expect("housekeeping has rho_target_m");
+    let mu_bar = hk.mu_bar_am2.expect("housekeeping has mu_bar_am2");
     let v = |n: &str| row[col(h, n)].parse::<f64>().unwrap();
     let x = [
         v("theta1_rad"),
@@ -330,8 +330,8 @@ fn link_faults_are_counted_and_no_wrong_dipole_is_applied() {
     );
     let _ = o;
     let hk = housekeeping(&qemu);
-    let (lb, lh) = (&hk["link"]["board"], &hk["link"]["host"]);
-    eprintln!("link counters: {}", hk["link"]);
+    let (lb, lh) = (&link(&hk)["board"], &link(&hk)["host"]);
+    eprintln!("link counters: {}", link(&hk));
     assert_eq!(lh["faults_injected"], 11, "{hk}");
     // flip and truncate: refused by the board's CRC/framing; drop: a gap in the link sequence.
     let refused = lb["crc_errors"].as_u64().unwrap() + lb["malformed"].as_u64().unwrap();
@@ -342,7 +342,7 @@ fn link_faults_are_counted_and_no_wrong_dipole_is_applied() {
     // Every fault without an answer was a stale cycle on board (a Tick).
     assert!(lh["reply_timeouts"].as_u64().unwrap() >= 11, "{hk}");
     assert_eq!(lh["ticks_sent"], lb["stale_ticks"], "{hk}");
-    assert!(hk["rejects"]["stale"].as_u64().unwrap() >= 11, "{hk}");
+    assert!(hk.rejects.as_ref().unwrap()["stale"] >= 11, "{hk}");
     // Six cycles in a row without a state: SafeHold, then Regulate again.
     let (h, rq) = rows(&qemu);
     let (_, rh) = rows(&host);
@@ -362,7 +362,7 @@ fn link_faults_are_counted_and_no_wrong_dipole_is_applied() {
     // others bad (a repeated seq, a stale cycle): five bad cycles are SafeHold. From there
     // on, SafeHold commands mu_bar exactly; Regulate commands Eq. 10 of the row's own
     // state (within rounding of the sum order); never anything else.
-    let mu_bar = hk["mu_bar_am2"].as_f64().unwrap();
+    let mu_bar = hk.mu_bar_am2.unwrap();
     for (k, r) in rq.iter().enumerate().skip(250) {
         let mu: f64 = r[im].parse().unwrap();
         match r[imode].as_str() {
@@ -530,7 +530,7 @@ fn a_manoeuvre_from_the_timeline_is_flown_on_board_as_on_the_host() {
     let worst = b["redesign_instructions_max"].as_f64().unwrap();
     assert!(worst > 0.0 && worst <= 16e6, "{b}");
     let hk = housekeeping(&qemu);
-    assert_eq!(hk["ground_commands_accepted"], 2, "{hk}");
+    assert_eq!(hk.ground_commands_accepted, Some(2), "{hk}");
     // The target moved on board as on the host: the far end of the first ramp is flown.
     let (h, r) = rows(&qemu);
     let rho_max = r
@@ -585,9 +585,17 @@ fn ground_commands_reach_the_board_and_ctrl_c_leaves_nothing() {
     assert!(o.contains("rejected") && o.contains("out of range"), "{o}");
     let (code, o) = sil_cmd(&inst, &["set-mode", "safehold"]);
     assert_eq!(code, 0, "{o}");
-    // A second of flight (hundreds of lockstep cycles) for the commanded mode to reach
-    // the telemetry, then SIGINT, as a terminal's Ctrl-C reaches sil.
-    std::thread::sleep(std::time::Duration::from_secs(1));
+    // Flight on until more than 100 SafeHold rows reached the telemetry (the plant
+    // writes as it goes; a loaded machine flies the board slower, so this waits for
+    // rows, not for a time), then SIGINT, as a terminal's Ctrl-C reaches sil.
+    let t1 = std::time::Instant::now();
+    while t1.elapsed() < std::time::Duration::from_secs(300) {
+        let text = std::fs::read_to_string(out.join("telemetry.csv")).unwrap_or_default();
+        if text.lines().filter(|l| l.contains(",safehold,")).count() > 150 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
     // SAFETY: kill(2) on our own child.
     unsafe {
         libc::kill(pid as i32, libc::SIGINT);

@@ -44,7 +44,7 @@ use crate::ports::{
 use iceoryx2::port::publisher::Publisher;
 use interfaces::files::estimate;
 use interfaces::files::housekeeping::HousekeepingFile;
-use interfaces::files::timing::{self, TimingFile};
+use interfaces::files::timing;
 use interfaces::ipc::IpcService;
 use interfaces::{DipoleCommand, FswMode, Housekeeping, PlantState, RejectReason};
 use std::collections::BTreeMap;
@@ -600,12 +600,8 @@ impl<S: Scalar> Runner<S> {
                 .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
         }
         file.write(dir).map_err(|e| e.to_string())?;
-        TimingFile {
-            cycles: self.timing.clone(),
-            figures: Vec::new(),
-        }
-        .write_file(&dir.join(timing::FILE_NAME))
-        .map_err(|e| e.to_string())
+        timing::write_file(&dir.join(timing::FILE_NAME), &self.timing, &[])
+            .map_err(|e| e.to_string())
     }
 
     /// The timing rows so far.

@@ -46,7 +46,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use interfaces::child_args::{ChildArgs, Parsed};
 use interfaces::files::estimate;
 use interfaces::files::housekeeping::HousekeepingFile;
-use interfaces::files::timing::{self, TimingFile};
+use interfaces::files::timing;
 use interfaces::ipc::{self, open_pubsub, FswLink, IpcError, IpcService, WaitMode};
 use interfaces::scenario::{RunMode, Scenario};
 use interfaces::FswMode;
@@ -360,8 +360,8 @@ struct Bridge {
     board_rows: Vec<(u64, u64, u64, bool)>,
     /// Per answered cycle: (t_ns, rho_ref_m, mu_ref_am2).
     reference: Vec<(u64, f64, f64)>,
-    /// Per published command: (seq, wait_ns, round_trip_ns).
-    timing: Vec<(u64, u64, u64)>,
+    /// Per published command, timing.csv's row (step_ns = cycle_ns = the round trip).
+    timing: Vec<TimingRow>,
     hk: Housekeeping,
     lost: Option<String>,
     qemu_pid: u32,
@@ -443,7 +443,14 @@ impl Bridge {
             });
         }
         let _ = self.plant.send(&r.cmd);
-        self.timing.push((r.cmd.seq, wait_ns, rt_ns));
+        // step_ns and cycle_ns: the host's wall time from sending the state to the answer.
+        self.timing.push(TimingRow {
+            cycle: self.timing.len() as u64 + 1,
+            seq: r.cmd.seq,
+            wait_or_late_ns: wait_ns,
+            step_ns: rt_ns,
+            cycle_ns: rt_ns,
+        });
         self.hk.commands_sent += 1;
         self.hk
             .set_mode(r.cmd.mode().unwrap_or(interfaces::FswMode::Standby));
@@ -1076,25 +1083,8 @@ fn write_outputs(
     }
     file.write(dir).map_err(|e| Failure::Other(e.to_string()))?;
 
-    // step_ns and cycle_ns: the host's wall time from sending the state to the answer.
-    let cycles = br
-        .timing
-        .iter()
-        .enumerate()
-        .map(|(i, &(seq, wait, rt))| TimingRow {
-            cycle: i as u64 + 1,
-            seq,
-            wait_or_late_ns: wait,
-            step_ns: rt,
-            cycle_ns: rt,
-        })
-        .collect();
-    TimingFile {
-        cycles,
-        figures: Vec::new(),
-    }
-    .write_file(&dir.join(timing::FILE_NAME))
-    .map_err(|e| Failure::Other(e.to_string()))?;
+    timing::write_file(&dir.join(timing::FILE_NAME), &br.timing, &[])
+        .map_err(|e| Failure::Other(e.to_string()))?;
 
     let p = dir.join("board.csv");
     let mut s = String::from("cycle,seq,instructions,redesigned\n");

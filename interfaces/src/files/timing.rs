@@ -129,24 +129,12 @@ impl TimingFile {
 
     /// Writes [`HEADER`], the cycle rows and the figures.
     pub fn write(&self, out: &mut impl Write) -> io::Result<()> {
-        writeln!(out, "{HEADER}")?;
-        for r in &self.cycles {
-            r.write(out)?;
-        }
-        for f in &self.figures {
-            f.write(out)?;
-        }
-        Ok(())
+        write_rows(out, &self.cycles, &self.figures)
     }
 
     /// Writes `path` (buffered).
     pub fn write_file(&self, path: &Path) -> Result<(), FileError> {
-        let io = |error| FileError::Io {
-            path: path.to_path_buf(),
-            error,
-        };
-        let mut w = io::BufWriter::new(std::fs::File::create(path).map_err(io)?);
-        self.write(&mut w).and_then(|()| w.flush()).map_err(io)
+        write_file(path, &self.cycles, &self.figures)
     }
 
     /// Parses the text by column name; a row with cycle columns is a [`CycleRow`], a
@@ -213,6 +201,31 @@ impl TimingFile {
             message,
         })
     }
+}
+
+/// Writes [`HEADER`], `cycles` and `figures`: the file's text from rows a writer already
+/// holds, without gathering them into a [`TimingFile`] first.
+pub fn write_rows(out: &mut impl Write, cycles: &[CycleRow], figures: &[Figure]) -> io::Result<()> {
+    writeln!(out, "{HEADER}")?;
+    for r in cycles {
+        r.write(out)?;
+    }
+    for f in figures {
+        f.write(out)?;
+    }
+    Ok(())
+}
+
+/// Writes `path` (buffered) with [`write_rows`].
+pub fn write_file(path: &Path, cycles: &[CycleRow], figures: &[Figure]) -> Result<(), FileError> {
+    let io = |error| FileError::Io {
+        path: path.to_path_buf(),
+        error,
+    };
+    let mut w = io::BufWriter::new(std::fs::File::create(path).map_err(io)?);
+    write_rows(&mut w, cycles, figures)
+        .and_then(|()| w.flush())
+        .map_err(io)
 }
 
 /// Adds `figures` to the timing file at `path`: appended after what is there

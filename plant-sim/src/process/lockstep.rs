@@ -34,16 +34,9 @@ impl Run {
                 self.push_row(done.row)?;
                 Ok(done.advanced.err())
             })();
-            match step {
-                Ok(None) => {}
-                Ok(Some(e)) => {
-                    end = End::Early(e);
-                    break;
-                }
-                Err(stop) => {
-                    end = End::Stopped(stop);
-                    break;
-                }
+            if let Some(e) = End::after(step) {
+                end = e;
+                break;
             }
             if (k + 1) % every == 0 || k + 1 == n {
                 self.progress(self.cycle.plant().t_ns() as f64 / 1e9);

@@ -94,16 +94,9 @@ impl Run {
                 self.publish(j, monotonic_ns(), end_flag)?;
                 Ok(None)
             })();
-            match step {
-                Ok(None) => {}
-                Ok(Some(e)) => {
-                    end = End::Early(e);
-                    break;
-                }
-                Err(stop) => {
-                    end = End::Stopped(stop);
-                    break;
-                }
+            if let Some(e) = End::after(step) {
+                end = e;
+                break;
             }
             if j % every == 0 || j == ticks {
                 self.progress(t_sim as f64 / 1e9);

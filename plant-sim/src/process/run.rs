@@ -52,6 +52,18 @@ pub(super) enum End {
     Stopped(Stop),
 }
 
+impl End {
+    /// How one cycle's result ends the run, `None` when the run goes on: both loops
+    /// judge a cycle by this one rule.
+    pub(super) fn after(step: Result<Option<PlantError>, Stop>) -> Option<Self> {
+        match step {
+            Ok(None) => None,
+            Ok(Some(e)) => Some(End::Early(e)),
+            Err(stop) => Some(End::Stopped(stop)),
+        }
+    }
+}
+
 pub(super) struct Run {
     pub(super) sc: Scenario,
     /// The plant and its side of a lockstep cycle.

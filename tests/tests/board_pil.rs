@@ -1,11 +1,12 @@
 //! Processor-in-the-loop: `sil run --fsw-target qemu` (the firmware on QEMU's mps2-an386,
-//! bridged over its UART by `fsw-board`) against `sil run` (the Linux fsw), and the link's
-//! faults.
+//! bridged by `fsw-board` over the semihosting link, and over the UART in one test)
+//! against `sil run` (the Linux fsw), and the link's faults.
 //!
 //! Needs QEMU and Debian's cross toolchain (`.ci/run` installs them, the board section).
 //! Without them each test prints why and passes, unless `FLUXPIN_REQUIRE_BOARD=1`
 //! (`.ci/run` sets it once the install worked), when it fails. The bit-identity runs fly
-//! the canonical scenarios whole (3000 s each, about 80 s of wall time on the board);
+//! the canonical scenarios whole (3000 s each, about 10 s of wall time on the board over the default semihosting link;
+//! the UART link is about 85x slower per cycle and flies 30 s);
 //! the fault runs are shortened to 60 s of simulated time. `FLUXPIN_PIL_SECONDS` shortens
 //! them all (a quicker look while working on the link).
 
@@ -276,12 +277,67 @@ fn far_and_near_on_the_board_are_bit_identical_to_the_host() {
         let hk = housekeeping(&qemu);
         assert_eq!(link(&hk)["host"]["frames_refused"], 0, "{hk}");
         assert_eq!(link(&hk)["board"]["crc_errors"], 0, "{hk}");
+        assert_eq!(link(&hk)["transport"], "semihosting", "{hk}");
         eprintln!(
             "{file}: {n} rows bit-identical; board {}",
             summary(&qemu)["board"]
         );
         let _ = std::fs::remove_dir_all(&dir);
     }
+}
+
+/// The UART link (`FLUXPIN_BOARD_LINK=uart`: CMSDK UART0 on QEMU's chardev socket, the
+/// transport a real board's serial line is) carries the same frames byte by byte: a far
+/// run over it is bit-identical to the host too, and a flipped state frame is refused by
+/// its CRC and flown as a stale cycle on this link as on the default one.
+#[test]
+fn the_uart_link_flies_bit_identical_to_the_host() {
+    if !board_available() {
+        return;
+    }
+    let dir = out_dir("pil-uart");
+    let sc = scenario(
+        &dir,
+        "far-uart",
+        "far-controlled.toml",
+        "lockstep_timeout_s = 0.6",
+        Some(30.0),
+    );
+    let host = dir.join("host");
+    ok(sil(&sc, &host, "host", &[]), "host run");
+    let qemu = dir.join("qemu");
+    ok(
+        sil(&sc, &qemu, "qemu", &[("FLUXPIN_BOARD_LINK", "uart")]),
+        "board run over the UART",
+    );
+    let n = assert_bit_identical(&host, &qemu, None);
+    assert!(n >= 300, "{n} rows");
+    let hk = housekeeping(&qemu);
+    assert_eq!(link(&hk)["transport"], "uart", "{hk}");
+    assert_eq!(link(&hk)["board"]["crc_errors"], 0, "{hk}");
+    assert_eq!(link(&hk)["host"]["frames_refused"], 0, "{hk}");
+    let flipped = dir.join("flipped");
+    ok(
+        sil(
+            &sc,
+            &flipped,
+            "qemu",
+            &[
+                ("FLUXPIN_BOARD_LINK", "uart"),
+                ("FLUXPIN_BOARD_FAULTS", "flip@50"),
+            ],
+        ),
+        "board run over the UART with a flipped frame",
+    );
+    let hk = housekeeping(&flipped);
+    let (lb, lh) = (&link(&hk)["board"], &link(&hk)["host"]);
+    let refused = lb["crc_errors"].as_u64().unwrap() + lb["malformed"].as_u64().unwrap();
+    assert!(refused >= 1, "board refused {refused} frames: {hk}");
+    assert!(lh["reply_timeouts"].as_u64().unwrap() >= 1, "{hk}");
+    assert_eq!(lh["ticks_sent"], lb["stale_ticks"], "{hk}");
+    // A single fault costs a stale cycle and a re-sent state, never a different dipole.
+    assert_bit_identical(&host, &flipped, None);
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// Eq. 10 from the row's own state with the board's gains: the independent check that a
@@ -358,7 +414,7 @@ fn link_faults_are_counted_and_no_wrong_dipole_is_applied() {
     assert_bit_identical(&host, &qemu, Some(250));
     // From the stall on the flight differs from the host's, as it must: the 1.5 s stall
     // outlasts two plant timeouts, so the stopped board finds state 250 three times and
-    // three Ticks queued on its UART when it resumes, answers the first and counts the
+    // three Ticks queued on its link when it resumes, answers the first and counts the
     // others bad (a repeated seq, a stale cycle): five bad cycles are SafeHold. From there
     // on, SafeHold commands mu_bar exactly; Regulate commands Eq. 10 of the row's own
     // state (within rounding of the sum order); never anything else.
@@ -459,6 +515,14 @@ fn a_killed_board_ends_the_run_cleanly_and_bad_input_is_one_line() {
     };
     let (_, o) = sil_spawned(&sc, &dir.join("x"), &[], &["--fsw-target", "fpga"]);
     one_line(&o, "unknown --fsw-target `fpga`");
+    let (pid, o) = sil_spawned(
+        &sc,
+        &dir.join("x"),
+        &[("FLUXPIN_BOARD_LINK", "serial")],
+        &["--fsw-target", "qemu"],
+    );
+    one_line(&o, "unknown FLUXPIN_BOARD_LINK `serial`");
+    assert!(qemu_left_for(pid).is_empty(), "QEMU left running");
     let (_, o) = sil_spawned(
         &sc,
         &dir.join("x"),

@@ -326,39 +326,175 @@ pub fn bridge_exe(fsw_exe: &Path) -> Result<PathBuf> {
     }
 }
 
-/// The board's UART socket of run `instance` (its name carries the instance, which
-/// carries sil's pid: what is left of a run can be told apart).
-pub fn uart_socket(instance: &str) -> PathBuf {
-    std::env::temp_dir().join(format!("fluxpin-board-{instance}.sock"))
+/// How the bridge and the board talk (`FLUXPIN_BOARD_LINK`, read by sil).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BoardLink {
+    /// Two FIFOs the firmware opens through semihosting: a whole frame per host syscall
+    /// (the default: about 30x faster than QEMU's UART here).
+    #[default]
+    Semihosting,
+    /// The CMSDK UART0 on a QEMU chardev socket, byte by byte, as a real board's serial
+    /// line would carry it.
+    Uart,
 }
 
-/// QEMU (mps2-an386, Cortex-M4) running `elf`, its UART0 a Unix socket server at `sock`
-/// that holds the guest until the bridge connects, `-icount shift=0` (one guest
+impl BoardLink {
+    /// Its name in `FLUXPIN_BOARD_LINK` and in housekeeping.json.
+    pub fn name(self) -> &'static str {
+        match self {
+            BoardLink::Semihosting => "semihosting",
+            BoardLink::Uart => "uart",
+        }
+    }
+
+    /// `FLUXPIN_BOARD_LINK` (unset: semihosting); another value is refused by name.
+    pub fn from_env() -> Result<Self> {
+        match std::env::var("FLUXPIN_BOARD_LINK").ok().as_deref() {
+            None | Some("") | Some("semihosting") => Ok(BoardLink::Semihosting),
+            Some("uart") => Ok(BoardLink::Uart),
+            Some(other) => Err(Error::unknown(
+                "run",
+                format!("FLUXPIN_BOARD_LINK `{other}`"),
+                "semihosting, uart",
+            )),
+        }
+    }
+}
+
+/// The board link of one run, made before QEMU starts and removed after the run.
+#[derive(Debug)]
+pub enum LinkSetup {
+    /// QEMU listens on this Unix socket (UART0's chardev).
+    Uart {
+        /// The socket path.
+        sock: PathBuf,
+    },
+    /// This directory holds the FIFOs `to-board` and `from-board`, and QEMU's pid file.
+    Semihosting {
+        /// The directory.
+        dir: PathBuf,
+    },
+}
+
+impl LinkSetup {
+    /// Makes the link of run `instance` (its names carry the instance, which carries
+    /// sil's pid: what a dead run left is told apart, and replaced here).
+    pub fn make(link: BoardLink, instance: &str) -> Result<Self> {
+        let base = std::env::temp_dir().join(format!("fluxpin-board-{instance}"));
+        match link {
+            BoardLink::Uart => {
+                let sock = base.with_extension("sock");
+                let _ = std::fs::remove_file(&sock);
+                Ok(LinkSetup::Uart { sock })
+            }
+            BoardLink::Semihosting => {
+                let _ = std::fs::remove_dir_all(&base);
+                std::fs::create_dir_all(&base).at(&base, FileOp::Create)?;
+                for name in ["to-board", "from-board"] {
+                    mkfifo(&base.join(name))?;
+                }
+                Ok(LinkSetup::Semihosting { dir: base })
+            }
+        }
+    }
+
+    /// The environment that tells `fsw-board` where the link is.
+    pub fn bridge_env(&self) -> (&'static str, &Path) {
+        match self {
+            LinkSetup::Uart { sock } => ("FLUXPIN_BOARD_SOCK", sock),
+            LinkSetup::Semihosting { dir } => ("FLUXPIN_BOARD_LINK_DIR", dir),
+        }
+    }
+
+    /// Removes what [`LinkSetup::make`] made.
+    pub fn remove(&self) {
+        match self {
+            LinkSetup::Uart { sock } => {
+                let _ = std::fs::remove_file(sock);
+            }
+            LinkSetup::Semihosting { dir } => {
+                let _ = std::fs::remove_dir_all(dir);
+            }
+        }
+    }
+}
+
+fn mkfifo(path: &Path) -> Result<()> {
+    use std::os::unix::ffi::OsStrExt;
+    let c = std::ffi::CString::new(path.as_os_str().as_bytes())
+        .map_err(|e| Error::failed(format!("mkfifo {}", path.display()), e))?;
+    // SAFETY: mkfifo(3) reads a NUL-terminated path that lives for the call.
+    if unsafe { libc::mkfifo(c.as_ptr(), 0o600) } != 0 {
+        return Err(Error::file(
+            path,
+            FileOp::Create,
+            std::io::Error::last_os_error(),
+        ));
+    }
+    Ok(())
+}
+
+/// A path as one QEMU option value (a comma is doubled), refused when the firmware
+/// could not split it out of its semihosting command line (a space).
+fn qemu_opt_path(p: &Path) -> Result<String> {
+    let s = p.to_str().filter(|s| !s.contains(' ')).ok_or_else(|| {
+        Error::value(
+            "run",
+            "the board link's FIFO path (TMPDIR)",
+            p.display().to_string(),
+            "UTF-8 without spaces",
+        )
+    })?;
+    Ok(s.replace(',', ",,"))
+}
+
+/// QEMU (mps2-an386, Cortex-M4) running `elf` on `link`, `-icount shift=0` (one guest
 /// instruction per virtual nanosecond: the CMSDK timer counts instructions), semihosting
 /// for the firmware's exit status; both streams to `log`.
-pub fn qemu_program(elf: &Path, sock: &Path, log: &Path) -> Result<Program> {
+///
+/// - UART: UART0 is a Unix socket server at the socket that holds the guest until the
+///   bridge connects (`server=on,wait=on`).
+/// - Semihosting: the command line names the two FIFOs (`fluxpin-board TO FROM`); the
+///   firmware's opens wait for the bridge's; QEMU writes its pid to `qemu.pid` beside
+///   them (the bridge's fault injection signals it).
+pub fn qemu_program(elf: &Path, link: &LinkSetup, log: &Path) -> Result<Program> {
     let qemu = which("qemu-system-arm").ok_or_else(no_qemu)?;
-    Ok(Program::new("qemu", qemu)
-        .args([
-            "-machine",
-            "mps2-an386",
-            "-cpu",
-            "cortex-m4",
-            "-display",
-            "none",
-            "-monitor",
-            "none",
-            "-icount",
-            "shift=0",
-            "-semihosting-config",
-            "enable=on,target=native",
-            "-chardev",
-        ])
-        .arg(format!(
-            "socket,id=link,path={},server=on,wait=on",
-            sock.display()
-        ))
-        .args(["-serial", "chardev:link", "-kernel"])
+    let mut p = Program::new("qemu", qemu).args([
+        "-machine",
+        "mps2-an386",
+        "-cpu",
+        "cortex-m4",
+        "-display",
+        "none",
+        "-monitor",
+        "none",
+        "-icount",
+        "shift=0",
+        "-semihosting-config",
+    ]);
+    match link {
+        LinkSetup::Uart { sock } => {
+            p = p
+                .arg("enable=on,target=native")
+                .arg("-chardev")
+                .arg(format!(
+                    "socket,id=link,path={},server=on,wait=on",
+                    sock.display()
+                ))
+                .args(["-serial", "chardev:link"]);
+        }
+        LinkSetup::Semihosting { dir } => {
+            p = p
+                .arg(format!(
+                    "enable=on,target=native,arg=fluxpin-board,arg={},arg={}",
+                    qemu_opt_path(&dir.join("to-board"))?,
+                    qemu_opt_path(&dir.join("from-board"))?
+                ))
+                .args(["-serial", "null", "-pidfile"])
+                .arg(dir.join("qemu.pid"));
+        }
+    }
+    Ok(p.arg("-kernel")
         .arg(elf)
         .stdout(Output::Log(log.to_path_buf()))
         .stderr(Output::Log(log.to_path_buf())))

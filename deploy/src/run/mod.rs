@@ -208,30 +208,38 @@ fn run_one(p: &Planned, plant_exe: &Path, fsw_exe: &Path) -> Result<RunCurves, i
     let plant = Program::child(Child::PlantSim, plant_exe, &args);
     let mut fsw = Program::child(Child::Fsw, fsw_exe, &args);
     // A board run: QEMU with the firmware is the pair's helper, started after the
-    // bridge; the guest waits on its UART socket until the bridge connects.
+    // bridge; the guest waits on its link until the bridge has its end open.
     let mut helpers = Vec::new();
-    let socket = p.firmware.as_ref().map(|_| board::uart_socket(&instance));
-    if let (Some(elf), Some(sock)) = (&p.firmware, &socket) {
-        let _ = std::fs::remove_file(sock);
-        match board::qemu_program(elf, sock, &p.out_dir.join("board.log")) {
+    let mut link = None;
+    if let Some(elf) = &p.firmware {
+        let setup =
+            match board::BoardLink::from_env().and_then(|l| board::LinkSetup::make(l, &instance)) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("sil: {e}");
+                    return Err(e.exit_code());
+                }
+            };
+        match board::qemu_program(elf, &setup, &p.out_dir.join("board.log")) {
             Ok(q) => helpers.push(q),
             Err(e) => {
+                setup.remove();
                 eprintln!("sil: {e}");
                 return Err(e.exit_code());
             }
         }
+        let (key, path) = setup.bridge_env();
         fsw.name = "fsw-board".into();
-        fsw = fsw
-            .env("FLUXPIN_BOARD_ELF", elf)
-            .env("FLUXPIN_BOARD_SOCK", sock);
+        fsw = fsw.env("FLUXPIN_BOARD_ELF", elf).env(key, path);
+        link = Some(setup);
     }
     let mut pair = Pair::new(plant, fsw);
     pair.helpers = helpers;
     pair.grace = grace();
     pair.progress = Some(p.name.clone());
     let rec = launch::run_pair(&pair);
-    if let Some(sock) = &socket {
-        let _ = std::fs::remove_file(sock);
+    if let Some(l) = &link {
+        l.remove();
     }
     let at = match (rec.last_t_s, rec.duration_s) {
         (Some(t), Some(d)) => format!(" at t = {t:.1} of {d:.1} s"),

@@ -1,10 +1,12 @@
 //! `fsw-board --scenario FILE --instance ID [--out DIR]`: the fsw of a lockstep run, flown
 //! by the firmware on an emulated Cortex-M4F (QEMU mps2-an386) behind its UART.
 //!
-//! This binary owns the host side of processor-in-the-loop: it connects to the board's
-//! UART0 on a Unix socket (`FLUXPIN_BOARD_SOCK`, where QEMU with the firmware
-//! `FLUXPIN_BOARD_ELF` listens: `sil run --fsw-target qemu` builds the firmware and its
-//! one launcher starts QEMU as the pair's helper) and bridges the board's frames
+//! This binary owns the host side of processor-in-the-loop: it opens the link sil made
+//! to the board (QEMU with the firmware `FLUXPIN_BOARD_ELF`: `sil run --fsw-target qemu`
+//! builds the firmware and its one launcher starts QEMU as the pair's helper), either
+//! the two semihosting FIFOs in `FLUXPIN_BOARD_LINK_DIR` (the default, a whole frame per
+//! host syscall) or UART0's Unix socket `FLUXPIN_BOARD_SOCK` (`FLUXPIN_BOARD_LINK=uart`
+//! for sil: byte by byte, as a real board's serial line), and bridges the board's frames
 //! (`fsw::frame`: COBS, CRC-32) to the same iceoryx2 services the Linux fsw uses. It computes no command: every
 //! dipole it publishes is one the board sent, intact by its CRC.
 //!
@@ -30,7 +32,7 @@
 //! K was sent); `drop@K` may repeat to drop the re-sent frames too.
 //!
 //! Exit codes: 0 done, 2 bad configuration (scenario, firmware for another formation,
-//! no socket named), 3 another fsw holds the instance, 1 other errors (board lost).
+//! no link named), 3 another fsw holds the instance, 1 other errors (board lost).
 #![deny(missing_docs)]
 
 use fsw::ccsds::link::{GroundLink, LinkConfig};
@@ -61,7 +63,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 const USAGE: &str =
-    "usage: fsw-board --scenario FILE --instance ID [--out DIR]   (env FLUXPIN_BOARD_ELF=firmware, FLUXPIN_BOARD_SOCK=the UART socket QEMU listens on; sil run --fsw-target qemu sets both)";
+    "usage: fsw-board --scenario FILE --instance ID [--out DIR]   (env FLUXPIN_BOARD_ELF=firmware, FLUXPIN_BOARD_LINK_DIR=the semihosting FIFOs' directory or FLUXPIN_BOARD_SOCK=the UART socket QEMU listens on; sil run --fsw-target qemu sets them)";
 /// The machine QEMU emulates, as summary.json names it.
 const FSW_TARGET: &str = "qemu-mps2-an386";
 /// `seq` of a command that answers no state (the Linux runner's NO_STATE_SEQ).
@@ -142,7 +144,7 @@ enum FromBoard {
 
 /// Reads the socket, splits frames, decodes them; one message per frame.
 fn reader(
-    mut s: UnixStream,
+    mut s: impl Read,
     tx: std::sync::mpsc::Sender<FromBoard>,
     corrupt_next_command: Arc<AtomicBool>,
 ) {
@@ -290,9 +292,98 @@ fn connect_board(sock: &Path) -> Res<(Qemu, UnixStream)> {
     }
 }
 
+/// The board's end of the link as the bridge holds it: where frames are read, where
+/// they are written, the QEMU process, and the transport's name (housekeeping.json).
+struct Connected {
+    qemu: Qemu,
+    rx: Box<dyn Read + Send>,
+    tx: Box<dyn Write + Send>,
+    transport: &'static str,
+}
+
+/// The link sil made: the semihosting FIFOs in `FLUXPIN_BOARD_LINK_DIR`, else the UART
+/// socket `FLUXPIN_BOARD_SOCK`.
+fn connect() -> Res<Connected> {
+    if let Some(dir) = std::env::var_os("FLUXPIN_BOARD_LINK_DIR") {
+        return connect_fifos(Path::new(&dir));
+    }
+    let sock = std::env::var_os("FLUXPIN_BOARD_SOCK")
+        .map(PathBuf::from)
+        .ok_or_else(|| {
+            Failure::Config(
+                "neither FLUXPIN_BOARD_LINK_DIR nor FLUXPIN_BOARD_SOCK is set (sil run --fsw-target qemu sets one, and starts QEMU there)"
+                    .into(),
+            )
+        })?;
+    let (qemu, stream) = connect_board(&sock)?;
+    let rx = stream
+        .try_clone()
+        .map_err(|e| Failure::Other(format!("the board's UART socket: {e}")))?;
+    Ok(Connected {
+        qemu,
+        rx: Box::new(rx),
+        tx: Box::new(stream),
+        transport: "uart",
+    })
+}
+
+/// Opens the two FIFOs of the semihosting link in `dir`. A FIFO's open waits for its
+/// other end (the firmware's SYS_OPEN at boot), so both opens run on their own threads
+/// and are awaited for at most [`HELLO_TIMEOUT`]: a board that never boots is an error,
+/// not a hang. Then QEMU's pid from the `-pidfile` it wrote before the guest ran.
+fn connect_fifos(dir: &Path) -> Res<Connected> {
+    let open = |name: &str, write: bool| {
+        let path = dir.join(name);
+        let (tx, rx) = channel();
+        std::thread::spawn(move || {
+            let f = std::fs::OpenOptions::new()
+                .read(!write)
+                .write(write)
+                .open(&path)
+                .map_err(|e| format!("{}: {e}", path.display()));
+            let _ = tx.send(f);
+        });
+        rx
+    };
+    let (to_board, from_board) = (open("to-board", true), open("from-board", false));
+    let t0 = Instant::now();
+    let take = |rx: Receiver<Result<std::fs::File, String>>, what: &str| -> Res<std::fs::File> {
+        match rx.recv_timeout(HELLO_TIMEOUT.saturating_sub(t0.elapsed())) {
+            Ok(Ok(f)) => Ok(f),
+            Ok(Err(e)) => Err(Failure::Other(format!("the board link's {what} FIFO: {e}"))),
+            Err(_) => Err(Failure::Other(format!(
+                "the board did not open its {what} FIFO in {} within {} s (sil run --fsw-target qemu starts QEMU on it; see board.log)",
+                dir.display(),
+                HELLO_TIMEOUT.as_secs()
+            ))),
+        }
+    };
+    let tx = take(to_board, "to-board")?;
+    let rx = take(from_board, "from-board")?;
+    let pidfile = dir.join("qemu.pid");
+    let pid = loop {
+        match std::fs::read_to_string(&pidfile).map(|t| t.trim().parse::<libc::pid_t>()) {
+            Ok(Ok(pid)) if pid > 0 => break pid,
+            _ if t0.elapsed() > HELLO_TIMEOUT => {
+                return Err(Failure::Other(format!(
+                    "QEMU's pid file {} is missing or not a pid",
+                    pidfile.display()
+                )))
+            }
+            _ => std::thread::sleep(Duration::from_millis(5)),
+        }
+    };
+    Ok(Connected {
+        qemu: Qemu { pid },
+        rx: Box::new(rx),
+        tx: Box::new(tx),
+        transport: "semihosting",
+    })
+}
+
 /// The host's end of the board link: sends frames, numbers them, injects faults.
 struct Link {
-    stream: UnixStream,
+    stream: Box<dyn Write + Send>,
     seq: u16,
     frames_sent: u64,
 }
@@ -365,6 +456,8 @@ struct Bridge {
     hk: Housekeeping,
     lost: Option<String>,
     qemu_pid: u32,
+    /// "semihosting" or "uart" (housekeeping.json's `link.transport`).
+    transport: &'static str,
     /// The board flies the navigation filter (`[nav] filter = "kalman"`).
     nav: bool,
     /// The estimate of every board cycle with one (estimate.csv).
@@ -691,23 +784,17 @@ fn run() -> Res<()> {
     let text_bytes =
         elf_text_bytes(&elf).map_err(|e| Failure::Config(format!("{}: {e}", elf.display())))?;
 
-    let sock = std::env::var_os("FLUXPIN_BOARD_SOCK")
-        .map(PathBuf::from)
-        .ok_or_else(|| {
-            Failure::Config(
-                "FLUXPIN_BOARD_SOCK is not set (sil run --fsw-target qemu sets it, and starts QEMU there)"
-                    .into(),
-            )
-        })?;
-    let (qemu, stream) = connect_board(&sock)?;
+    let Connected {
+        qemu,
+        rx: board_rx,
+        tx: stream,
+        transport,
+    } = connect()?;
     let (tx, rx) = channel();
     let corrupt_reply = Arc::new(AtomicBool::new(false));
     {
-        let s = stream
-            .try_clone()
-            .map_err(|e| Failure::Other(e.to_string()))?;
         let c = corrupt_reply.clone();
-        std::thread::spawn(move || reader(s, tx, c));
+        std::thread::spawn(move || reader(board_rx, tx, c));
     }
     let mut link = Link {
         stream,
@@ -870,6 +957,7 @@ fn run() -> Res<()> {
         },
         lost: None,
         qemu_pid: qemu.pid as u32,
+        transport,
         nav: nav_cfg.is_some(),
         // One row per cycle of the run, reserved once (a host process: no flight loop
         // here, but no reallocation in the middle of one either).
@@ -1041,6 +1129,7 @@ fn write_outputs(
             "faults_injected": br.c.faults_injected,
         },
         "board_report": report.is_some(),
+        "transport": br.transport,
     });
     let mut file = HousekeepingFile {
         fsw_target: Some(FSW_TARGET.into()),

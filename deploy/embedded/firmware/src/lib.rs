@@ -3,8 +3,13 @@
 //!
 //! This module owns the peripherals the firmware uses, by register (no vendor HAL: the
 //! CMSDK peripherals of the MPS2 are three registers each):
-//! - [`uart`]: CMSDK APB UART0 at 0x4000_4000, the link to the host (QEMU chardev). The
-//!   receive interrupt (IRQ 0) fills a ring buffer; the main loop sleeps in `wfi`.
+//! - [`host_link`]: the link to the host, chosen at boot from the semihosting command
+//!   line: two host files (FIFOs) through semihosting, a whole buffer per call, when the
+//!   launcher names them; else [`uart`].
+//! - [`uart`]: CMSDK APB UART0 at 0x4000_4000 (a QEMU chardev), the link a real board
+//!   has. The receive interrupt (IRQ 0) fills a ring buffer; the main loop sleeps in
+//!   `wfi`. QEMU 7.2 moves one byte per main-loop iteration through it (about 30 us each
+//!   here, 10 ms per lockstep cycle), hence the semihosting link for PIL runs.
 //! - [`icount`]: CMSDK APB timer 0 at 0x4000_0000 as an instruction counter. QEMU 7.2 has
 //!   no DWT cycle counter; with `-icount shift=0` one guest instruction is 1 ns of virtual
 //!   time and the 25 MHz timer ticks once per 40 **instructions** (not M4 cycles).
@@ -127,6 +132,145 @@ pub mod uart {
                 write_volatile(DATA, u32::from(b));
             }
         }
+    }
+}
+
+/// The link to the host: the same framed bytes over one of two transports.
+///
+/// `sil run --fsw-target qemu` names two host FIFOs on the semihosting command line
+/// (`fluxpin-board TO_BOARD FROM_BOARD`): the board opens them with SYS_OPEN (QEMU
+/// `target=native` opens the host paths) and moves whole buffers with SYS_READ/SYS_WRITE,
+/// one host syscall per call, the core halted in the debugger while it waits. Without
+/// them (another launcher, `FLUXPIN_BOARD_LINK=uart`) the link is [`super::uart`].
+pub mod host_link {
+    use core::sync::atomic::{AtomicU8, AtomicUsize, Ordering};
+    use cortex_m_semihosting::{nr, syscall};
+
+    /// How this boot talks to the host.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub enum Transport {
+        /// CMSDK UART0 (a QEMU chardev, or a real board's serial line).
+        Uart,
+        /// Two host files through semihosting (QEMU only).
+        Semihosting,
+    }
+
+    const UART: u8 = 0;
+    const SEMIHOSTING: u8 = 1;
+    static CHOSEN: AtomicU8 = AtomicU8::new(UART);
+    static IN_FD: AtomicUsize = AtomicUsize::new(0);
+    static OUT_FD: AtomicUsize = AtomicUsize::new(0);
+    const RX_BYTES: usize = 512;
+    const PATH_BYTES: usize = 256;
+    /// Received, not yet taken: `RX[at..len]`. Main loop only (no interrupt reads it).
+    static mut RX: [u8; RX_BYTES] = [0; RX_BYTES];
+    static RX_AT: AtomicUsize = AtomicUsize::new(0);
+    static RX_LEN: AtomicUsize = AtomicUsize::new(0);
+
+    /// SYS_OPEN of a NUL-terminated `path` (its length without the NUL), or None.
+    fn open(path: &[u8], mode: usize) -> Option<usize> {
+        // SAFETY: a semihosting OPEN of a NUL-terminated buffer that outlives the call.
+        let fd = unsafe { syscall!(OPEN, path.as_ptr(), mode, path.len() - 1) };
+        (fd as isize != -1).then_some(fd)
+    }
+
+    /// Chooses the transport from the semihosting command line and opens it. The opens
+    /// block until the bridge has its ends open (a FIFO opens when both ends do).
+    pub fn init() -> Transport {
+        let mut line = [0u8; 2 * PATH_BYTES + 32];
+        let mut block = [line.as_mut_ptr() as usize, line.len() - 1];
+        // SAFETY: GET_CMDLINE writes at most block[1] bytes to the buffer and the length
+        // back into the block, both on our stack for the call; the block is passed as a
+        // pointer (not `&`) and read back volatile, since the host writes it.
+        let n = unsafe {
+            let r = cortex_m_semihosting::syscall1(nr::GET_CMDLINE, block.as_mut_ptr() as usize);
+            if r == 0 {
+                core::ptr::read_volatile(&block[1]).min(line.len() - 1)
+            } else {
+                0
+            }
+        };
+        let end = line[..n].iter().position(|&b| b == 0).unwrap_or(n);
+        let mut words = line[..end].split(|&b| b == b' ').filter(|w| !w.is_empty());
+        let (_, to_board, from_board) = (words.next(), words.next(), words.next());
+        if let (Some(i), Some(o)) = (to_board, from_board) {
+            if i.len() < PATH_BYTES && o.len() < PATH_BYTES {
+                let (mut ip, mut op) = ([0u8; PATH_BYTES], [0u8; PATH_BYTES]);
+                ip[..i.len()].copy_from_slice(i);
+                op[..o.len()].copy_from_slice(o);
+                if let (Some(fi), Some(fo)) = (
+                    open(&ip[..=i.len()], nr::open::R_BINARY),
+                    open(&op[..=o.len()], nr::open::W_TRUNC_BINARY),
+                ) {
+                    IN_FD.store(fi, Ordering::Relaxed);
+                    OUT_FD.store(fo, Ordering::Relaxed);
+                    CHOSEN.store(SEMIHOSTING, Ordering::Relaxed);
+                    return Transport::Semihosting;
+                }
+            }
+        }
+        super::uart::init();
+        Transport::Uart
+    }
+
+    /// The transport [`init`] chose.
+    pub fn transport() -> Transport {
+        match CHOSEN.load(Ordering::Relaxed) {
+            SEMIHOSTING => Transport::Semihosting,
+            _ => Transport::Uart,
+        }
+    }
+
+    /// The next received byte; waits (halted in the debugger, or in `wfi`) until the host
+    /// sends. The host closing the semihosting link ends the run: nobody is left to fly for.
+    pub fn read_byte() -> u8 {
+        if transport() == Transport::Uart {
+            return super::uart::read_byte();
+        }
+        loop {
+            let (at, len) = (
+                RX_AT.load(Ordering::Relaxed),
+                RX_LEN.load(Ordering::Relaxed),
+            );
+            if at < len {
+                // SAFETY: RX is touched by the main loop only.
+                let b = unsafe { (*core::ptr::addr_of!(RX))[at] };
+                RX_AT.store(at + 1, Ordering::Relaxed);
+                return b;
+            }
+            let p = core::ptr::addr_of_mut!(RX) as *mut u8;
+            // SAFETY: READ writes at most RX_BYTES bytes into RX, which nothing else holds.
+            let not_read = unsafe { syscall!(READ, IN_FD.load(Ordering::Relaxed), p, RX_BYTES) };
+            let got = RX_BYTES.saturating_sub(not_read);
+            if got == 0 {
+                cortex_m_semihosting::debug::exit(cortex_m_semihosting::debug::EXIT_FAILURE);
+            }
+            RX_AT.store(0, Ordering::Relaxed);
+            RX_LEN.store(got, Ordering::Relaxed);
+        }
+    }
+
+    /// Sends bytes; returns when the host has all of them (or refused the rest: the
+    /// bridge then misses a reply, and counts it).
+    pub fn write(bytes: &[u8]) {
+        if transport() == Transport::Uart {
+            return super::uart::write(bytes);
+        }
+        let fd = OUT_FD.load(Ordering::Relaxed);
+        let mut rest = bytes;
+        while !rest.is_empty() {
+            // SAFETY: a semihosting WRITE of a live buffer.
+            let not_written = unsafe { syscall!(WRITE, fd, rest.as_ptr(), rest.len()) };
+            if not_written >= rest.len() {
+                return;
+            }
+            rest = &rest[rest.len() - not_written..];
+        }
+    }
+
+    /// Bytes the link lost on the board side (the UART's ring overflowed).
+    pub fn overflows() -> u32 {
+        super::uart::OVERFLOWS.load(Ordering::Relaxed)
     }
 }
 

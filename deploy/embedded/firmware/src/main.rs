@@ -1,6 +1,7 @@
-//! The Fluxpin processor-in-the-loop firmware: the fsw core on the board, behind its UART.
+//! The Fluxpin processor-in-the-loop firmware: the fsw core on the board, behind its host link.
 //!
-//! Boot: instruction counter, stack paint, UART0 with its receive interrupt; a
+//! Boot: instruction counter, stack paint, the host link (`host_link::init`: the
+//! semihosting FIFOs sil names, else UART0 with its receive interrupt); a
 //! [`Kind::Hello`] frame names the formation this firmware was built for. The host
 //! (`fsw-board`, the bridge to iceoryx2) answers with [`Kind::Config`]; the board designs
 //! its gains (`Controller::new`, timed), times one re-design about the same target (so
@@ -25,14 +26,14 @@
 #![no_main]
 
 use cortex_m_rt::{entry, exception};
-use fluxpin_board::{icount, stack, uart, FORMATION};
+use fluxpin_board::{host_link, icount, stack, uart, FORMATION};
 use fsw::commands::{execute, CommandCounters};
+use fsw::control::Scalar;
 use fsw::control::{Controller, ControllerConfig};
 use fsw::design::TargetRoot;
 use fsw::frame::{
     self, BoardConfig, CommandReply, Deframer, Hello, Kind, LinkCounters, Ready, Report,
 };
-use fsw::control::Scalar;
 use fsw::lqr::LqrWeights;
 use fsw::nav::{NavRecord, NavStage};
 use fsw::ports::{
@@ -120,7 +121,7 @@ impl Board {
     fn send(&mut self, kind: Kind, answers: u16, body: &[u8]) {
         let mut out = [0u8; frame::MAX_FRAME];
         if let Some(n) = frame::encode(kind, self.tx_seq, answers, body, &mut out) {
-            uart::write(&out[..n]);
+            host_link::write(&out[..n]);
             self.tx_seq = self.tx_seq.wrapping_add(1);
         }
     }
@@ -273,7 +274,7 @@ impl Board {
             .map(|core| with_core!(core, c => *c.housekeeping()))
             .unwrap_or_default();
         let mut link = self.rx;
-        link.malformed += u64::from(uart::OVERFLOWS.load(core::sync::atomic::Ordering::Relaxed));
+        link.malformed += u64::from(host_link::overflows());
         let r = Report {
             hk,
             link,
@@ -300,7 +301,7 @@ impl Board {
 #[entry]
 fn main() -> ! {
     icount::init();
-    uart::init();
+    host_link::init();
     let mut board = Board {
         tx_seq: 0,
         rx: LinkCounters::default(),
@@ -328,7 +329,7 @@ fn main() -> ! {
     let mut deframer = Deframer::new();
     let mut body = [0u8; frame::MAX_BODY];
     loop {
-        let byte = uart::read_byte();
+        let byte = host_link::read_byte();
         let n = match deframer.push(byte) {
             Ok(Some(n)) => n,
             Ok(None) => continue,

@@ -24,10 +24,103 @@ use crate::lqr::LqrWeights;
 use crate::model::omega_rad_s;
 use interfaces::FormationParams;
 use serde::{Deserialize, Serialize};
-use std::path::Path;
+use std::fmt;
+use std::path::{Path, PathBuf};
 
 /// Current gain-file format version.
 pub const GAIN_FILE_VERSION: u32 = 1;
+
+/// Why a gain file was refused, or could not be written: each names the key and what
+/// was wrong with its value.
+#[derive(Debug, Clone, PartialEq)]
+pub enum GainFileError {
+    /// The file could not be read.
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The OS's reason.
+        cause: String,
+    },
+    /// The text is not TOML of the gain-file shape (the message names the line and key).
+    Syntax(String),
+    /// A `[formation]` key is missing (every key is required in a gain file).
+    MissingFormationKey(String),
+    /// `version` is not [`GAIN_FILE_VERSION`].
+    Version(u32),
+    /// `param_hash` is not a hexadecimal 64-bit hash.
+    HashSyntax(String),
+    /// `param_hash` does not match the `[formation]` stored beside it.
+    EditedByHand {
+        /// `param_hash` as written.
+        param_hash: String,
+        /// The hash of the stored `[formation]`.
+        stored: u64,
+        /// The first field that differs from the scenario's, if any (a sentence tail).
+        diff: String,
+    },
+    /// The file was designed for another formation than the one it would fly.
+    OtherFormation {
+        /// `param_hash` as written.
+        param_hash: String,
+        /// The hash of the formation it would fly.
+        flying: u64,
+        /// The first field that differs (a sentence tail).
+        diff: String,
+    },
+    /// `target` is neither "near" nor "far".
+    Target(String),
+    /// The weights, the gains or the design are out of their ranges (the message names
+    /// the key, e.g. `k[1]`).
+    Value(String),
+    /// An error of the file at `path`.
+    In {
+        /// The file.
+        path: PathBuf,
+        /// What was wrong in it.
+        error: Box<GainFileError>,
+    },
+}
+
+impl fmt::Display for GainFileError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            GainFileError::Read { path, cause } => {
+                write!(f, "{}: cannot read the gain file: {cause}", path.display())
+            }
+            GainFileError::Syntax(m) | GainFileError::Value(m) => f.write_str(m),
+            GainFileError::MissingFormationKey(k) => {
+                write!(f, "missing field `{k}` in [formation]: every key is required")
+            }
+            GainFileError::Version(v) => write!(
+                f,
+                "version = {v} is not supported: allowed {GAIN_FILE_VERSION}"
+            ),
+            GainFileError::HashSyntax(h) => {
+                write!(f, "param_hash = {h:?} is not a hexadecimal 64-bit hash")
+            }
+            GainFileError::EditedByHand {
+                param_hash,
+                stored,
+                diff,
+            } => write!(
+                f,
+                "param_hash = {param_hash} does not match the [formation] stored in the file ({stored:#018x}): the file was edited by hand{diff}"
+            ),
+            GainFileError::OtherFormation {
+                param_hash,
+                flying,
+                diff,
+            } => write!(
+                f,
+                "designed for another parameter set ({param_hash} vs this formation's {flying:#018x}){diff}"
+            ),
+            GainFileError::Target(t) => write!(f, "target = {t:?}: allowed \"near\" or \"far\""),
+            GainFileError::In { path, error } => write!(f, "{}: {error}", path.display()),
+        }
+    }
+}
+
+impl std::error::Error for GainFileError {}
 
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -48,9 +141,10 @@ pub fn write_gain_file(
     p: &FormationParams,
     target: TargetRoot,
     w: Option<&LqrWeights>,
-) -> Result<String, String> {
+) -> Result<String, GainFileError> {
     let w = w.copied().unwrap_or(crate::design::paper_weights(target));
-    let g = GainSet::design(p, target, Some(&w)).map_err(|e| e.to_string())?;
+    let g =
+        GainSet::design(p, target, Some(&w)).map_err(|e| GainFileError::Value(e.to_string()))?;
     let f = GainFile {
         version: GAIN_FILE_VERSION,
         param_hash: format!("{:#018x}", p.hash()),
@@ -65,76 +159,72 @@ pub fn write_gain_file(
         r: w.r,
         formation: *p,
     };
-    let body = toml::to_string(&f).map_err(|e| e.to_string())?;
+    let body = toml::to_string(&f).map_err(|e| GainFileError::Syntax(e.to_string()))?;
     Ok(format!(
         "# Fluxpin gain file, written by fsw-design. Every key is required.\n{body}"
     ))
 }
 
 /// Reads and validates a gain file against the formation `p` it will fly with.
-pub fn read_gain_file(path: &Path, p: &FormationParams) -> Result<GainSet, String> {
-    let file = path.display().to_string();
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("{file}: cannot read the gain file: {e}"))?;
-    parse_gain_file(&text, p).map_err(|e| format!("{file}: {e}"))
+pub fn read_gain_file(path: &Path, p: &FormationParams) -> Result<GainSet, GainFileError> {
+    let text = std::fs::read_to_string(path).map_err(|e| GainFileError::Read {
+        path: path.to_path_buf(),
+        cause: e.to_string(),
+    })?;
+    parse_gain_file(&text, p).map_err(|e| GainFileError::In {
+        path: path.to_path_buf(),
+        error: Box::new(e),
+    })
 }
 
 /// Parses and validates gain-file text against the formation `p`.
-pub fn parse_gain_file(text: &str, p: &FormationParams) -> Result<GainSet, String> {
-    let f: GainFile =
-        toml::from_str(text).map_err(|e| interfaces::scenario::describe_toml_error(text, &e))?;
+pub fn parse_gain_file(text: &str, p: &FormationParams) -> Result<GainSet, GainFileError> {
+    let syntax = |e: toml::de::Error| {
+        GainFileError::Syntax(interfaces::scenario::describe_toml_error(text, &e))
+    };
+    let f: GainFile = toml::from_str(text).map_err(syntax)?;
     // [formation] has serde defaults (for scenarios); in a gain file every key is required.
-    let table: toml::Table =
-        toml::from_str(text).map_err(|e| interfaces::scenario::describe_toml_error(text, &e))?;
-    let keys = toml::Table::try_from(FormationParams::default()).map_err(|e| e.to_string())?;
+    let table: toml::Table = toml::from_str(text).map_err(syntax)?;
+    let keys = toml::Table::try_from(FormationParams::default())
+        .map_err(|e| GainFileError::Syntax(e.to_string()))?;
     let given = table.get("formation").and_then(|v| v.as_table());
     if let Some(missing) = keys
         .keys()
         .find(|k| !given.is_some_and(|g| g.contains_key(*k)))
     {
-        return Err(format!(
-            "missing field `{missing}` in [formation]: every key is required"
-        ));
+        return Err(GainFileError::MissingFormationKey(missing.clone()));
     }
     if f.version != GAIN_FILE_VERSION {
-        return Err(format!(
-            "version = {} is not supported: allowed {GAIN_FILE_VERSION}",
-            f.version
-        ));
+        return Err(GainFileError::Version(f.version));
     }
-    let hash = u64::from_str_radix(f.param_hash.trim_start_matches("0x"), 16).map_err(|_| {
-        format!(
-            "param_hash = {:?} is not a hexadecimal 64-bit hash",
-            f.param_hash
-        )
-    })?;
+    let hash = u64::from_str_radix(f.param_hash.trim_start_matches("0x"), 16)
+        .map_err(|_| GainFileError::HashSyntax(f.param_hash.clone()))?;
     if hash != f.formation.hash() {
-        return Err(format!(
-            "param_hash = {} does not match the [formation] stored in the file ({:#018x}): the file was edited by hand{}",
-            f.param_hash,
-            f.formation.hash(),
-            differing_field(&f.formation, p).replace("in the scenario", "in the scenario (the set it was designed for, by the hash)")
-        ));
+        return Err(GainFileError::EditedByHand {
+            param_hash: f.param_hash.clone(),
+            stored: f.formation.hash(),
+            diff: differing_field(&f.formation, p).replace(
+                "in the scenario",
+                "in the scenario (the set it was designed for, by the hash)",
+            ),
+        });
     }
     if hash != p.hash() {
-        let diff = differing_field(&f.formation, p);
-        return Err(format!(
-            "designed for another parameter set ({} vs this formation's {:#018x}){diff}",
-            f.param_hash,
-            p.hash()
-        ));
+        return Err(GainFileError::OtherFormation {
+            param_hash: f.param_hash.clone(),
+            flying: p.hash(),
+            diff: differing_field(&f.formation, p),
+        });
     }
     if !matches!(f.target.as_str(), "near" | "far") {
-        return Err(format!(
-            "target = {:?}: allowed \"near\" or \"far\"",
-            f.target
-        ));
+        return Err(GainFileError::Target(f.target.clone()));
     }
     let w = LqrWeights {
         q_diag: f.q_diag,
         r: f.r,
     };
-    w.validate().map_err(|e| e.to_string())?;
+    w.validate()
+        .map_err(|e| GainFileError::Value(e.to_string()))?;
     let u2 = omega_rad_s(p) * f.rho_ref_m;
     let g = GainSet {
         param_hash: hash,
@@ -143,7 +233,8 @@ pub fn parse_gain_file(text: &str, p: &FormationParams) -> Result<GainSet, Strin
         mu_bar_am2: f.mu_bar_am2,
         k: f.k,
     };
-    g.validate_for(p).map_err(|e| e.to_string())?;
+    g.validate_for(p)
+        .map_err(|e| GainFileError::Value(e.to_string()))?;
     Ok(g)
 }
 
@@ -181,6 +272,8 @@ mod tests {
         // Another parameter set.
         let q = FormationParams { d0_m: 0.021, ..p };
         let e = parse_gain_file(&text, &q).unwrap_err();
+        assert!(matches!(e, GainFileError::OtherFormation { .. }), "{e:?}");
+        let e = e.to_string();
         assert!(
             e.contains("another parameter set") && e.contains("d0_m"),
             "{e}"
@@ -191,18 +284,18 @@ mod tests {
             .filter(|l| !l.starts_with("r ="))
             .collect::<Vec<_>>()
             .join("\n");
-        let e = parse_gain_file(&cut, &p).unwrap_err();
+        let e = parse_gain_file(&cut, &p).unwrap_err().to_string();
         assert!(e.contains("missing field `r`"), "{e}");
         // A truncated file.
         let e = parse_gain_file(&text[..text.len() / 2], &p).unwrap_err();
-        assert!(!e.is_empty());
+        assert!(matches!(e, GainFileError::Syntax(_)), "{e:?}");
         // A mistyped value.
         let bad = text.replace("version = 1", "version = \"one\"");
         assert!(parse_gain_file(&bad, &p).is_err());
         // A non-zero out-of-plane gain.
         let k_line = text.lines().find(|l| l.starts_with("k =")).unwrap();
         let bad = text.replace(k_line, "k = [0.1, 1.0, -35.0, -1097.0, -97.0, 0.0]");
-        let e = parse_gain_file(&bad, &p).unwrap_err();
+        let e = parse_gain_file(&bad, &p).unwrap_err().to_string();
         assert!(e.contains("k[1]"), "{e}");
     }
 }

@@ -386,7 +386,9 @@ fn every_bad_gain_file_is_refused_in_process_and_by_fsw_and_sil() {
     let cases = bad_gain_files(&p);
     let mut n = 0;
     for (i, (what, text, want)) in cases.iter().enumerate() {
-        let e = fsw::gainfile::parse_gain_file(text, &p).expect_err(what);
+        let e = fsw::gainfile::parse_gain_file(text, &p)
+            .expect_err(what)
+            .to_string();
         check_message(what, &e, want);
         let g = dir.join(format!("g-{i}.toml"));
         std::fs::write(&g, text).unwrap();

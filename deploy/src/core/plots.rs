@@ -193,66 +193,64 @@ pub fn draw_overlay(dir: &Path, runs: &[RunCurves]) -> Result<()> {
     let t = span(runs);
     let labels = unique_labels(runs);
     let title_names = labels.join(" vs ");
-
-    let rho0s: Vec<(String, Vec<(f64, f64)>)> = distinct(runs.iter().map(|r| r.rho0_m))
-        .into_iter()
-        .map(|v| (format!("rho0 = {v:.6} m"), hline(v, t)))
-        .collect();
-    let mut sep: Vec<Series<'_>> = runs
-        .iter()
-        .zip(&labels)
-        .map(|(r, l)| Series {
+    let rho = Overlay {
+        file: "separation.svg",
+        title: "Separation rho(t)",
+        y_label: "rho [m]",
+        curve: |r| &r.rho,
+        reference: |r| r.rho0_m,
+        reference_label: |v| format!("rho0 = {v:.6} m"),
+    };
+    let mu = Overlay {
+        file: "dipole.svg",
+        title: "Dipole mu_FP(t)",
+        y_label: "mu_FP (applied) [A m^2]",
+        curve: |r| &r.mu_applied,
+        reference: |r| r.mu_bar_am2,
+        reference_label: |v| format!("mu_bar = {v:.6} A m^2"),
+    };
+    for o in [rho, mu] {
+        let refs: Vec<(String, Vec<(f64, f64)>)> = distinct(runs.iter().map(o.reference))
+            .into_iter()
+            .map(|v| ((o.reference_label)(v), hline(v, t)))
+            .collect();
+        let mut series: Vec<Series<'_>> = runs
+            .iter()
+            .zip(&labels)
+            .map(|(r, l)| Series {
+                label: l,
+                points: (o.curve)(r),
+                dashed: false,
+            })
+            .collect();
+        series.extend(refs.iter().map(|(l, p)| Series {
             label: l,
-            points: &r.rho,
-            dashed: false,
-        })
-        .collect();
-    sep.extend(rho0s.iter().map(|(l, p)| Series {
-        label: l,
-        points: p,
-        dashed: true,
-    }));
-    svg(
-        &dir.join("separation.svg"),
-        &LinePlot {
-            title: &format!("Separation rho(t): {title_names}"),
-            x_label: "t [s]",
-            y_label: "rho [m]",
-            series: &sep,
-            markers: &[],
-            y_range: None,
-        },
-    )?;
+            points: p,
+            dashed: true,
+        }));
+        svg(
+            &dir.join(o.file),
+            &LinePlot {
+                title: &format!("{}: {title_names}", o.title),
+                x_label: "t [s]",
+                y_label: o.y_label,
+                series: &series,
+                markers: &[],
+                y_range: None,
+            },
+        )?;
+    }
+    Ok(())
+}
 
-    let mu_bars: Vec<(String, Vec<(f64, f64)>)> = distinct(runs.iter().map(|r| r.mu_bar_am2))
-        .into_iter()
-        .map(|v| (format!("mu_bar = {v:.6} A m^2"), hline(v, t)))
-        .collect();
-    let mut dip: Vec<Series<'_>> = runs
-        .iter()
-        .zip(&labels)
-        .map(|(r, l)| Series {
-            label: l,
-            points: &r.mu_applied,
-            dashed: false,
-        })
-        .collect();
-    dip.extend(mu_bars.iter().map(|(l, p)| Series {
-        label: l,
-        points: p,
-        dashed: true,
-    }));
-    svg(
-        &dir.join("dipole.svg"),
-        &LinePlot {
-            title: &format!("Dipole mu_FP(t): {title_names}"),
-            x_label: "t [s]",
-            y_label: "mu_FP (applied) [A m^2]",
-            series: &dip,
-            markers: &[],
-            y_range: None,
-        },
-    )
+/// One overlay plot: which curve of each run, and its dashed reference line.
+struct Overlay {
+    file: &'static str,
+    title: &'static str,
+    y_label: &'static str,
+    curve: fn(&RunCurves) -> &[(f64, f64)],
+    reference: fn(&RunCurves) -> f64,
+    reference_label: fn(f64) -> String,
 }
 
 /// Run names as legend labels; a repeated name gets ` #2`, ` #3`, ...

@@ -54,7 +54,8 @@ fn run() -> Result<(), Failure> {
     });
     let controller = match &gain_path {
         Some(path) => {
-            let g = fsw::gainfile::read_gain_file(path, &cfg.params).map_err(Failure::Config)?;
+            let g = fsw::gainfile::read_gain_file(path, &cfg.params)
+                .map_err(|e| Failure::Config(e.to_string()))?;
             Controller::with_gains(&cfg, g)
                 .map_err(|e| Failure::Config(format!("{}: {e}", path.display())))?
         }
@@ -131,6 +132,7 @@ fn fly<S: Scalar>(
         tm_udp_max_hz: g.tm_udp_max_hz,
         tm_udp_lockstep: g.tm_udp_lockstep,
         lockstep: scenario.run.mode == RunMode::Lockstep,
+        tm_queue_packets: fsw::ccsds::link::TM_QUEUE_PACKETS,
     })
     .map_err(|e| Failure::Config(format!("{}: {e}", args.scenario.display())))?;
     runner.core.ground = Some(

@@ -9,6 +9,11 @@
 //!   48-byte `Arc` per loaned sample, so 2 per cycle (one per hop) is what the
 //!   library does today, not our code (see fsw/tests/alloc.rs, which pins it).
 //!
+//! Then, timed by criterion in the same run: that lockstep cycle, and the fsw's
+//! per-cycle housekeeping publish (`HousekeepingSink::publish`: one `send_copy` of the
+//! 168-byte report to a connected subscriber, no event), the one iceoryx2 call the
+//! runner makes on its loop thread after the command has gone out.
+//!
 //! `CARGO_TARGET_DIR=/work/tgt-bench cargo bench -p fluxpin-fsw --bench alloc`
 
 use criterion::{criterion_group, Criterion};
@@ -178,6 +183,27 @@ fn timed(c: &mut Criterion) {
     // without any cross-process wake-up (compare `sil bench`'s floor).
     c.bench_function("iceoryx2_inprocess_lockstep_cycle", |b| {
         b.iter(|| pair.cycle())
+    });
+    // The housekeeping publish with a subscriber connected (as sil's and the ground's
+    // are), drained every 1000 sends so its queue is as in a run: never empty, never
+    // stuck.
+    use fsw::ports::HousekeepingSink;
+    let instance = format!("bench-hk-{}", std::process::id());
+    let node = ipc::node(&instance).expect("node");
+    let mut publisher = ipc::housekeeping_publisher(&node, &instance).expect("hk publisher");
+    let subscriber = ipc::housekeeping_subscriber(&node, &instance).expect("hk subscriber");
+    let hk = *pair.ctl.housekeeping();
+    let mut sent = 0u64;
+    c.bench_function("housekeeping_publish", |b| {
+        b.iter(|| {
+            publisher.publish(black_box(&hk)).expect("publish");
+            sent += 1;
+            if sent.is_multiple_of(1000) {
+                while let Ok(Some(s)) = subscriber.receive() {
+                    black_box(*s);
+                }
+            }
+        })
     });
 }
 

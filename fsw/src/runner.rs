@@ -573,6 +573,7 @@ impl<S: Scalar> Runner<S> {
         if let Some(l) = self.core.ground.as_ref().and_then(|g| g.link.as_ref()) {
             let (tc, tm) = (l.tc_counters, l.tm_counters);
             file.tm_packets = Some(tm.packets);
+            file.tm_file_dropped = Some(l.file_dropped());
             file.tm_udp_sent = Some(tm.udp_sent);
             file.tm_udp_decimated = Some(tm.udp_decimated);
             file.tm_udp_errors = Some(tm.udp_errors);

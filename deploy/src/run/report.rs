@@ -167,8 +167,9 @@ pub fn summary(inp: &SummaryInput<'_>) -> Value {
 /// `plant_realtime_policy` (plant.json, the same for the plant), `wait_mode` (plant.json: the wait both
 /// processes parsed from `FLUXPIN_WAIT`), `telemetry_rows_dropped` (plant.json: rows
 /// the real-time plant's writer thread could not queue; 0 in lockstep, which waits)
-/// and `timing_rows_dropped` (housekeeping.json); `null` where a file is absent.
-pub fn loop_figures(dir: &Path, hk: Option<&HousekeepingFile>) -> [(&'static str, Value); 5] {
+/// `timing_rows_dropped` and `tm_file_dropped` (housekeeping.json: tm.ccsds packets the
+/// real-time fsw's writer thread could not queue); `null` where a file is absent.
+pub fn loop_figures(dir: &Path, hk: Option<&HousekeepingFile>) -> [(&'static str, Value); 6] {
     let plant: Option<Value> = std::fs::read_to_string(dir.join("plant.json"))
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok());
@@ -187,6 +188,7 @@ pub fn loop_figures(dir: &Path, hk: Option<&HousekeepingFile>) -> [(&'static str
         ("wait_mode", pget("wait_mode")),
         ("telemetry_rows_dropped", pget("telemetry_rows_dropped")),
         ("timing_rows_dropped", timing),
+        ("tm_file_dropped", json!(hk.and_then(|h| h.tm_file_dropped))),
     ]
 }
 

@@ -926,6 +926,7 @@ fn run() -> Res<()> {
         tm_udp_max_hz: g.tm_udp_max_hz,
         tm_udp_lockstep: g.tm_udp_lockstep,
         lockstep: true,
+        tm_queue_packets: fsw::ccsds::link::TM_QUEUE_PACKETS,
     })
     .map_err(|e| Failure::Config(format!("{}: {e}", args.scenario.display())))?;
     let timeout = Duration::from_secs_f64(sc.run.lockstep_timeout_s);

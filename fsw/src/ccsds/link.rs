@@ -1,8 +1,14 @@
 //! Where the packets go: `tm.ccsds`, UDP telemetry, UDP telecommands.
 //!
 //! This module owns the fsw's ground link: every telemetry packet is appended, whole and
-//! in order, to `tm.ccsds` in the run directory (a buffered file, flushed once per second
-//! of real time, at the end and on drop, so nothing is lost at any speed); in real time,
+//! in order, to `tm.ccsds` in the run directory. In lockstep the loop writes it through a
+//! 64 KiB buffer, flushed once per second of real time, at the end and on drop: a write
+//! that waits for a slow disk is the back-pressure a lockstep run wants (nothing is ever
+//! dropped, the run only slows), and a thread hop would cost more than the buffered copy.
+//! In real time the packets go to a writer thread ([`interfaces::writer`], a bounded
+//! queue of [`TM_QUEUE_PACKETS`] preallocated slots): the loop never waits for the disk,
+//! and a packet that finds the queue full is dropped and counted
+//! ([`GroundLink::file_dropped`], housekeeping.json's `tm_file_dropped`). In real time,
 //! and in lockstep when `[ground] tm_udp_lockstep` asks, the same packets also go as one
 //! UDP datagram each to `[ground] tm_udp`, through a token bucket
 //! (`[ground] tm_udp_max_hz`, burst [`UDP_BURST`]) so that a fast lockstep run decimates
@@ -22,6 +28,7 @@ use super::table::{
 use super::tc::{count_drop, decode_tc, peek_header, ReplayGuard, TcError, Telecommand};
 use super::tm::{CycleOutput, Event, HkReport, TcCounters, TmBuilder, TmCounters};
 use core::fmt::Write as _;
+use interfaces::writer::{Overflow, RecordSink, RecordWriter};
 use interfaces::{CommandAck, FswMode, GroundCommand, Housekeeping};
 use std::fs::File;
 use std::io::{BufWriter, ErrorKind, Write};
@@ -33,6 +40,56 @@ use std::time::Instant;
 pub const TC_PER_CYCLE: usize = 8;
 /// Datagrams the token bucket lets through back to back.
 pub const UDP_BURST: f64 = 32.0;
+/// Packets the real-time writer queue holds (4 s of a 1 kHz run's `fsw_state`).
+pub const TM_QUEUE_PACKETS: usize = 4096;
+
+/// One telemetry packet, by value (the writer queue's slot: no allocation per packet).
+#[derive(Clone, Copy)]
+pub struct TmPacket {
+    len: u16,
+    bytes: [u8; MAX_TM_LEN],
+}
+
+impl TmPacket {
+    fn new(b: &[u8]) -> Self {
+        let mut bytes = [0u8; MAX_TM_LEN];
+        let n = b.len().min(MAX_TM_LEN);
+        bytes[..n].copy_from_slice(&b[..n]);
+        Self {
+            len: n as u16,
+            bytes,
+        }
+    }
+}
+
+/// `tm.ccsds` on the writer thread.
+struct TmFileSink(BufWriter<File>);
+
+impl RecordSink<TmPacket> for TmFileSink {
+    fn write(&mut self, p: &TmPacket) -> std::io::Result<()> {
+        self.0.write_all(&p.bytes[..usize::from(p.len)])
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.0.flush()
+    }
+}
+
+/// Where `tm.ccsds` is written from (see the module docs).
+enum TmFile {
+    /// Lockstep: by the loop, buffered.
+    Inline(BufWriter<File>),
+    /// Real time: by the writer thread.
+    Thread(RecordWriter<TmPacket, TmFileSink>),
+}
+
+impl core::fmt::Debug for TmFile {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            TmFile::Inline(_) => f.write_str("TmFile::Inline"),
+            TmFile::Thread(w) => write!(f, "TmFile::Thread({w:?})"),
+        }
+    }
+}
 
 /// What the link does, from the scenario's `[ground]` section and the run directory.
 #[derive(Debug, Clone, PartialEq)]
@@ -51,6 +108,8 @@ pub struct LinkConfig {
     pub tm_udp_lockstep: bool,
     /// The run is lockstep (times are simulated ns since start, not CLOCK_MONOTONIC).
     pub lockstep: bool,
+    /// Slots of the real-time writer's queue ([`TM_QUEUE_PACKETS`]).
+    pub tm_queue_packets: usize,
 }
 
 impl Default for LinkConfig {
@@ -63,6 +122,7 @@ impl Default for LinkConfig {
             tm_udp_max_hz: 500.0,
             tm_udp_lockstep: false,
             lockstep: true,
+            tm_queue_packets: TM_QUEUE_PACKETS,
         }
     }
 }
@@ -137,9 +197,11 @@ impl TokenBucket {
 pub struct GroundLink {
     tm: TmBuilder,
     time: UnixTime,
-    file: Option<BufWriter<File>>,
+    file: Option<TmFile>,
     file_path: Option<PathBuf>,
     file_error: Option<String>,
+    /// Packets the real-time writer dropped (queue full), kept once the writer is finished.
+    file_dropped: u64,
     last_flush: Instant,
     udp: Option<UdpSocket>,
     udp_on: bool,
@@ -159,10 +221,25 @@ impl GroundLink {
     pub fn open(cfg: &LinkConfig) -> Result<Self, String> {
         let file = match &cfg.tm_file {
             None => None,
-            Some(p) => Some(BufWriter::with_capacity(
-                1 << 16,
-                File::create(p).map_err(|e| format!("cannot create {}: {e}", p.display()))?,
-            )),
+            Some(p) => {
+                let f = BufWriter::with_capacity(
+                    1 << 16,
+                    File::create(p).map_err(|e| format!("cannot create {}: {e}", p.display()))?,
+                );
+                Some(if cfg.lockstep {
+                    TmFile::Inline(f)
+                } else {
+                    TmFile::Thread(
+                        RecordWriter::spawn(
+                            "tm",
+                            cfg.tm_queue_packets,
+                            Overflow::Drop,
+                            TmFileSink(f),
+                        )
+                        .map_err(|e| format!("cannot start the writer of {}: {e}", p.display()))?,
+                    )
+                })
+            }
         };
         let udp = match cfg.tm_udp {
             None => None,
@@ -199,6 +276,7 @@ impl GroundLink {
             file,
             file_path: cfg.tm_file.clone(),
             file_error: None,
+            file_dropped: 0,
             last_flush: Instant::now(),
             udp_on: udp.is_some() && (!cfg.lockstep || cfg.tm_udp_lockstep),
             udp,
@@ -223,21 +301,29 @@ impl GroundLink {
 
     fn emit(&mut self, n: usize) {
         self.tm_counters.packets += 1;
-        if let Some(f) = &mut self.file {
-            if let Err(e) = f.write_all(&self.buf[..n]) {
-                if self.file_error.is_none() {
-                    let msg = format!(
-                        "cannot write {}: {e}",
-                        self.file_path
-                            .as_deref()
-                            .unwrap_or(std::path::Path::new("tm.ccsds"))
-                            .display()
-                    );
-                    tracing::error!("{msg}; telemetry goes on over UDP only");
-                    self.file_error = Some(msg);
-                }
-                self.file = None;
+        let failed = match &mut self.file {
+            None => None,
+            Some(TmFile::Inline(f)) => f.write_all(&self.buf[..n]).err().map(|e| e.to_string()),
+            // Ok(false): dropped and counted by the writer; Err: the sink failed (named at
+            // the end by finish()).
+            Some(TmFile::Thread(w)) => w
+                .push(TmPacket::new(&self.buf[..n]))
+                .err()
+                .map(|e| e.to_string()),
+        };
+        if let Some(e) = failed {
+            if self.file_error.is_none() {
+                let msg = format!(
+                    "cannot write {}: {e}",
+                    self.file_path
+                        .as_deref()
+                        .unwrap_or(std::path::Path::new("tm.ccsds"))
+                        .display()
+                );
+                tracing::error!("{msg}; telemetry goes on over UDP only");
+                self.file_error = Some(msg);
             }
+            self.stop_file();
         }
         if !self.udp_on {
             return;
@@ -447,8 +533,9 @@ impl GroundLink {
         n_ok
     }
 
+    /// Lockstep: pushes the buffer out (the real-time writer flushes on its own thread).
     fn flush_file(&mut self) {
-        if let Some(f) = &mut self.file {
+        if let Some(TmFile::Inline(f)) = &mut self.file {
             if let Err(e) = f.flush() {
                 self.file_error
                     .get_or_insert_with(|| format!("cannot write tm.ccsds: {e}"));
@@ -457,9 +544,40 @@ impl GroundLink {
         }
     }
 
-    /// Flushes `tm.ccsds`; the error, if writing it ever failed.
-    pub fn finish(&mut self) -> Result<(), String> {
+    /// Flushes and closes `tm.ccsds` (joins the writer thread): every packet queued is in
+    /// the file afterwards, and the writer's drops and error are kept.
+    fn stop_file(&mut self) {
         self.flush_file();
+        if let Some(TmFile::Thread(w)) = self.file.take() {
+            let (_, report) = w.finish();
+            self.file_dropped += report.dropped;
+            if let Some(e) = report.error {
+                self.file_error.get_or_insert_with(|| {
+                    format!(
+                        "cannot write {}: {e}",
+                        self.file_path
+                            .as_deref()
+                            .unwrap_or(std::path::Path::new("tm.ccsds"))
+                            .display()
+                    )
+                });
+            }
+        }
+    }
+
+    /// Packets `tm.ccsds` lost (the real-time writer's queue was full), so far.
+    pub fn file_dropped(&self) -> u64 {
+        self.file_dropped
+            + match &self.file {
+                Some(TmFile::Thread(w)) => w.dropped(),
+                _ => 0,
+            }
+    }
+
+    /// Flushes `tm.ccsds` (and ends its writer); the error, if writing it ever failed.
+    /// Packets sent after this go over UDP only.
+    pub fn finish(&mut self) -> Result<(), String> {
+        self.stop_file();
         match &self.file_error {
             Some(e) => Err(e.clone()),
             None => Ok(()),
@@ -469,7 +587,7 @@ impl GroundLink {
 
 impl Drop for GroundLink {
     fn drop(&mut self) {
-        self.flush_file();
+        self.stop_file();
     }
 }
 
@@ -532,6 +650,63 @@ mod tests {
         }
         assert_eq!(l.tm_counters.udp_sent, 29);
         std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// Real time behind a disk that stops (a FIFO nobody reads yet): the loop's pushes
+    /// never wait, what finds the queue full is counted, and every packet is either in
+    /// the file, whole and in order, or counted.
+    #[test]
+    fn a_stalled_disk_in_real_time_drops_and_counts_never_waits() {
+        use std::io::Read;
+        let dir = std::env::temp_dir().join(format!("fluxpin-link-stall-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let fifo = dir.join("tm.ccsds");
+        let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+        // SAFETY: mkfifo(3) reads a NUL-terminated path that lives for the call.
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        let (go_tx, go_rx) = std::sync::mpsc::channel::<()>();
+        let path = fifo.clone();
+        let reader = std::thread::spawn(move || {
+            let mut f = std::fs::File::open(path).unwrap();
+            go_rx.recv().unwrap(); // the disk is stalled until the pushes are done
+            let mut bytes = Vec::new();
+            f.read_to_end(&mut bytes).unwrap();
+            bytes
+        });
+        let cfg = LinkConfig {
+            tm_file: Some(fifo),
+            lockstep: false,
+            tm_queue_packets: 64,
+            ..LinkConfig::default()
+        };
+        let mut l = GroundLink::open(&cfg).unwrap();
+        let hk = Housekeeping::default();
+        let n = 20_000u64;
+        // A loop that waited for this disk would never get past here (the reader starts
+        // only after the pushes).
+        for k in 0..n {
+            l.cycle(&out(k), &hk, (0, 0), 0);
+        }
+        let dropped = l.file_dropped();
+        go_tx.send(()).unwrap();
+        l.finish().unwrap();
+        let bytes = reader.join().unwrap();
+        let packets: Vec<_> = split_packets(&bytes).collect::<Result<_, _>>().unwrap();
+        // The pipe holds 64 KiB and the queue 64 packets: most of 20 000 cannot fit.
+        assert!(dropped > n / 2, "dropped {dropped} of {n}");
+        assert_eq!(l.file_dropped(), dropped, "no drops after the loop ended");
+        assert_eq!(packets.len() as u64 + dropped, l.tm_counters.packets);
+        let seqs: Vec<u64> = packets
+            .iter()
+            .filter_map(|p| decode::<64>(Direction::Tm, p).unwrap().get("seq"))
+            .map(|v| v.as_u64())
+            .collect();
+        assert!(
+            seqs.windows(2).all(|w| w[0] < w[1]),
+            "whole packets, in order"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

@@ -156,6 +156,10 @@ pub struct HousekeepingFile {
     /// Per-cycle timing rows not kept (the buffer was full).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub timing_rows_dropped: Option<u64>,
+    /// Ground link: tm.ccsds packets the real-time writer dropped (its queue was full);
+    /// 0 in lockstep, which waits for the disk instead.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tm_file_dropped: Option<u64>,
     /// Ground link: CCSDS telemetry packets written to tm.ccsds.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tm_packets: Option<u64>,

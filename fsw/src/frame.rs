@@ -23,6 +23,25 @@
 use core::fmt;
 use interfaces::{CommandAck, DipoleCommand, GroundCommand, Housekeeping, PlantState};
 
+/// Where the launcher (`sil run --fsw-target qemu`, deploy/src/run/board.rs) and the
+/// bridge (`fsw-board`) meet the board link: the one place both take these names from.
+pub mod transport {
+    /// The semihosting link: two FIFOs the firmware opens (the default).
+    pub const SEMIHOSTING: &str = "semihosting";
+    /// The CMSDK UART0 on QEMU's chardev socket.
+    pub const UART: &str = "uart";
+    /// The environment variable naming the semihosting link's directory.
+    pub const LINK_DIR_ENV: &str = "FLUXPIN_BOARD_LINK_DIR";
+    /// The environment variable naming the UART's socket.
+    pub const SOCK_ENV: &str = "FLUXPIN_BOARD_SOCK";
+    /// Host to board FIFO, in the link directory.
+    pub const TO_BOARD: &str = "to-board";
+    /// Board to host FIFO, in the link directory.
+    pub const FROM_BOARD: &str = "from-board";
+    /// QEMU's `-pidfile`, in the link directory (the bridge's faults signal it).
+    pub const QEMU_PIDFILE: &str = "qemu.pid";
+}
+
 /// Bytes before the body: kind, link sequence, answers.
 pub const HEADER_LEN: usize = 5;
 /// Bytes of the CRC.

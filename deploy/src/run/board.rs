@@ -18,6 +18,7 @@
 
 use crate::core::error::{Error, FileOp, IoContext, Result};
 use crate::core::launch::{Output, Program};
+use fsw::frame::transport;
 use interfaces::scenario::{RunMode, Scenario};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -342,16 +343,17 @@ impl BoardLink {
     /// Its name in `FLUXPIN_BOARD_LINK` and in housekeeping.json.
     pub fn name(self) -> &'static str {
         match self {
-            BoardLink::Semihosting => "semihosting",
-            BoardLink::Uart => "uart",
+            BoardLink::Semihosting => transport::SEMIHOSTING,
+            BoardLink::Uart => transport::UART,
         }
     }
 
     /// `FLUXPIN_BOARD_LINK` (unset: semihosting); another value is refused by name.
     pub fn from_env() -> Result<Self> {
         match std::env::var("FLUXPIN_BOARD_LINK").ok().as_deref() {
-            None | Some("") | Some("semihosting") => Ok(BoardLink::Semihosting),
-            Some("uart") => Ok(BoardLink::Uart),
+            None | Some("") => Ok(BoardLink::Semihosting),
+            Some(v) if v == BoardLink::Semihosting.name() => Ok(BoardLink::Semihosting),
+            Some(v) if v == BoardLink::Uart.name() => Ok(BoardLink::Uart),
             Some(other) => Err(Error::unknown(
                 "run",
                 format!("FLUXPIN_BOARD_LINK `{other}`"),
@@ -390,7 +392,7 @@ impl LinkSetup {
             BoardLink::Semihosting => {
                 let _ = std::fs::remove_dir_all(&base);
                 std::fs::create_dir_all(&base).at(&base, FileOp::Create)?;
-                for name in ["to-board", "from-board"] {
+                for name in [transport::TO_BOARD, transport::FROM_BOARD] {
                     mkfifo(&base.join(name))?;
                 }
                 Ok(LinkSetup::Semihosting { dir: base })
@@ -401,8 +403,8 @@ impl LinkSetup {
     /// The environment that tells `fsw-board` where the link is.
     pub fn bridge_env(&self) -> (&'static str, &Path) {
         match self {
-            LinkSetup::Uart { sock } => ("FLUXPIN_BOARD_SOCK", sock),
-            LinkSetup::Semihosting { dir } => ("FLUXPIN_BOARD_LINK_DIR", dir),
+            LinkSetup::Uart { sock } => (transport::SOCK_ENV, sock),
+            LinkSetup::Semihosting { dir } => (transport::LINK_DIR_ENV, dir),
         }
     }
 
@@ -487,11 +489,11 @@ pub fn qemu_program(elf: &Path, link: &LinkSetup, log: &Path) -> Result<Program>
             p = p
                 .arg(format!(
                     "enable=on,target=native,arg=fluxpin-board,arg={},arg={}",
-                    qemu_opt_path(&dir.join("to-board"))?,
-                    qemu_opt_path(&dir.join("from-board"))?
+                    qemu_opt_path(&dir.join(transport::TO_BOARD))?,
+                    qemu_opt_path(&dir.join(transport::FROM_BOARD))?
                 ))
                 .args(["-serial", "null", "-pidfile"])
-                .arg(dir.join("qemu.pid"));
+                .arg(dir.join(transport::QEMU_PIDFILE));
         }
     }
     Ok(p.arg("-kernel")

@@ -40,7 +40,8 @@ use fsw::ccsds::table::{SOURCE_SIL_CMD, SOURCE_TIMELINE};
 use fsw::ccsds::tm::CycleOutput;
 use fsw::control::config_from_scenario;
 use fsw::frame::{
-    self, BoardConfig, BoardNav, CommandReply, Deframer, Hello, Kind, LinkCounters, Ready, Report,
+    self, transport, BoardConfig, BoardNav, CommandReply, Deframer, Hello, Kind, LinkCounters,
+    Ready, Report,
 };
 use fsw::runner::{mean_nis, reject_map, TimingRow};
 use iceoryx2::port::publisher::Publisher;
@@ -142,7 +143,7 @@ enum FromBoard {
     Lost(String),
 }
 
-/// Reads the socket, splits frames, decodes them; one message per frame.
+/// Reads the link, splits frames, decodes them; one message per frame.
 fn reader(
     mut s: impl Read,
     tx: std::sync::mpsc::Sender<FromBoard>,
@@ -304,10 +305,10 @@ struct Connected {
 /// The link sil made: the semihosting FIFOs in `FLUXPIN_BOARD_LINK_DIR`, else the UART
 /// socket `FLUXPIN_BOARD_SOCK`.
 fn connect() -> Res<Connected> {
-    if let Some(dir) = std::env::var_os("FLUXPIN_BOARD_LINK_DIR") {
+    if let Some(dir) = std::env::var_os(transport::LINK_DIR_ENV) {
         return connect_fifos(Path::new(&dir));
     }
-    let sock = std::env::var_os("FLUXPIN_BOARD_SOCK")
+    let sock = std::env::var_os(transport::SOCK_ENV)
         .map(PathBuf::from)
         .ok_or_else(|| {
             Failure::Config(
@@ -323,7 +324,7 @@ fn connect() -> Res<Connected> {
         qemu,
         rx: Box::new(rx),
         tx: Box::new(stream),
-        transport: "uart",
+        transport: transport::UART,
     })
 }
 
@@ -345,7 +346,10 @@ fn connect_fifos(dir: &Path) -> Res<Connected> {
         });
         rx
     };
-    let (to_board, from_board) = (open("to-board", true), open("from-board", false));
+    let (to_board, from_board) = (
+        open(transport::TO_BOARD, true),
+        open(transport::FROM_BOARD, false),
+    );
     let t0 = Instant::now();
     let take = |rx: Receiver<Result<std::fs::File, String>>, what: &str| -> Res<std::fs::File> {
         match rx.recv_timeout(HELLO_TIMEOUT.saturating_sub(t0.elapsed())) {
@@ -358,9 +362,9 @@ fn connect_fifos(dir: &Path) -> Res<Connected> {
             ))),
         }
     };
-    let tx = take(to_board, "to-board")?;
-    let rx = take(from_board, "from-board")?;
-    let pidfile = dir.join("qemu.pid");
+    let tx = take(to_board, transport::TO_BOARD)?;
+    let rx = take(from_board, transport::FROM_BOARD)?;
+    let pidfile = dir.join(transport::QEMU_PIDFILE);
     let pid = loop {
         match std::fs::read_to_string(&pidfile).map(|t| t.trim().parse::<libc::pid_t>()) {
             Ok(Ok(pid)) if pid > 0 => break pid,
@@ -377,7 +381,7 @@ fn connect_fifos(dir: &Path) -> Res<Connected> {
         qemu: Qemu { pid },
         rx: Box::new(rx),
         tx: Box::new(tx),
-        transport: "semihosting",
+        transport: transport::SEMIHOSTING,
     })
 }
 

@@ -301,28 +301,19 @@ impl GroundLink {
 
     fn emit(&mut self, n: usize) {
         self.tm_counters.packets += 1;
-        let failed = match &mut self.file {
-            None => None,
-            Some(TmFile::Inline(f)) => f.write_all(&self.buf[..n]).err().map(|e| e.to_string()),
-            // Ok(false): dropped and counted by the writer; Err: the sink failed (named at
-            // the end by finish()).
-            Some(TmFile::Thread(w)) => w
-                .push(TmPacket::new(&self.buf[..n]))
-                .err()
-                .map(|e| e.to_string()),
-        };
-        if let Some(e) = failed {
-            if self.file_error.is_none() {
-                let msg = format!(
-                    "cannot write {}: {e}",
-                    self.file_path
-                        .as_deref()
-                        .unwrap_or(std::path::Path::new("tm.ccsds"))
-                        .display()
-                );
-                tracing::error!("{msg}; telemetry goes on over UDP only");
-                self.file_error = Some(msg);
+        // Ok(false) from the writer: dropped and counted there. An Err: its sink failed, and
+        // stopping the writer takes the sink's own error (file_failed, in stop_file).
+        let writer_failed = match &mut self.file {
+            None => false,
+            Some(TmFile::Inline(f)) => {
+                if let Err(e) = f.write_all(&self.buf[..n]) {
+                    self.file_failed(e);
+                }
+                false
             }
+            Some(TmFile::Thread(w)) => w.push(TmPacket::new(&self.buf[..n])).is_err(),
+        };
+        if writer_failed {
             self.stop_file();
         }
         if !self.udp_on {
@@ -533,13 +524,29 @@ impl GroundLink {
         n_ok
     }
 
+    /// Writing `tm.ccsds` failed: said once (the first error is kept for [`Self::finish`]),
+    /// and the file is given up; telemetry goes on over UDP.
+    fn file_failed(&mut self, e: impl core::fmt::Display) {
+        if self.file_error.is_none() {
+            let msg = format!(
+                "cannot write {}: {e}",
+                self.file_path
+                    .as_deref()
+                    .unwrap_or(std::path::Path::new("tm.ccsds"))
+                    .display()
+            );
+            tracing::error!("{msg}; telemetry goes on over UDP only");
+            self.file_error = Some(msg);
+        }
+        self.stop_file();
+    }
+
     /// Lockstep: pushes the buffer out (the real-time writer flushes on its own thread).
     fn flush_file(&mut self) {
         if let Some(TmFile::Inline(f)) = &mut self.file {
             if let Err(e) = f.flush() {
-                self.file_error
-                    .get_or_insert_with(|| format!("cannot write tm.ccsds: {e}"));
                 self.file = None;
+                self.file_failed(e);
             }
         }
     }
@@ -547,21 +554,20 @@ impl GroundLink {
     /// Flushes and closes `tm.ccsds` (joins the writer thread): every packet queued is in
     /// the file afterwards, and the writer's drops and error are kept.
     fn stop_file(&mut self) {
-        self.flush_file();
-        if let Some(TmFile::Thread(w)) = self.file.take() {
-            let (_, report) = w.finish();
-            self.file_dropped += report.dropped;
-            if let Some(e) = report.error {
-                self.file_error.get_or_insert_with(|| {
-                    format!(
-                        "cannot write {}: {e}",
-                        self.file_path
-                            .as_deref()
-                            .unwrap_or(std::path::Path::new("tm.ccsds"))
-                            .display()
-                    )
-                });
+        match self.file.take() {
+            Some(TmFile::Inline(mut f)) => {
+                if let Err(e) = f.flush() {
+                    self.file_failed(e);
+                }
             }
+            Some(TmFile::Thread(w)) => {
+                let (_, report) = w.finish();
+                self.file_dropped += report.dropped;
+                if let Some(e) = report.error {
+                    self.file_failed(e);
+                }
+            }
+            None => {}
         }
     }
 

@@ -74,8 +74,11 @@ Usage:
         Benchmarks (a few minutes; --quick: seconds): see `sil help bench`
         and BENCHMARKS.md. The last line of output is one JSON object.
   sil campaign CAMPAIGN.toml [--out DIR] [--shard K/N] [--only INDEX] [--jobs N]
+               [--loop in-process|ipc]
         Monte Carlo campaign: N dispersed lockstep runs on all cores (or
-        --jobs). Writes DIR/runs.csv, summary.json, campaign.json, SVG plots
+        --jobs), each flown in one thread (the fsw runner and the plant cycle,
+        the default) or with --loop ipc as a plant-sim/fsw pair over iceoryx2;
+        the results are the same bytes. Writes DIR/runs.csv, summary.json, campaign.json, SVG plots
         (default DIR: out/<campaign-name>). --shard K/N runs the indices i
         with i % N == K; --only INDEX re-runs one run bit for bit and keeps
         its files. See deploy/campaigns/README.md.

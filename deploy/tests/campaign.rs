@@ -64,7 +64,12 @@ fn read(p: &Path) -> Vec<u8> {
 }
 
 fn campaign_file(dir: &Path, body: &str) -> PathBuf {
-    let base = repo().join("deploy/scenarios/far-controlled.toml");
+    campaign_on(dir, "far-controlled.toml", body)
+}
+
+/// A campaign file `c.toml` in `dir` on the shipped scenario `base`.
+fn campaign_on(dir: &Path, base: &str, body: &str) -> PathBuf {
+    let base = repo().join("deploy/scenarios").join(base);
     let p = dir.join("c.toml");
     std::fs::write(
         &p,
@@ -194,6 +199,98 @@ formation.m2_kg = { dist = "truncated_normal", mean = 100, sd = 2.5, min = 95, m
     );
 }
 
+/// The campaign's default loop (the runner and the plant cycle in one thread) and
+/// `--loop ipc` (a plant-sim/fsw pair over iceoryx2 per run) give the same bytes:
+/// runs.csv, summary.json, and every kept run's telemetry.csv and reference.csv; with
+/// a filter also its estimate.csv. Failing runs (a tight band, contact-prone spreads)
+/// and the early end of a run that touches are in the set.
+#[test]
+fn in_process_and_ipc_campaigns_are_the_same_bytes() {
+    let lim = Duration::from_secs(120);
+    let cases = [
+        (
+            "far-controlled.toml",
+            r#"runs = 6
+master_seed = 5
+keep = "all"
+[success]
+settle_band_m = 1.0e-3
+settle_window_s = 50.0
+[base.run]
+duration_s = 150.0
+[dispersions]
+initial.d_rho_m = { dist = "uniform", min = -0.003, max = 0.003 }
+initial.d_u1_m_s = { dist = "uniform", min = -0.005, max = 0.001 }
+"#,
+            &["telemetry.csv", "reference.csv"][..],
+        ),
+        (
+            "far-relative.toml",
+            r#"runs = 2
+master_seed = 9
+keep = "all"
+[success]
+settle_band_m = 1.0e-3
+settle_window_s = 20.0
+[base.run]
+duration_s = 60.0
+[dispersions]
+initial.d_rho_m = { dist = "uniform", min = -0.003, max = 0.003 }
+"#,
+            &["telemetry.csv", "reference.csv", "estimate.csv"][..],
+        ),
+    ];
+    let mut outcomes = Vec::new();
+    for (base, body, files) in cases {
+        let t = tempfile::tempdir().unwrap();
+        let d = t.path();
+        let c = campaign_on(d, base, body);
+        let c = c.to_str().unwrap();
+        ok(
+            &sil(d, &["campaign", c, "--out", "inproc"], &[], lim),
+            "in-process",
+        );
+        ok(
+            &sil(
+                d,
+                &["campaign", c, "--out", "ipc", "--loop", "ipc"],
+                &[],
+                lim,
+            ),
+            "ipc",
+        );
+        for f in ["runs.csv", "summary.json"] {
+            assert!(
+                read(&d.join("inproc").join(f)) == read(&d.join("ipc").join(f)),
+                "{base}: {f} differs between the loops"
+            );
+        }
+        let runs = String::from_utf8(read(&d.join("ipc/runs.csv"))).unwrap();
+        let header: Vec<&str> = runs.lines().next().unwrap().split(',').collect();
+        let at = header.iter().position(|h| *h == "outcome").unwrap();
+        outcomes.extend(
+            runs.lines()
+                .skip(1)
+                .map(|l| l.split(',').nth(at).unwrap().to_string()),
+        );
+        for e in std::fs::read_dir(d.join("ipc/runs")).unwrap() {
+            let run = e.unwrap().file_name();
+            for f in files {
+                let a = d.join("inproc/runs").join(&run).join(f);
+                let b = d.join("ipc/runs").join(&run).join(f);
+                assert!(read(&a) == read(&b), "{base}: run {run:?}: {f} differs");
+            }
+        }
+        let timing: serde_json::Value =
+            serde_json::from_slice(&read(&d.join("inproc/timing.json"))).unwrap();
+        assert_eq!(timing["loop"], "in-process");
+    }
+    // Every kind of run was compared: passed, failed, and ended early by a contact.
+    for o in ["ok", "not_settled", "contact"] {
+        assert!(outcomes.iter().any(|x| x == o), "no {o} run: {outcomes:?}");
+    }
+}
+
 /// A fake fsw: run 0 hangs (sleeps), run 1 dies at once; both write their pid.
 const FAKE_FSW: &str = r#"#!/bin/bash
 while [ $# -gt 0 ]; do
@@ -217,7 +314,14 @@ fn a_hung_run_times_out_a_dead_one_is_recorded_and_the_campaign_goes_on() {
     let started = Instant::now();
     let o = sil(
         d,
-        &["campaign", c.to_str().unwrap(), "--out", "out"],
+        &[
+            "campaign",
+            c.to_str().unwrap(),
+            "--out",
+            "out",
+            "--loop",
+            "ipc",
+        ],
         &[("FLUXPIN_FSW_BIN", fake.to_str().unwrap())],
         Duration::from_secs(30),
     );

@@ -368,6 +368,32 @@ impl HousekeepingSink for NoHousekeeping {
     }
 }
 
+/// A one-state mailbox: the state a caller in the same thread handed over, read once.
+/// With [`LastCommand`] it joins a cycle to a simulator in the same process (a
+/// campaign's in-process lockstep run): the caller puts state k in, runs the cycle,
+/// takes command k out.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct OneState(pub Option<PlantState>);
+
+impl StateSource for OneState {
+    type Error = Infallible;
+    fn latest_state(&mut self) -> Result<Option<PlantState>, Infallible> {
+        Ok(self.0.take())
+    }
+}
+
+/// Keeps the last command a cycle applied, for the caller to take ([`OneState`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LastCommand(pub Option<DipoleCommand>);
+
+impl DipoleSink for LastCommand {
+    type Error = Infallible;
+    fn apply(&mut self, cmd: &DipoleCommand) -> Result<(), Infallible> {
+        self.0 = Some(*cmd);
+        Ok(())
+    }
+}
+
 /// Keeps the last housekeeping record (for a background task to downlink).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct LastHousekeeping(pub Housekeeping);

@@ -1,5 +1,6 @@
 //! The command lines of `sil campaign` and `sil campaign-merge`.
 
+use super::exec::FlightLoop;
 use super::shard::Shard;
 use crate::core::error::{Error, Result};
 use std::path::PathBuf;
@@ -17,11 +18,13 @@ pub struct CampaignArgs {
     pub only: Option<u64>,
     /// `--jobs N` (default: all cores).
     pub jobs: Option<usize>,
+    /// `--loop in-process|ipc` (default in-process).
+    pub flight: FlightLoop,
 }
 
 const AT: &str = "campaign";
 const USAGE: &str =
-    "usage: sil campaign CAMPAIGN.toml [--out DIR] [--shard K/N] [--only INDEX] [--jobs N]";
+    "usage: sil campaign CAMPAIGN.toml [--out DIR] [--shard K/N] [--only INDEX] [--jobs N] [--loop in-process|ipc]";
 const MERGE: &str = "campaign-merge";
 const MERGE_USAGE: &str = "usage: sil campaign-merge SHARD_DIR... --out DIR";
 
@@ -34,6 +37,7 @@ pub fn parse_campaign_args(rest: &[String]) -> Result<CampaignArgs> {
         shard: None,
         only: None,
         jobs: None,
+        flight: FlightLoop::default(),
     };
     let mut it = rest.iter();
     while let Some(x) = it.next() {
@@ -65,11 +69,17 @@ pub fn parse_campaign_args(rest: &[String]) -> Result<CampaignArgs> {
                 })?;
                 a.jobs = Some(n);
             }
+            "--loop" => {
+                let v = val("--loop")?;
+                a.flight = FlightLoop::parse(&v).ok_or_else(|| {
+                    Error::value(AT, "--loop", format!("{v:?}"), "\"in-process\" or \"ipc\"")
+                })?;
+            }
             s if s.starts_with('-') => {
                 return Err(Error::unknown(
                     AT,
                     format!("option `{s}`"),
-                    "--out, --shard, --only, --jobs; try `sil --help`",
+                    "--out, --shard, --only, --jobs, --loop; try `sil --help`",
                 ))
             }
             s => {
@@ -132,6 +142,11 @@ mod tests {
         assert_eq!(a.shard, Some(Shard { k: 0, n: 2 }));
         assert_eq!(a.out, Some(PathBuf::from("o")));
         assert_eq!(a.jobs, Some(3));
+        assert_eq!(a.flight, FlightLoop::InProcess);
+        let a = parse_campaign_args(&v(&["c.toml", "--loop", "ipc"])).unwrap();
+        assert_eq!(a.flight, FlightLoop::Ipc);
+        let e = parse_campaign_args(&v(&["c.toml", "--loop=pairs"])).unwrap_err();
+        assert!(e.to_string().contains("\"pairs\""), "{e}");
         assert!(parse_campaign_args(&v(&["c.toml", "--only", "1", "--shard", "0/2"])).is_err());
         assert!(parse_campaign_args(&v(&[])).is_err());
         assert!(parse_merge_args(&v(&["a", "b"])).is_err());

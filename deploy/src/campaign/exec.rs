@@ -1,12 +1,14 @@
-//! Running a campaign's pairs: one plant-sim/fsw pair per run, on a fresh
-//! iceoryx2 instance, several pairs at once, each under a wall-clock limit.
+//! Running a campaign's runs: several at once, each flown in one worker thread
+//! ([`FlightLoop::InProcess`], the default, see [`super::inproc`]) or as a
+//! plant-sim/fsw pair on a fresh iceoryx2 instance under a wall-clock limit
+//! ([`FlightLoop::Ipc`], `--loop ipc`). Both give the same bytes of runs.csv.
 //!
 //! This module owns the preparation of one run's directory, the worker pool
 //! and its progress line (runs done, failures, ETA). Each pair is run by the
 //! one launcher ([`crate::core::launch::run_pair`]) without a per-run progress
 //! line (parallel runs cannot share one), under the campaign's wall timeout.
 //!
-//! Both children are started with `FLUXPIN_WAIT=event` unless the user exported
+//! Both children of a pair are started with `FLUXPIN_WAIT=event` unless the user exported
 //! a `FLUXPIN_WAIT` (passed through as it is): a campaign runs a pair per core,
 //! so every spin takes the core another pair's process is waiting for. Measured
 //! on 2 cores (far-200 shard 0/8, 25 runs, 2 workers, load average 9.5-10.5, two
@@ -17,13 +19,16 @@
 //! Judging a finished run is [`super::judge`].
 
 use super::file::{Campaign, Keep};
-use super::judge::judge;
+use super::inproc::{self, Flown};
+use super::judge::{ended_early, judge, judge_flight};
 use super::rng::{key_stream_seed, run_seed, SplitMix64};
 use super::rows::RunRow;
 use crate::core::error::{Error, FileOp, IoContext, Result};
 use crate::core::instance::instance_id;
 use crate::core::launch::{self, pending_signal, Outcome, Pair, Program};
+use crate::core::nav;
 use crate::core::programs::{self, Child};
+use crate::core::telemetry::Telemetry;
 use interfaces::ipc;
 use interfaces::ChildArgs;
 use std::io::{IsTerminal, Write};
@@ -53,6 +58,34 @@ impl Exes {
             plant: programs::find(Child::PlantSim)?,
             fsw: programs::find(Child::Fsw)?,
         })
+    }
+}
+
+/// How a campaign flies its runs (`sil campaign --loop`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FlightLoop {
+    /// The fsw runner and the plant cycle in the worker's thread ([`super::inproc`]);
+    /// a run that needs the processes (a UDP ground link) still flies as a pair.
+    #[default]
+    InProcess,
+    /// A plant-sim/fsw pair over iceoryx2 per run, as `sil run` flies it.
+    Ipc,
+}
+
+impl FlightLoop {
+    /// The `--loop` value: `in-process` or `ipc`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FlightLoop::InProcess => "in-process",
+            FlightLoop::Ipc => "ipc",
+        }
+    }
+
+    /// The loop named `v`, if any.
+    pub fn parse(v: &str) -> Option<Self> {
+        [FlightLoop::InProcess, FlightLoop::Ipc]
+            .into_iter()
+            .find(|l| l.as_str() == v)
     }
 }
 
@@ -90,7 +123,14 @@ fn run_pair(exes: &Exes, dir: &Path, timeout: Duration) -> End {
 }
 
 /// Prepares, runs and judges run `index` in `dir` (created; emptied first).
-pub fn execute(c: &Campaign, exes: &Exes, index: u64, dir: &Path, keep: Keep) -> Result<RunRow> {
+pub fn execute(
+    c: &Campaign,
+    exes: &Exes,
+    index: u64,
+    dir: &Path,
+    keep: Keep,
+    how: FlightLoop,
+) -> Result<RunRow> {
     let _ = std::fs::remove_dir_all(dir);
     std::fs::create_dir_all(dir).at(dir, FileOp::Create)?;
     let seed = run_seed(c.master_seed, index);
@@ -114,31 +154,60 @@ pub fn execute(c: &Campaign, exes: &Exes, index: u64, dir: &Path, keep: Keep) ->
     };
     let path = dir.join("scenario.toml");
     std::fs::write(&path, &run.text).at(&path, FileOp::Write)?;
-    let end = run_pair(exes, dir, Duration::from_secs_f64(c.wall_timeout_s));
-    let mut row = match &end {
-        End::Completed => judge(c, &run, dir),
-        End::Interrupted => return Err(Error::Interrupted),
-        End::Died(why) => {
-            let mut r = judge(c, &run, dir);
-            r.outcome = "died".into();
-            r.reason = why.clone();
-            r
+    let kept = |row: &RunRow| match keep {
+        Keep::All => true,
+        Keep::Failed => row.outcome != "ok",
+        Keep::None => false,
+    };
+    let mut row = if how == FlightLoop::InProcess && inproc::flies_in_process(&run.scenario) {
+        match inproc::fly(&run.scenario, &path) {
+            Ok(f) => {
+                let tel = Telemetry::from_rows(&f.rows);
+                let nav = match &f.estimates {
+                    Some(e) => Some(nav::from_estimates(e, &tel)?),
+                    None => None,
+                };
+                let early = match &f.end {
+                    Flown::Complete => None,
+                    Flown::Early(why) => Some(why.clone()),
+                };
+                let row = judge_flight(c, &run, &tel, nav.as_ref(), early);
+                if kept(&row) {
+                    f.write(dir)
+                        .map_err(|e| Error::failed(dir.display().to_string(), e))?;
+                }
+                row
+            }
+            Err(e) => {
+                let mut r = judge(c, &run, dir, None);
+                r.outcome = "died".into();
+                r.reason = e.to_string();
+                r
+            }
         }
-        End::Timeout(s) => {
-            let mut r = judge(c, &run, dir);
-            r.outcome = "timeout".into();
-            r.reason =
-                format!("still running after the wall timeout of {s} s; both children stopped");
-            r
+    } else {
+        let end = run_pair(exes, dir, Duration::from_secs_f64(c.wall_timeout_s));
+        let early = ended_early(dir);
+        match &end {
+            End::Completed => judge(c, &run, dir, early),
+            End::Interrupted => return Err(Error::Interrupted),
+            End::Died(why) => {
+                let mut r = judge(c, &run, dir, early);
+                r.outcome = "died".into();
+                r.reason = why.clone();
+                r
+            }
+            End::Timeout(s) => {
+                let mut r = judge(c, &run, dir, early);
+                r.outcome = "timeout".into();
+                r.reason =
+                    format!("still running after the wall timeout of {s} s; both children stopped");
+                r
+            }
         }
     };
     row.reason = row.reason.replace(['\n', '\r'], " ");
-    let drop = match keep {
-        Keep::All => false,
-        Keep::Failed => row.outcome == "ok",
-        Keep::None => true,
-    };
-    if drop {
+    if !kept(&row) {
         let _ = std::fs::remove_dir_all(dir);
     }
     Ok(row)
@@ -200,6 +269,7 @@ pub fn run_all(
     out: &Path,
     jobs: usize,
     keep: Keep,
+    how: FlightLoop,
 ) -> Result<Vec<RunRow>> {
     launch::install_signal_handlers();
     let next = AtomicUsize::new(0);
@@ -224,7 +294,7 @@ pub fn run_all(
                 let i = next.fetch_add(1, Ordering::SeqCst);
                 let Some(&index) = indices.get(i) else { return };
                 let dir = out.join("runs").join(format!("{index:06}"));
-                match execute(c, exes, index, &dir, keep) {
+                match execute(c, exes, index, &dir, keep, how) {
                     Ok(row) => {
                         if row.outcome != "ok" {
                             failed.fetch_add(1, Ordering::SeqCst);

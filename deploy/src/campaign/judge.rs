@@ -19,6 +19,7 @@
 
 use super::file::{Campaign, DrawnRun};
 use super::rows::RunRow;
+use crate::core::nav::NavFigures;
 use crate::core::telemetry::Telemetry;
 use interfaces::scenario::Target;
 use interfaces::FormationParams;
@@ -37,8 +38,8 @@ pub fn truth_equilibrium_rho_m(p: &FormationParams, mu_am2: f64, target: Target)
     }
 }
 
-/// The reason the plant gave for ending early (its log line), if any.
-fn ended_early(dir: &Path) -> Option<String> {
+/// The reason a pair's plant gave for ending early (its log line in `dir`), if any.
+pub fn ended_early(dir: &Path) -> Option<String> {
     let log = std::fs::read_to_string(dir.join("plant-sim.log")).ok()?;
     log.lines().find_map(|l| {
         l.split_once("plant-sim: run ended early at ")
@@ -46,21 +47,46 @@ fn ended_early(dir: &Path) -> Option<String> {
     })
 }
 
-/// Judges a finished run from its telemetry (module doc).
-pub fn judge(c: &Campaign, run: &DrawnRun, dir: &Path) -> RunRow {
-    let mut row = RunRow::new(run.index, run.seed, run.values.clone());
-    let s = &run.scenario;
-    let truth = s.truth_params();
-    row.rho_target_m = c.target_rho_m();
-    row.rho_truth_eq_m = truth_equilibrium_rho_m(&truth, s.formation.mu_bar_am2, s.control.target);
-    let tel = match Telemetry::read(&dir.join("telemetry.csv")) {
-        Ok(t) => t,
+/// Judges a finished pair from its files in `dir` (module doc); `early` is the
+/// plant's reason for ending early, `t = T s: why` ([`ended_early`]).
+pub fn judge(c: &Campaign, run: &DrawnRun, dir: &Path, early: Option<String>) -> RunRow {
+    match Telemetry::read(&dir.join("telemetry.csv")) {
+        Ok(tel) => {
+            // The filter's figures, when the run flew one (its estimate.csv against the truth).
+            let nav = crate::core::nav::read(dir, &tel).ok().flatten();
+            judge_flight(c, run, &tel, nav.as_ref(), early)
+        }
         Err(e) => {
+            let mut row = base_row(c, run);
             row.outcome = "died".into();
             row.reason = format!("no telemetry: {e}");
-            return row;
+            row
         }
-    };
+    }
+}
+
+/// The row's identity and the two reference separations, before any telemetry.
+fn base_row(c: &Campaign, run: &DrawnRun) -> RunRow {
+    let mut row = RunRow::new(run.index, run.seed, run.values.clone());
+    let s = &run.scenario;
+    row.rho_target_m = c.target_rho_m();
+    row.rho_truth_eq_m =
+        truth_equilibrium_rho_m(&s.truth_params(), s.formation.mu_bar_am2, s.control.target);
+    row
+}
+
+/// Judges a finished run from its telemetry `tel` and, with a filter, its
+/// navigation figures `nav`, wherever they were read from (module doc).
+pub fn judge_flight(
+    c: &Campaign,
+    run: &DrawnRun,
+    tel: &Telemetry,
+    nav: Option<&NavFigures>,
+    early: Option<String>,
+) -> RunRow {
+    let mut row = base_row(c, run);
+    let s = &run.scenario;
+    let truth = s.truth_params();
     let t = tel.col("t_s");
     let rho = tel.col("rho_m");
     let contact = truth.contact_rho_m();
@@ -75,8 +101,7 @@ pub fn judge(c: &Campaign, run: &DrawnRun, dir: &Path) -> RunRow {
         - contact;
     row.mode_changes = Some(st.mode_changes);
     row.sim_end_s = st.t_last_s;
-    // The filter's figures, when the run flew one (its estimate.csv against the truth).
-    if let Ok(Some(n)) = crate::core::nav::read(dir, &tel) {
+    if let Some(n) = nav {
         row.nav_rho_err_rms_m = n.rho_err_rms_m;
         row.nav_u1_err_rms_m_s = n.u1_err_rms_m_s;
         row.nav_mean_nis = n.mean_nis;
@@ -91,7 +116,6 @@ pub fn judge(c: &Campaign, run: &DrawnRun, dir: &Path) -> RunRow {
         Some(_) => f64::NAN,
     };
     let period_s = 1.0 / s.control.rate_hz;
-    let early = ended_early(dir);
     let complete = st.t_last_s >= s.run.duration_s - 1.5 * period_s;
     let (outcome, reason) = if row.min_surface_separation_m <= 0.0
         || early.as_deref().is_some_and(|r| r.contains("contact"))

@@ -99,6 +99,7 @@ pub mod args;
 pub mod dist;
 pub mod exec;
 pub mod file;
+pub mod inproc;
 pub mod judge;
 pub mod keys;
 pub mod plots;
@@ -216,7 +217,7 @@ pub fn campaign_verb(a: &CampaignArgs) -> i32 {
         out.display()
     );
     let started = std::time::Instant::now();
-    let mut rows = match exec::run_all(&c, &exes, &indices, &out, jobs, keep) {
+    let mut rows = match exec::run_all(&c, &exes, &indices, &out, jobs, keep, a.flight) {
         Ok(r) => r,
         Err(e) if matches!(e.innermost(), Error::Interrupted) => {
             eprintln!("sil: campaign interrupted; no results written");
@@ -251,7 +252,7 @@ pub fn campaign_verb(a: &CampaignArgs) -> i32 {
     };
     let timing = serde_json::json!({
         "runs": rows.len(), "jobs": jobs, "wall_s": wall_s, "runs_per_minute": per_min,
-        "sim_s_per_run": c.nominal.run.duration_s,
+        "sim_s_per_run": c.nominal.run.duration_s, "loop": a.flight.as_str(),
     });
     let _ = std::fs::write(
         out.join("timing.json"),

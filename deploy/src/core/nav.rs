@@ -55,6 +55,19 @@ pub fn read(dir: &Path, tel: &Telemetry) -> Result<Option<NavFigures>> {
     Ok(Some(join(&est, tel)))
 }
 
+/// The figures of estimate rows held in memory (a campaign's in-process run): the
+/// rows as `estimate.csv` holds them, read by the file's reader, so the figures are
+/// those [`read`] gives for the written file.
+pub fn from_estimates(rows: &[estimate::Row], tel: &Telemetry) -> Result<NavFigures> {
+    let mut text = Vec::new();
+    estimate::write_rows(&mut text, rows).map_err(|e| Error::failed("estimate rows", e))?;
+    let text = String::from_utf8_lossy(&text);
+    let names: Vec<&str> = estimate::HEADER.split(',').collect();
+    let est = Table::parse_with(&text, &names)
+        .map_err(|e| Error::content(Path::new(estimate::FILE_NAME), e.at(), e.what()))?;
+    Ok(join(&est, tel))
+}
+
 fn join(est: &Table, tel: &Telemetry) -> NavFigures {
     let truth_row: HashMap<u64, usize> = tel
         .col("seq")

@@ -88,6 +88,17 @@ impl Telemetry {
         })
     }
 
+    /// The telemetry of rows held in memory, as [`Telemetry::parse`] would read
+    /// their file ([`Table::from_rows`]).
+    pub fn from_rows(rows: &[interfaces::files::telemetry::Row]) -> Self {
+        let t = Table::from_rows(rows);
+        Self {
+            header: t.header,
+            numeric: t.numeric,
+            mode: t.mode,
+        }
+    }
+
     /// Number of data rows.
     pub fn rows(&self) -> usize {
         self.mode.len()

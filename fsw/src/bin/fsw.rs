@@ -9,13 +9,12 @@
 //! configuration, 3 another fsw holds the instance, 1 other errors.
 #![deny(missing_docs)]
 
-use fsw::control::{config_from_scenario, Controller, Scalar};
+use fsw::control::{Controller, Scalar};
 use fsw::ports_ipc::{LatestSource, LockstepSource};
-use fsw::runner::{monotonic_ns, CycleOutcome, LinkPolicy, Runner, RunnerFault};
+use fsw::runner::{monotonic_ns, CycleOutcome, Runner, RunnerFault};
 use interfaces::child_args::{ChildArgs, Parsed};
 use interfaces::ipc::{self, FswLink, IpcError, WaitMode};
 use interfaces::scenario::{LawScalar, RunMode, Scenario};
-use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -42,26 +41,9 @@ fn run() -> Result<(), Failure> {
     let wait_mode = WaitMode::from_env().map_err(|e| Failure::Config(e.to_string()))?;
     let scenario =
         Scenario::from_file(&args.scenario).map_err(|e| Failure::Config(e.to_string()))?;
-    let cfg = config_from_scenario(&scenario)
-        .map_err(|e| Failure::Config(format!("{}: {e}", args.scenario.display())))?;
-    let gain_path = args.gains.clone().or_else(|| {
-        scenario.control.gain_file.as_ref().map(|g| {
-            args.scenario
-                .parent()
-                .map(|d| d.join(g))
-                .unwrap_or_else(|| PathBuf::from(g))
-        })
-    });
-    let controller = match &gain_path {
-        Some(path) => {
-            let g = fsw::gainfile::read_gain_file(path, &cfg.params)
-                .map_err(|e| Failure::Config(e.to_string()))?;
-            Controller::with_gains(&cfg, g)
-                .map_err(|e| Failure::Config(format!("{}: {e}", path.display())))?
-        }
-        None => Controller::new(&cfg)
-            .map_err(|e| Failure::Config(format!("{}: {e}", args.scenario.display())))?,
-    };
+    let controller =
+        fsw::process::controller_for(&scenario, &args.scenario, args.gains.as_deref())?;
+    let cfg = controller.config();
     tracing::info!(
         "fsw on instance {}: target rho = {:.10} m, mu_bar = {} A m^2, K = {:?}, {} at {} Hz, law in {}, {} waits",
         args.instance,
@@ -97,29 +79,13 @@ fn fly<S: Scalar>(
         e => Failure::Other(e.to_string()),
     })?;
     let hk_pub = ipc::housekeeping_publisher(&node, &args.instance).ok();
-    let cycles = (scenario.run.duration_s * scenario.control.rate_hz).round() as usize;
-    let timeline = fsw::ground::parse_timeline(&scenario.events)
-        .map_err(|e| Failure::Config(format!("{}: {e}", args.scenario.display())))?;
-    let policy = match scenario.run.mode {
-        RunMode::Lockstep => LinkPolicy::Lockstep {
-            timeout: Duration::from_secs_f64(scenario.run.lockstep_timeout_s),
-        },
-        RunMode::Realtime => LinkPolicy::Periodic,
-    };
-    let mut runner = Runner::new(controller, policy, hk_pub, cycles + 16);
-    // `[nav] filter = "kalman"`: Eq. 10 acts on the filter's estimate.
-    if let Some(nav_cfg) = fsw::nav::config_from_scenario(scenario) {
-        let nav = fsw::nav::NavStage::new(&nav_cfg)
-            .map_err(|e| Failure::Config(format!("{}: {e}", args.scenario.display())))?;
-        tracing::info!(
-            "navigation: Kalman filter on bearing and range (sigma theta {} rad, sigma rho {} m, sigma a {} m/s^2, gate NIS {})",
-            nav_cfg.angle_noise_rad,
-            nav_cfg.rho_noise_m,
-            nav_cfg.accel_noise_m_s2,
-            nav_cfg.gate_nis
-        );
-        runner = runner.with_nav(nav, cycles + 16);
-    }
+    let mut runner = fsw::process::runner_for(
+        controller,
+        scenario,
+        &args.scenario,
+        hk_pub,
+        Some((&node, &args.instance)),
+    )?;
     // tm.ccsds always, UDP where [ground] names an address (fsw::ccsds::link).
     std::fs::create_dir_all(&args.out)
         .map_err(|e| Failure::Other(format!("cannot create {}: {e}", args.out.display())))?;
@@ -135,11 +101,7 @@ fn fly<S: Scalar>(
         tm_queue_packets: fsw::ccsds::link::TM_QUEUE_PACKETS,
     })
     .map_err(|e| Failure::Config(format!("{}: {e}", args.scenario.display())))?;
-    runner.core.ground = Some(
-        fsw::ground::Ground::new(timeline, Some((&node, &args.instance)), cycles + 16)
-            .map_err(Failure::Other)?
-            .with_link(ground_link),
-    );
+    runner.core.ground = runner.core.ground.take().map(|g| g.with_link(ground_link));
     let start = Instant::now();
     let result = match scenario.run.mode {
         RunMode::Lockstep => lockstep(&mut runner, &link, scenario),

@@ -295,6 +295,40 @@ impl Table {
         })
     }
 
+    /// The table [`Table::parse`] reads back from `rows` as [`TelemetryWriter`] writes
+    /// them, without the text: every number is written in its shortest round-trip
+    /// form, so parsing it gives the same value (a test holds the two to the bit).
+    /// A reader that has the rows in memory (a campaign's in-process run) is spared
+    /// the formatting and the parsing.
+    pub fn from_rows(rows: &[Row]) -> Self {
+        // One accessor per column of COLUMNS, in order; `mode` is text (NaN as a number).
+        let value: [fn(&Row) -> f64; 14] = [
+            |r| r.t_s,
+            |r| r.x[0],
+            |r| r.x[1],
+            |r| r.x[2],
+            |r| r.x[3],
+            |r| r.x[4],
+            |r| r.x[5],
+            |r| r.mu_cmd_am2,
+            |r| r.mu_applied_am2,
+            |_| f64::NAN,
+            |r| r.seq as f64,
+            |r| r.coil_current_a,
+            |r| f64::from(u8::from(r.watchdog_tripped)),
+            |r| f64::from(r.fsw_flags),
+        ];
+        Self {
+            header: COLUMNS.iter().map(|c| c.name.to_string()).collect(),
+            numeric: COLUMNS
+                .iter()
+                .zip(value)
+                .map(|(c, f)| (c.name.to_string(), rows.iter().map(f).collect()))
+                .collect(),
+            mode: rows.iter().map(|r| r.mode.to_string()).collect(),
+        }
+    }
+
     /// Reads and parses `path`; the error names the file.
     pub fn read(path: &std::path::Path) -> Result<Self, super::FileError> {
         let text = std::fs::read_to_string(path).map_err(|error| super::FileError::Io {
@@ -320,6 +354,87 @@ impl Table {
 
 #[cfg(test)]
 mod tests {
+
+    /// The rows in memory are the table read back from their text, to the bit, over
+    /// values that stress the shortest form (tiny, huge, -0, NaN, inf, integers).
+    #[test]
+    fn from_rows_is_what_parse_reads_back() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        let special = [
+            0.0,
+            -0.0,
+            f64::NAN,
+            f64::INFINITY,
+            -f64::INFINITY,
+            1e-300,
+            5e-324,
+            1e300,
+            0.1,
+            0.7000141011550187,
+        ];
+        let modes = ["standby", "regulate", "safehold", "none"];
+        let rows: Vec<Row> = (0..2000)
+            .map(|i| {
+                let (seq, flags) = (next() >> (i % 64), next() as u32);
+                let mut v = || {
+                    let b = next();
+                    if b % 7 == 0 {
+                        special[(b >> 8) as usize % special.len()]
+                    } else {
+                        f64::from_bits(b)
+                    }
+                };
+                Row {
+                    t_s: i as f64 * 0.1,
+                    x: [v(), v(), v(), v(), v(), v()],
+                    mu_cmd_am2: v(),
+                    mu_applied_am2: v(),
+                    mode: modes[i % modes.len()],
+                    seq,
+                    coil_current_a: v(),
+                    watchdog_tripped: i % 3 == 0,
+                    fsw_flags: flags,
+                }
+            })
+            .collect();
+        let mut buf = Vec::new();
+        let mut w = TelemetryWriter::new(&mut buf).unwrap();
+        for r in &rows {
+            w.write_row(r).unwrap();
+        }
+        w.flush().unwrap();
+        drop(w);
+        let parsed = Table::parse(std::str::from_utf8(&buf).unwrap()).unwrap();
+        let mem = Table::from_rows(&rows);
+        assert_eq!(parsed.header, mem.header);
+        assert_eq!(parsed.mode, mem.mode);
+        assert_eq!(parsed.numeric.len(), mem.numeric.len());
+        for (name, col) in &parsed.numeric {
+            let m = &mem.numeric[name];
+            assert_eq!(col.len(), m.len(), "{name}");
+            for (i, (a, b)) in col.iter().zip(m).enumerate() {
+                assert!(
+                    a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
+                    "{name} row {i}: parsed {a:e}, in memory {b:e}"
+                );
+            }
+        }
+        // And the check can fail: one value moved by an ulp is seen.
+        let mut off = rows.clone();
+        off[5].x[2] = f64::from_bits(off[5].x[2].to_bits() ^ 1);
+        let moved = Table::from_rows(&off);
+        assert_ne!(
+            moved.numeric["rho_m"][5].to_bits(),
+            parsed.numeric["rho_m"][5].to_bits()
+        );
+    }
+
     use super::*;
 
     #[test]

@@ -1,0 +1,181 @@
+//! A lockstep run in one thread: the fsw's [`Runner`] and plant-sim's
+//! [`PlantCycle`] joined by two one-slot mailboxes instead of iceoryx2.
+//!
+//! This module owns the campaign's default way to fly a run (`--loop in-process`).
+//! Nothing of the flight is written again here: the runner is the one the `fsw`
+//! process builds ([`fsw::process::controller_for`], [`fsw::process::runner_for`]),
+//! its cycle the one every runner flies ([`Runner::lockstep_cycle`]); the plant's
+//! side is [`PlantCycle::step`], the one plant-sim's lockstep loop and `sil bench`
+//! take. A lockstep run does not depend on how its messages travel, so its rows are
+//! those of the pair over iceoryx2, and so are `runs.csv` and `summary.json` (a test
+//! holds a whole campaign to that, both ways). The rows stay in memory: the judge
+//! reads them there ([`interfaces::files::telemetry::Table::from_rows`]), and only a
+//! run the campaign keeps is written ([`Flight::write`]: `telemetry.csv` through
+//! plant-sim's [`TelemetryWriter`], the same bytes, and the fsw's reports). What it
+//! leaves out is what only the processes make: the logs, `tm.ccsds`, `plant.json`.
+//!
+//! What it saves: two process starts, two iceoryx2 nodes and 30 000 round trips of
+//! a far run, each a wake-up of a blocked process on a machine where every core has
+//! a run of its own.
+
+use fsw::control::Scalar;
+use fsw::ports::{LastCommand, OneState};
+use fsw::process::{controller_for, runner_for, Failure};
+use fsw::runner::{CycleOutcome, Runner};
+use interfaces::files::estimate;
+use interfaces::files::telemetry::{Row, TelemetryWriter};
+use interfaces::scenario::{LawScalar, Scenario};
+use interfaces::PlantState;
+use plant_sim::cycle::{CycleError, PlantCycle};
+use std::fs::File;
+use std::path::Path;
+use std::time::Instant;
+
+/// How an in-process run ended, as the judge needs it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Flown {
+    /// Every cycle flown.
+    Complete,
+    /// The truth model left its range: plant-sim's reason, `t = T s: why`, as its
+    /// log line `plant-sim: run ended early at ...` would carry it.
+    Early(String),
+}
+
+/// Writes the fsw's reports of a flown run into a directory (the runner moved in).
+type Reports = Box<dyn FnOnce(&Path) -> Result<(), String>>;
+
+/// A flown run, in memory: what the judge reads, and the files of a kept run.
+pub struct Flight {
+    /// How it ended.
+    pub end: Flown,
+    /// The telemetry rows, one per cycle, as plant-sim would write them.
+    pub rows: Vec<Row>,
+    /// The filter's estimate rows, with `[nav] filter = "kalman"`.
+    pub estimates: Option<Vec<estimate::Row>>,
+    /// Writes the fsw's reports (housekeeping.json, timing.csv, reference.csv,
+    /// estimate.csv) into a directory.
+    reports: Reports,
+}
+
+impl Flight {
+    /// Writes the run's files into `dir`: `telemetry.csv` and the fsw's reports.
+    pub fn write(self, dir: &Path) -> Result<(), NotFlown> {
+        let path = dir.join("telemetry.csv");
+        let cannot = |e: std::io::Error| NotFlown(format!("cannot write {}: {e}", path.display()));
+        let mut tel = File::create(&path)
+            .and_then(TelemetryWriter::new)
+            .map_err(cannot)?;
+        for r in &self.rows {
+            tel.write_row(r).map_err(cannot)?;
+        }
+        tel.flush().map_err(cannot)?;
+        (self.reports)(dir).map_err(NotFlown)
+    }
+}
+/// Why an in-process run could not be flown (the pair would have died).
+#[derive(Debug, Clone, PartialEq)]
+pub struct NotFlown(pub String);
+
+impl std::fmt::Display for NotFlown {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+/// True when `s` can be flown in one process exactly as its pair would fly it:
+/// lockstep without a UDP ground link (a campaign refuses real time already).
+pub fn flies_in_process(s: &Scenario) -> bool {
+    s.run.mode == interfaces::scenario::RunMode::Lockstep
+        && s.ground.tm_udp.is_none()
+        && s.ground.tc_udp.is_none()
+}
+
+/// Flies `scenario` (read from `scenario_path`) in lockstep in this thread; nothing
+/// is written until [`Flight::write`].
+pub fn fly(scenario: &Scenario, scenario_path: &Path) -> Result<Flight, NotFlown> {
+    let refused = |who: &str, e: Failure| {
+        let m = match e {
+            Failure::Config(m) | Failure::Busy(m) | Failure::Other(m) => m,
+        };
+        NotFlown(format!("{who}: {m}"))
+    };
+    let controller =
+        controller_for(scenario, scenario_path, None).map_err(|e| refused("fsw", e))?;
+    match scenario.control.law_scalar {
+        LawScalar::F64 => fly_with(
+            runner_for(controller, scenario, scenario_path, None, None)
+                .map_err(|e| refused("fsw", e))?,
+            scenario,
+            scenario_path,
+        ),
+        LawScalar::F32 => fly_with(
+            runner_for(
+                controller.into_law::<f32>(),
+                scenario,
+                scenario_path,
+                None,
+                None,
+            )
+            .map_err(|e| refused("fsw", e))?,
+            scenario,
+            scenario_path,
+        ),
+    }
+}
+
+fn fly_with<S: Scalar + 'static>(
+    mut runner: Runner<S>,
+    scenario: &Scenario,
+    scenario_path: &Path,
+) -> Result<Flight, NotFlown> {
+    let (cycle, _rho0_m) = PlantCycle::setup(scenario)
+        .map_err(|e| NotFlown(format!("plant-sim: {}: {e}", scenario_path.display())))?;
+    // Any epoch: the fsw only checks that it stays the same within the run.
+    let mut cycle = cycle.with_epoch(1);
+    let n = (scenario.run.duration_s * scenario.control.rate_hz).round() as u64;
+    let mut rows = Vec::with_capacity(n as usize);
+    let started = Instant::now();
+    let mut end = Flown::Complete;
+    let mut sent = 0;
+    for k in 0..n {
+        sent = k + 1;
+        let done = cycle
+            .step(k, |s| answer(&mut runner, s, k))
+            .map_err(|e| match e {
+                CycleError::Answer(m) => NotFlown(m),
+                CycleError::ParamMismatch(m) => NotFlown(format!("fsw: {m}")),
+            })?;
+        rows.push(done.row);
+        if let Err(e) = done.advanced {
+            end = Flown::Early(format!("t = {} s: {e}", cycle.plant().t_ns() as f64 / 1e9));
+            break;
+        }
+    }
+    // The end-of-run state, as plant-sim sends it: the fsw counts it and stops.
+    let end_state = cycle.state(sent, cycle.plant().t_ns(), PlantState::FLAG_END_OF_RUN);
+    let _ = runner.lockstep_cycle(&mut OneState(Some(end_state)), &mut LastCommand(None));
+    let wall_s = started.elapsed().as_secs_f64();
+    Ok(Flight {
+        end,
+        rows,
+        estimates: runner.nav().map(|_| runner.estimates().to_vec()),
+        reports: Box::new(move |dir| runner.write_reports(dir, wall_s)),
+    })
+}
+
+/// The fsw's answer to state `s` (cycle `k`): one runner cycle on it.
+fn answer<S: Scalar>(
+    runner: &mut Runner<S>,
+    s: &PlantState,
+    k: u64,
+) -> Result<interfaces::DipoleCommand, String> {
+    let mut src = OneState(Some(*s));
+    let mut snk = LastCommand(None);
+    match runner.lockstep_cycle(&mut src, &mut snk) {
+        Ok(CycleOutcome::EndOfRun) => Err(format!("fsw: state {k} read as the end of the run")),
+        Ok(_) => snk
+            .0
+            .ok_or_else(|| format!("fsw: no command for state {k}")),
+        Err(e) => Err(format!("fsw: cycle {k}: {e}")),
+    }
+}

@@ -2,6 +2,7 @@
 //! machine's speed; the plant's side of a cycle is [`PlantCycle::step`](crate::cycle::PlantCycle::step)
 //! (shared with `sil bench` and the in-process tests), this file adds only the waiting.
 
+use super::report::push_row;
 use super::run::{End, Run, Stop};
 use crate::cycle::CycleError;
 use crate::error::PlantError;
@@ -11,17 +12,24 @@ impl Run {
         let n = self.cycles;
         let every = Self::progress_every(n);
         let mut end = End::Complete;
+        // The row of cycle k is written during cycle k+1's wait for the fsw's answer
+        // (the fsw's step and two hops, a few microseconds): formatting it costs the
+        // loop nothing, and no writer thread competes for the two cores.
+        let mut pending = None;
         for k in 0..n {
             let step = (|| -> Result<Option<PlantError>, Stop> {
                 if let Some(sig) = self.peer.poll_signal() {
                     return Err(Stop::Signal(sig));
                 }
                 let t_s = self.cycle.plant().t_ns() as f64 / 1e9;
-                let peer = &mut self.peer;
+                let (peer, tel) = (&mut self.peer, &mut self.tel);
                 let done = self
                     .cycle
                     .step(k, |s| {
                         peer.send(s)?;
+                        if let Some(row) = pending.take() {
+                            push_row(tel, row)?;
+                        }
                         peer.wait_command(k, t_s)
                     })
                     .map_err(|e| match e {
@@ -31,7 +39,7 @@ impl Run {
                 if let Some(e) = &done.refused {
                     self.note_refused(done.cmd.seq, e);
                 }
-                self.push_row(done.row)?;
+                pending = Some(done.row);
                 Ok(done.advanced.err())
             })();
             if let Some(e) = End::after(step) {
@@ -40,6 +48,12 @@ impl Run {
             }
             if (k + 1) % every == 0 || k + 1 == n {
                 self.progress(self.cycle.plant().t_ns() as f64 / 1e9);
+            }
+        }
+        // The last row (of the last cycle flown, or of the one the truth refused).
+        if let Some(row) = pending.take() {
+            if let Err(e) = self.push_row(row) {
+                end = End::Stopped(Stop::Io(e));
             }
         }
         if n == 0 {

@@ -230,13 +230,15 @@ pub fn main_with_args(args: impl IntoIterator<Item = OsString>) -> i32 {
         inner: tel,
         delay: Duration::from_micros(delay_us),
     };
+    // Lockstep formats each row on the loop thread while it waits for the fsw
+    // (lockstep.rs), real time on the writer thread, which the loop never waits for.
     let inline = match std::env::var_os(TELEMETRY_WRITER_ENV) {
-        None => false,
+        None => scenario.run.mode == RunMode::Lockstep,
         Some(v) if v == "thread" => false,
         Some(v) if v == "inline" => true,
         Some(v) => {
             eprintln!(
-                "plant-sim: {TELEMETRY_WRITER_ENV} = {v:?} refused: allowed \"thread\" (the default) or \"inline\""
+                "plant-sim: {TELEMETRY_WRITER_ENV} = {v:?} refused: allowed \"thread\" (the default in real time) or \"inline\" (the default in lockstep)"
             );
             return EXIT_CONFIG;
         }

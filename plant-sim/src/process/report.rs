@@ -14,15 +14,21 @@ use super::{
     WAIT_FOREVER_ENV,
 };
 
+/// [`Run::push_row`] on the run's telemetry alone, for a loop that holds the
+/// run's other fields borrowed (lockstep writes a row while it waits).
+pub(super) fn push_row(tel: &mut Option<TelemetryOut>, row: Row) -> io::Result<()> {
+    match tel.as_mut() {
+        Some(TelemetryOut::Inline(w)) => interfaces::writer::RecordSink::write(w, &row),
+        Some(TelemetryOut::Thread(t)) => t.push(row).map(|_| ()).map_err(io::Error::other),
+        None => Err(io::Error::other("telemetry already finished")),
+    }
+}
+
 impl Run {
     /// Hands a telemetry row to the writer thread (lockstep: waits if it is
     /// [`TELEMETRY_QUEUE_ROWS`] behind; real time: drops and counts instead).
     pub(super) fn push_row(&mut self, row: Row) -> io::Result<()> {
-        match self.tel.as_mut() {
-            Some(TelemetryOut::Inline(w)) => w.inner.write_row(&row),
-            Some(TelemetryOut::Thread(t)) => t.push(row).map(|_| ()).map_err(io::Error::other),
-            None => Err(io::Error::other("telemetry already finished")),
-        }
+        push_row(&mut self.tel, row)
     }
 
     /// Writes `plant.json`: the plant's own figures of the run (telemetry rows

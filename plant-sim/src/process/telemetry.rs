@@ -1,6 +1,9 @@
-//! The telemetry rows leave the loop thread through a bounded queue, so that a slow
-//! disk holds lockstep back (never a lost row) and costs real time counted rows,
-//! never a late tick.
+//! Where the loop's telemetry rows go. In real time they leave the loop thread
+//! through a bounded queue to a writer thread, so that a slow disk costs counted
+//! rows, never a late tick. In lockstep the loop thread formats each row itself in
+//! the shadow of its wait for the fsw's answer and writes it through a 64 KiB
+//! buffer: a slow disk holds lockstep back (never a lost row), and on two cores no
+//! third thread takes a core from the two that take turns.
 
 use std::fs::File;
 use std::io;
@@ -30,8 +33,9 @@ pub(super) enum TelemetryOut {
     Inline(SlowSink),
 }
 
-/// Benchmark switch: `thread` (the default) or `inline`, to measure what the writer
-/// thread costs or saves against formatting on the loop thread. Refused by name otherwise.
+/// Benchmark switch: `thread` (the default in real time) or `inline` (the default in
+/// lockstep), to measure what the writer thread costs or saves against formatting on
+/// the loop thread. Refused by name otherwise.
 pub const TELEMETRY_WRITER_ENV: &str = "FLUXPIN_TELEMETRY_WRITER";
 
 /// The telemetry file behind the writer thread, with the test hook's delay per row.

@@ -154,12 +154,15 @@ pub fn sent_before_start(
         .then(|| CommandAck::new(cmd.id, cycle, false, SENT_BEFORE_START))
 }
 
-/// One row of the reference log.
+/// One row of the reference log (reference.csv).
 #[derive(Debug, Clone, Copy)]
-struct RefRow {
-    t_ns: u64,
-    rho_ref_m: f64,
-    mu_ref_am2: f64,
+pub struct RefRow {
+    /// The cycle's time, in ns.
+    pub t_ns: u64,
+    /// The separation the law held the cycle to, in metres.
+    pub rho_ref_m: f64,
+    /// The feedforward dipole of the cycle, in A m^2.
+    pub mu_ref_am2: f64,
 }
 
 /// The fsw's ground side: timeline, command service, acknowledgements, reference log.
@@ -333,12 +336,24 @@ impl Ground {
 
     /// Writes DIR/reference.csv: `t_s,rho_ref_m,mu_ref_am2`, one row per answered cycle.
     pub fn write_reference(&self, dir: &Path) -> Result<(), String> {
+        write_reference(dir, &self.log)
+    }
+
+    /// The reference rows so far (what [`Ground::write_reference`] writes).
+    pub fn reference_rows(&self) -> &[RefRow] {
+        &self.log
+    }
+}
+
+/// Writes DIR/reference.csv from `rows` (plain data: any thread may write it).
+pub fn write_reference(dir: &Path, rows: &[RefRow]) -> Result<(), String> {
+    {
         let path = dir.join("reference.csv");
         let f = std::fs::File::create(&path)
             .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
         let mut w = std::io::BufWriter::new(f);
         let mut r = writeln!(w, "t_s,rho_ref_m,mu_ref_am2");
-        for row in &self.log {
+        for row in rows {
             r = r.and_then(|_| {
                 writeln!(
                     w,

@@ -531,6 +531,27 @@ impl<S: Scalar> Runner<S> {
     pub fn write_reports(&self, dir: &Path, wall_s: f64) -> Result<(), String> {
         std::fs::create_dir_all(dir)
             .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+        // reference.csv (the longest to format) on a second thread, beside the rest:
+        // the run is over, and the launcher waits for this process to exit.
+        let reference = self.core.ground.as_ref().map(|g| g.reference_rows());
+        std::thread::scope(|s| {
+            let reference =
+                reference.map(|rows| s.spawn(move || crate::ground::write_reference(dir, rows)));
+            let rest = self.write_rest(dir, wall_s);
+            let reference = match reference.map(std::thread::ScopedJoinHandle::join) {
+                None | Some(Ok(Ok(()))) => Ok(()),
+                Some(Ok(Err(e))) => Err(e),
+                Some(Err(_)) => Err(format!(
+                    "writing {} failed",
+                    dir.join("reference.csv").display()
+                )),
+            };
+            rest.and(reference)
+        })
+    }
+
+    /// housekeeping.json, estimate.csv and timing.csv.
+    fn write_rest(&self, dir: &Path, wall_s: f64) -> Result<(), String> {
         let hk = self.core.controller.housekeeping();
         let (p50, p99, max) = percentiles(self.timing.iter().map(|r| r.step_ns));
         let (cmd_ok, cmd_bad) = self
@@ -538,9 +559,6 @@ impl<S: Scalar> Runner<S> {
             .ground
             .as_ref()
             .map_or((0, 0), |g| (g.counters.accepted, g.counters.rejected));
-        if let Some(g) = &self.core.ground {
-            g.write_reference(dir)?;
-        }
         let gains = self.core.controller.gains();
         let mut file = HousekeepingFile {
             ground_commands_accepted: Some(cmd_ok),

@@ -55,6 +55,11 @@ use std::time::{Duration, Instant};
 
 /// How often `sil run`'s supervisor looks at the children, by default.
 pub const DEFAULT_POLL: Duration = Duration::from_millis(10);
+
+/// How often the supervisor looks once the plant has reported its last progress
+/// line (the run is over, the exits are due): a run's end is then seen within a
+/// millisecond instead of a whole [`DEFAULT_POLL`] late.
+pub const FINAL_POLL: Duration = Duration::from_millis(1);
 /// The default grace period between end of run / SIGTERM and the next step.
 pub const DEFAULT_GRACE: Duration = Duration::from_secs(5);
 
@@ -761,13 +766,24 @@ pub fn run_pair(pair: &Pair) -> Record {
                 };
             }
         }
-        std::thread::sleep(pair.poll);
+        let over = rec
+            .last_t_s
+            .zip(rec.duration_s)
+            .is_some_and(|(t, d)| t >= d);
+        std::thread::sleep(if over {
+            pair.poll.min(FINAL_POLL)
+        } else {
+            pair.poll
+        });
     };
 
     match &outcome {
         Outcome::Completed => {
             plant.reap();
-            if fsw.wait_for_polling(pair.grace, pair.poll).is_none() {
+            if fsw
+                .wait_for_polling(pair.grace, pair.poll.min(FINAL_POLL))
+                .is_none()
+            {
                 rec.fsw_stopped_by_sil = true;
             }
             for h in &mut helpers {

@@ -166,6 +166,113 @@ impl<W: Write + Send + 'static> crate::writer::RecordSink<Row> for TelemetryWrit
     }
 }
 
+/// The shape every data row of a table must have.
+#[derive(Debug, Clone, Copy)]
+struct Shape {
+    /// Cells per row (the header's).
+    cells: usize,
+    /// The text column kept as text.
+    mode_idx: usize,
+}
+
+/// Columns and the text column of some rows.
+type Rows = (Vec<Vec<f64>>, Vec<String>);
+
+impl Shape {
+    /// The rows of `text`, whose first line is line `first_line` (from 0) of the file:
+    /// blank lines skipped, a last line of the wrong shape dropped (the bool says it
+    /// was), any other one an error naming its line.
+    fn rows(self, text: &str, first_line: usize) -> Result<(Rows, bool), TableError> {
+        // Sized once (a newline count is one fast pass): no column grows by copying.
+        let n = text.bytes().filter(|b| *b == b'\n').count() + 1;
+        let mut numeric: Vec<Vec<f64>> = (0..self.cells).map(|_| Vec::with_capacity(n)).collect();
+        let mut mode = Vec::with_capacity(n);
+        let mut cells: Vec<&str> = Vec::with_capacity(self.cells + 1);
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty())
+            .peekable();
+        while let Some((i, line)) = lines.next() {
+            cells.clear();
+            cells.extend(line.split(',').map(str::trim));
+            if cells.len() != self.cells {
+                if lines.peek().is_none() {
+                    return Ok(((numeric, mode), true));
+                }
+                return Err(TableError::Cells {
+                    line: first_line + i + 1,
+                    cells: cells.len(),
+                    header: self.cells,
+                });
+            }
+            for (col, cell) in numeric.iter_mut().zip(&cells) {
+                col.push(cell.parse::<f64>().unwrap_or(f64::NAN));
+            }
+            mode.push(cells[self.mode_idx].to_string());
+        }
+        Ok(((numeric, mode), false))
+    }
+}
+
+/// Files above this size are parsed in parts on parallel threads.
+const PARALLEL_BYTES: usize = 1 << 20;
+
+/// The rows of a large `body` parsed in parts, one thread per core (at most 4), cut
+/// at line ends and joined in order; `None` (parse it whole instead) when it is
+/// small, or when a part ends in a line of the wrong shape that only the file's
+/// whole-text rule can judge (dropped if it is the last row, an error otherwise).
+fn parse_in_parts(body: &str, first_line: usize, shape: Shape) -> Option<Rows> {
+    let parts = std::thread::available_parallelism().map_or(1, |n| n.get().min(4));
+    if parts < 2 || body.len() < PARALLEL_BYTES {
+        return None;
+    }
+    // Cut points just after a newline near each 1/parts of the text.
+    let mut cuts = vec![0];
+    for k in 1..parts {
+        let at = body.len() * k / parts;
+        let next = body[at..].find('\n').map(|i| at + i + 1)?;
+        if next > *cuts.last()? && next < body.len() {
+            cuts.push(next);
+        }
+    }
+    cuts.push(body.len());
+    let pieces: Vec<(&str, usize)> = cuts
+        .windows(2)
+        .map(|w| {
+            let lines_before = body[..w[0]].bytes().filter(|b| *b == b'\n').count();
+            (&body[w[0]..w[1]], first_line + lines_before)
+        })
+        .collect();
+    let last = pieces.len() - 1;
+    let parsed: Vec<Option<Rows>> = std::thread::scope(|s| {
+        let handles: Vec<_> = pieces
+            .iter()
+            .enumerate()
+            .map(|(k, &(text, line))| {
+                s.spawn(move || match shape.rows(text, line) {
+                    Ok((rows, dropped)) if !dropped || k == last => Some(rows),
+                    _ => None,
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().ok().flatten())
+            .collect()
+    });
+    let mut parts = parsed.into_iter();
+    let (mut numeric, mut mode) = parts.next()??;
+    for p in parts {
+        let (n, m) = p?;
+        for (col, more) in numeric.iter_mut().zip(n) {
+            col.extend(more);
+        }
+        mode.extend(m);
+    }
+    Some((numeric, mode))
+}
+
 /// A CSV file of a run that breaks the rules of [`Table::parse`].
 #[derive(Debug, Clone, PartialEq, Eq)]
 #[non_exhaustive]
@@ -251,13 +358,18 @@ impl Table {
     /// (`estimate.csv`): `required` names the columns it must have. A file without a
     /// `mode` column keeps its first column's text in `mode`.
     pub fn parse_with(text: &str, required: &[&str]) -> Result<Self, TableError> {
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .filter(|(_, l)| !l.trim().is_empty())
-            .peekable();
-        let Some((_, head)) = lines.next() else {
-            return Err(TableError::Empty);
+        // The header: the first line that is not blank.
+        let mut body_at = 0;
+        let mut head_line = 0;
+        let head = loop {
+            let Some(line) = text[body_at..].split_inclusive('\n').next() else {
+                return Err(TableError::Empty);
+            };
+            body_at += line.len();
+            if !line.trim().is_empty() {
+                break line.trim_end_matches(['\n', '\r']);
+            }
+            head_line += 1;
         };
         let header: Vec<String> = head.split(',').map(|s| s.trim().to_string()).collect();
         for c in required {
@@ -268,26 +380,15 @@ impl Table {
                 });
             }
         }
-        let mode_idx = header.iter().position(|h| h == "mode").unwrap_or(0);
-        let mut numeric: Vec<Vec<f64>> = vec![Vec::new(); header.len()];
-        let mut mode = Vec::new();
-        while let Some((i, line)) = lines.next() {
-            let cells: Vec<&str> = line.split(',').map(str::trim).collect();
-            if cells.len() != header.len() {
-                if lines.peek().is_none() {
-                    break;
-                }
-                return Err(TableError::Cells {
-                    line: i + 1,
-                    cells: cells.len(),
-                    header: header.len(),
-                });
-            }
-            for (col, cell) in numeric.iter_mut().zip(&cells) {
-                col.push(cell.parse::<f64>().unwrap_or(f64::NAN));
-            }
-            mode.push(cells[mode_idx].to_string());
-        }
+        let shape = Shape {
+            cells: header.len(),
+            mode_idx: header.iter().position(|h| h == "mode").unwrap_or(0),
+        };
+        let body = &text[body_at..];
+        let (numeric, mode) = match parse_in_parts(body, head_line + 1, shape) {
+            Some(rows) => rows,
+            None => shape.rows(body, head_line + 1)?.0,
+        };
         Ok(Self {
             numeric: header.iter().cloned().zip(numeric).collect(),
             header,
@@ -354,6 +455,65 @@ impl Table {
 
 #[cfg(test)]
 mod tests {
+
+    /// A file large enough to be parsed in parts reads as the whole-text rule reads
+    /// it: the same columns, a cut last row dropped, a bad row in the middle named
+    /// by its line in the file (the parts' line counts add up).
+    #[test]
+    fn a_large_file_parsed_in_parts_reads_as_one() {
+        let mut buf = Vec::new();
+        let mut w = TelemetryWriter::new(&mut buf).unwrap();
+        for k in 0..12_000u64 {
+            let v = (k as f64).sqrt() * 1e-3 + 0.1;
+            w.write_row(&Row {
+                t_s: k as f64 * 0.1,
+                x: [v; 6],
+                mu_cmd_am2: v,
+                mode: if k < 99 { "standby" } else { "regulate" },
+                seq: k,
+                ..Row::default()
+            })
+            .unwrap();
+        }
+        w.flush().unwrap();
+        drop(w);
+        let text = String::from_utf8(buf).unwrap();
+        assert!(text.len() > PARALLEL_BYTES);
+        let whole = |t: &str| {
+            let shape = Shape {
+                cells: COLUMNS.len(),
+                mode_idx: 9,
+            };
+            let body = &t[t.find('\n').unwrap() + 1..];
+            shape.rows(body, 1).map(|(rows, _)| rows)
+        };
+        let t = Table::parse(&text).unwrap();
+        let (n, m) = whole(&text).unwrap();
+        assert_eq!(t.mode, m);
+        for (k, c) in COLUMNS.iter().enumerate() {
+            let (a, b) = (&t.numeric[c.name], &n[k]);
+            assert_eq!(a.len(), 12_000);
+            assert!(
+                a.iter()
+                    .zip(b)
+                    .all(|(x, y)| x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan())),
+                "{}",
+                c.name
+            );
+        }
+        // A cut last row is dropped.
+        let cut = &text[..text.len() - 10];
+        assert_eq!(Table::parse(cut).unwrap().mode.len(), 11_999);
+        // A bad row in the middle: its line in the file (header = line 1).
+        let lines: Vec<&str> = text.lines().collect();
+        let mut bad = lines.clone();
+        bad[7_001] = "1,2,3";
+        let bad = bad.join("\n");
+        match Table::parse(&bad) {
+            Err(TableError::Cells { line, cells, .. }) => assert_eq!((line, cells), (7_002, 3)),
+            other => panic!("{other:?}"),
+        }
+    }
 
     /// The rows in memory are the table read back from their text, to the bit, over
     /// values that stress the shortest form (tiny, huge, -0, NaN, inf, integers).

@@ -27,6 +27,15 @@ pub enum Failure {
     Other(String),
 }
 
+impl Failure {
+    /// The one-line message, without the exit code it stands for.
+    pub fn into_message(self) -> String {
+        match self {
+            Failure::Config(m) | Failure::Busy(m) | Failure::Other(m) => m,
+        }
+    }
+}
+
 /// tracing to stderr (`RUST_LOG`, default `info`) and iceoryx2's own log routed into it.
 pub fn init_logging() {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()

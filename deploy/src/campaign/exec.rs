@@ -19,8 +19,8 @@
 //! Judging a finished run is [`super::judge`].
 
 use super::file::{Campaign, Keep};
-use super::inproc::{self, Flown};
-use super::judge::{ended_early, judge, judge_flight};
+use super::inproc;
+use super::judge::{died, ended_early, judge, judge_flight};
 use super::rng::{key_stream_seed, run_seed, SplitMix64};
 use super::rows::RunRow;
 use crate::core::error::{Error, FileOp, IoContext, Result};
@@ -167,23 +167,15 @@ pub fn execute(
                     Some(e) => Some(nav::from_estimates(e, &tel)?),
                     None => None,
                 };
-                let early = match &f.end {
-                    Flown::Complete => None,
-                    Flown::Early(why) => Some(why.clone()),
-                };
-                let row = judge_flight(c, &run, &tel, nav.as_ref(), early);
+                let row = judge_flight(c, &run, &tel, nav.as_ref(), f.early.clone());
                 if kept(&row) {
                     f.write(dir)
                         .map_err(|e| Error::failed(dir.display().to_string(), e))?;
                 }
                 row
             }
-            Err(e) => {
-                let mut r = judge(c, &run, dir, None);
-                r.outcome = "died".into();
-                r.reason = e.to_string();
-                r
-            }
+            // Nothing was written: no telemetry to judge.
+            Err(e) => died(c, &run, e.to_string()),
         }
     } else {
         let end = run_pair(exes, dir, Duration::from_secs_f64(c.wall_timeout_s));

@@ -18,7 +18,7 @@
 //! a far run, each a wake-up of a blocked process on a machine where every core has
 //! a run of its own.
 
-use fsw::control::Scalar;
+use fsw::control::{Controller, Scalar};
 use fsw::ports::{LastCommand, OneState};
 use fsw::process::{controller_for, runner_for, Failure};
 use fsw::runner::{CycleOutcome, Runner};
@@ -31,23 +31,15 @@ use std::fs::File;
 use std::path::Path;
 use std::time::Instant;
 
-/// How an in-process run ended, as the judge needs it.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Flown {
-    /// Every cycle flown.
-    Complete,
-    /// The truth model left its range: plant-sim's reason, `t = T s: why`, as its
-    /// log line `plant-sim: run ended early at ...` would carry it.
-    Early(String),
-}
-
 /// Writes the fsw's reports of a flown run into a directory (the runner moved in).
 type Reports = Box<dyn FnOnce(&Path) -> Result<(), String>>;
 
 /// A flown run, in memory: what the judge reads, and the files of a kept run.
 pub struct Flight {
-    /// How it ended.
-    pub end: Flown,
+    /// Why the truth model ended the run early (it left its range), as plant-sim's
+    /// log line `plant-sim: run ended early at t = T s: why` carries it; `None` when
+    /// every cycle was flown.
+    pub early: Option<String>,
     /// The telemetry rows, one per cycle, as plant-sim would write them.
     pub rows: Vec<Row>,
     /// The filter's estimate rows, with `[nav] filter = "kalman"`.
@@ -72,6 +64,7 @@ impl Flight {
         (self.reports)(dir).map_err(NotFlown)
     }
 }
+
 /// Why an in-process run could not be flown (the pair would have died).
 #[derive(Debug, Clone, PartialEq)]
 pub struct NotFlown(pub String);
@@ -93,41 +86,25 @@ pub fn flies_in_process(s: &Scenario) -> bool {
 /// Flies `scenario` (read from `scenario_path`) in lockstep in this thread; nothing
 /// is written until [`Flight::write`].
 pub fn fly(scenario: &Scenario, scenario_path: &Path) -> Result<Flight, NotFlown> {
-    let refused = |who: &str, e: Failure| {
-        let m = match e {
-            Failure::Config(m) | Failure::Busy(m) | Failure::Other(m) => m,
-        };
-        NotFlown(format!("{who}: {m}"))
-    };
-    let controller =
-        controller_for(scenario, scenario_path, None).map_err(|e| refused("fsw", e))?;
+    let controller = controller_for(scenario, scenario_path, None).map_err(refused)?;
     match scenario.control.law_scalar {
-        LawScalar::F64 => fly_with(
-            runner_for(controller, scenario, scenario_path, None, None)
-                .map_err(|e| refused("fsw", e))?,
-            scenario,
-            scenario_path,
-        ),
-        LawScalar::F32 => fly_with(
-            runner_for(
-                controller.into_law::<f32>(),
-                scenario,
-                scenario_path,
-                None,
-                None,
-            )
-            .map_err(|e| refused("fsw", e))?,
-            scenario,
-            scenario_path,
-        ),
+        LawScalar::F64 => fly_with(controller, scenario, scenario_path),
+        LawScalar::F32 => fly_with(controller.into_law::<f32>(), scenario, scenario_path),
     }
 }
 
+/// The fsw's refusal of the scenario, as the run's reason.
+fn refused(e: Failure) -> NotFlown {
+    NotFlown(format!("fsw: {}", e.into_message()))
+}
+
 fn fly_with<S: Scalar + 'static>(
-    mut runner: Runner<S>,
+    controller: Controller<S>,
     scenario: &Scenario,
     scenario_path: &Path,
 ) -> Result<Flight, NotFlown> {
+    let mut runner =
+        runner_for(controller, scenario, scenario_path, None, None).map_err(refused)?;
     let (cycle, _rho0_m) = PlantCycle::setup(scenario)
         .map_err(|e| NotFlown(format!("plant-sim: {}: {e}", scenario_path.display())))?;
     // Any epoch: the fsw only checks that it stays the same within the run.
@@ -135,10 +112,8 @@ fn fly_with<S: Scalar + 'static>(
     let n = (scenario.run.duration_s * scenario.control.rate_hz).round() as u64;
     let mut rows = Vec::with_capacity(n as usize);
     let started = Instant::now();
-    let mut end = Flown::Complete;
-    let mut sent = 0;
+    let mut early = None;
     for k in 0..n {
-        sent = k + 1;
         let done = cycle
             .step(k, |s| answer(&mut runner, s, k))
             .map_err(|e| match e {
@@ -147,16 +122,21 @@ fn fly_with<S: Scalar + 'static>(
             })?;
         rows.push(done.row);
         if let Err(e) = done.advanced {
-            end = Flown::Early(format!("t = {} s: {e}", cycle.plant().t_ns() as f64 / 1e9));
+            early = Some(format!("t = {} s: {e}", cycle.plant().t_ns() as f64 / 1e9));
             break;
         }
     }
-    // The end-of-run state, as plant-sim sends it: the fsw counts it and stops.
-    let end_state = cycle.state(sent, cycle.plant().t_ns(), PlantState::FLAG_END_OF_RUN);
+    // The end-of-run state, as plant-sim sends it (seq = states sent, one per row):
+    // the fsw counts it and stops.
+    let end_state = cycle.state(
+        rows.len() as u64,
+        cycle.plant().t_ns(),
+        PlantState::FLAG_END_OF_RUN,
+    );
     let _ = runner.lockstep_cycle(&mut OneState(Some(end_state)), &mut LastCommand(None));
     let wall_s = started.elapsed().as_secs_f64();
     Ok(Flight {
-        end,
+        early,
         rows,
         estimates: runner.nav().map(|_| runner.estimates().to_vec()),
         reports: Box::new(move |dir| runner.write_reports(dir, wall_s)),

@@ -56,13 +56,16 @@ pub fn judge(c: &Campaign, run: &DrawnRun, dir: &Path, early: Option<String>) ->
             let nav = crate::core::nav::read(dir, &tel).ok().flatten();
             judge_flight(c, run, &tel, nav.as_ref(), early)
         }
-        Err(e) => {
-            let mut row = base_row(c, run);
-            row.outcome = "died".into();
-            row.reason = format!("no telemetry: {e}");
-            row
-        }
+        Err(e) => died(c, run, format!("no telemetry: {e}")),
     }
+}
+
+/// The row of a run that left no telemetry to judge: `died`, for `reason`.
+pub fn died(c: &Campaign, run: &DrawnRun, reason: String) -> RunRow {
+    let mut row = base_row(c, run);
+    row.outcome = "died".into();
+    row.reason = reason;
+    row
 }
 
 /// The row's identity and the two reference separations, before any telemetry.

@@ -222,7 +222,7 @@ const PARALLEL_BYTES: usize = 1 << 20;
 /// at line ends and joined in order; `None` (parse it whole instead) when it is
 /// small, or when a part ends in a line of the wrong shape that only the file's
 /// whole-text rule can judge (dropped if it is the last row, an error otherwise).
-fn parse_in_parts(body: &str, first_line: usize, shape: Shape) -> Option<Rows> {
+fn parse_in_parts(body: &str, shape: Shape) -> Option<Rows> {
     let parts = std::thread::available_parallelism().map_or(1, |n| n.get().min(4));
     if parts < 2 || body.len() < PARALLEL_BYTES {
         return None;
@@ -237,20 +237,16 @@ fn parse_in_parts(body: &str, first_line: usize, shape: Shape) -> Option<Rows> {
         }
     }
     cuts.push(body.len());
-    let pieces: Vec<(&str, usize)> = cuts
-        .windows(2)
-        .map(|w| {
-            let lines_before = body[..w[0]].bytes().filter(|b| *b == b'\n').count();
-            (&body[w[0]..w[1]], first_line + lines_before)
-        })
-        .collect();
-    let last = pieces.len() - 1;
+    let last = cuts.len() - 2;
     let parsed: Vec<Option<Rows>> = std::thread::scope(|s| {
-        let handles: Vec<_> = pieces
-            .iter()
+        let handles: Vec<_> = cuts
+            .windows(2)
+            .map(|w| &body[w[0]..w[1]])
             .enumerate()
-            .map(|(k, &(text, line))| {
-                s.spawn(move || match shape.rows(text, line) {
+            .map(|(k, text)| {
+                // Line numbers only name a bad row, and any bad row sends the
+                // file to the whole-text parse, which numbers it: none is counted here.
+                s.spawn(move || match shape.rows(text, 0) {
                     Ok((rows, dropped)) if !dropped || k == last => Some(rows),
                     _ => None,
                 })
@@ -385,7 +381,7 @@ impl Table {
             mode_idx: header.iter().position(|h| h == "mode").unwrap_or(0),
         };
         let body = &text[body_at..];
-        let (numeric, mode) = match parse_in_parts(body, head_line + 1, shape) {
+        let (numeric, mode) = match parse_in_parts(body, shape) {
             Some(rows) => rows,
             None => shape.rows(body, head_line + 1)?.0,
         };

@@ -25,8 +25,9 @@ pub(super) fn push_row(tel: &mut Option<TelemetryOut>, row: Row) -> io::Result<(
 }
 
 impl Run {
-    /// Hands a telemetry row to the writer thread (lockstep: waits if it is
-    /// [`TELEMETRY_QUEUE_ROWS`] behind; real time: drops and counts instead).
+    /// Writes a telemetry row: formatted here (lockstep's default), or handed to the
+    /// writer thread (real time's: drops and counts when [`TELEMETRY_QUEUE_ROWS`]
+    /// behind; a lockstep run with `thread` waits instead).
     pub(super) fn push_row(&mut self, row: Row) -> io::Result<()> {
         push_row(&mut self.tel, row)
     }

@@ -408,8 +408,13 @@ fn deploy_config_is_complete_and_strictly_valid() {
         keys(&defaults, ""),
         "deploy/iceoryx2.toml lists every key"
     );
-    // Today it is exactly the defaults; change this line when a value is tuned on purpose.
-    assert_eq!(config, Config::default());
+    // The defaults but for the root path, tuned on purpose: on tmpfs iceoryx2's
+    // fsync of every static file costs nothing (see the file's header).
+    assert_eq!(config.global.root_path().as_bytes(), b"/dev/shm/iceoryx2/");
+    let mut rest = config.clone();
+    rest.global
+        .set_root_path(Config::default().global.root_path());
+    assert_eq!(rest, Config::default());
     assert!(matches!(
         ipc::find_config_file(),
         Ok(ipc::ConfigSource::Deploy(_)) | Ok(ipc::ConfigSource::Env(_))

@@ -201,8 +201,9 @@ pub const CLEANUP_TIMEOUT: std::time::Duration = std::time::Duration::from_milli
 
 /// `base` with `global.root-path` set to `root` (an absolute directory that
 /// iceoryx2 creates if needed): node and service files go there instead of
-/// `/tmp/iceoryx2/`. Shared memory itself stays in `/dev/shm`, kept apart by
-/// the prefix, so prefer [`with_prefix`] for isolation.
+/// the config's own root (`deploy/iceoryx2.toml`: `/dev/shm/iceoryx2/`). Shared
+/// memory itself stays in `/dev/shm`, kept apart by the prefix, so prefer
+/// [`with_prefix`] for isolation.
 pub fn with_root_path(base: &Config, root: &Path) -> Result<Config, IpcError> {
     let refuse = |reason: String| IpcError::ConfigValue {
         key: "global.root-path",

@@ -347,25 +347,45 @@ impl Ground {
 
 /// Writes DIR/reference.csv from `rows` (plain data: any thread may write it).
 pub fn write_reference(dir: &Path, rows: &[RefRow]) -> Result<(), String> {
-    {
-        let path = dir.join("reference.csv");
-        let f = std::fs::File::create(&path)
-            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-        let mut w = std::io::BufWriter::new(f);
-        let mut r = writeln!(w, "t_s,rho_ref_m,mu_ref_am2");
-        for row in rows {
-            r = r.and_then(|_| {
-                writeln!(
-                    w,
-                    "{},{},{}",
-                    row.t_ns as f64 * 1e-9,
-                    row.rho_ref_m,
-                    row.mu_ref_am2
-                )
-            });
+    let path = dir.join("reference.csv");
+    let f = std::fs::File::create(&path)
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    let mut w = std::io::BufWriter::with_capacity(1 << 16, f);
+    // The reference holds still for most of a run: each value's text is made once
+    // per stretch of repeats (`{}` is a function of the bits, so the bytes are the same).
+    let (mut rho, mut mu) = (Repeat::default(), Repeat::default());
+    let mut r = writeln!(w, "t_s,rho_ref_m,mu_ref_am2");
+    for row in rows {
+        r = r.and_then(|_| {
+            writeln!(
+                w,
+                "{},{},{}",
+                row.t_ns as f64 * 1e-9,
+                rho.text(row.rho_ref_m),
+                mu.text(row.mu_ref_am2)
+            )
+        });
+    }
+    r.and_then(|_| w.flush())
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+/// The `{}` text of the last value asked for, remade only when the value changes.
+#[derive(Default)]
+struct Repeat {
+    bits: u64,
+    text: String,
+}
+
+impl Repeat {
+    fn text(&mut self, v: f64) -> &str {
+        // An empty text is none yet: `{}` of an f64 is never empty.
+        if self.text.is_empty() || v.to_bits() != self.bits {
+            self.text.clear();
+            let _ = core::fmt::Write::write_fmt(&mut self.text, format_args!("{v}"));
+            self.bits = v.to_bits();
         }
-        r.and_then(|_| w.flush())
-            .map_err(|e| format!("cannot write {}: {e}", path.display()))
+        &self.text
     }
 }
 
@@ -389,6 +409,46 @@ fn report(cmd: &GroundCommand, a: &CommandAck, source: &str) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// reference.csv is the plain `{}` of every row, whatever repeats and changes:
+    /// held still, moved by an ulp, 0 and -0, NaN, and back.
+    #[test]
+    fn the_reference_file_is_every_rows_own_text() {
+        let values = [
+            0.7,
+            0.7,
+            0.7000000000000001,
+            0.7,
+            0.0,
+            -0.0,
+            -0.0,
+            f64::NAN,
+            0.2212,
+        ];
+        let rows: Vec<RefRow> = (0..200)
+            .map(|k| RefRow {
+                t_ns: k * 100_000_000,
+                rho_ref_m: values[(k as usize / 3) % values.len()],
+                mu_ref_am2: values[(k as usize / 5 + 2) % values.len()],
+            })
+            .collect();
+        let dir = std::env::temp_dir().join(format!("fluxpin-ref-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        write_reference(&dir, &rows).unwrap();
+        let got = std::fs::read_to_string(dir.join("reference.csv")).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        let mut want = String::from("t_s,rho_ref_m,mu_ref_am2\n");
+        for r in &rows {
+            want += &format!(
+                "{},{},{}\n",
+                r.t_ns as f64 * 1e-9,
+                r.rho_ref_m,
+                r.mu_ref_am2
+            );
+        }
+        assert!(want.contains(",-0,") && want.contains("NaN"));
+        assert_eq!(got, want);
+    }
 
     fn events(text: &str) -> Vec<toml::Table> {
         let t: toml::Table = toml::from_str(text).unwrap();

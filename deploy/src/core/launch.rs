@@ -506,6 +506,10 @@ pub struct Pair {
     /// Stop on `sil`'s SIGINT/SIGTERM (installs the handlers). Off, a signal
     /// ends `sil` and PDEATHSIG ends the children.
     pub interruptible: bool,
+    /// Told once plant-sim has finished the run (exited with 0), before the fsw is
+    /// waited for: its files are complete, and a caller can read them while the fsw
+    /// still writes its reports.
+    pub plant_done: Option<std::sync::mpsc::Sender<()>>,
 }
 
 impl Pair {
@@ -521,6 +525,7 @@ impl Pair {
             poll: DEFAULT_POLL,
             progress: None,
             interruptible: true,
+            plant_done: None,
         }
     }
 }
@@ -741,8 +746,9 @@ pub fn run_pair(pair: &Pair) -> Record {
                 break died(Who::Fsw, &pair.fsw.name, describe(f));
             }
             (None, Some(_)) => {
-                // fsw said it is done; plant-sim must follow promptly.
-                match plant.wait_for_polling(pair.grace, pair.poll) {
+                // fsw said it is done; plant-sim must follow promptly (and is
+                // looked for as often as after its last progress line).
+                match plant.wait_for_polling(pair.grace, pair.poll.min(FINAL_POLL)) {
                     Some(p) if p.success() => break Outcome::Completed,
                     Some(p) => break died(Who::Plant, &pair.plant.name, describe(p)),
                     None => {
@@ -779,6 +785,10 @@ pub fn run_pair(pair: &Pair) -> Record {
 
     match &outcome {
         Outcome::Completed => {
+            if let Some(tx) = &pair.plant_done {
+                // A caller that stopped listening needs no word.
+                let _ = tx.send(());
+            }
             plant.reap();
             if fsw
                 .wait_for_polling(pair.grace, pair.poll.min(FINAL_POLL))

@@ -224,6 +224,19 @@ mod tests {
         let est =
             Table::parse_with(&text, &estimate::HEADER.split(',').collect::<Vec<_>>()).unwrap();
         let f = join(&est, &tel);
+        // The partial read of `sil run` joins the same.
+        let text = crate::core::telemetry::tests::full_file(30);
+        let (all, part) = (Telemetry::parse(&text).unwrap(), {
+            let dir = std::env::temp_dir().join(format!("fluxpin-nav-{}", std::process::id()));
+            std::fs::create_dir_all(&dir).unwrap();
+            std::fs::write(dir.join("telemetry.csv"), &text).unwrap();
+            let t = Telemetry::read_for_summary(&dir.join("telemetry.csv")).unwrap();
+            std::fs::remove_dir_all(&dir).unwrap();
+            t
+        });
+        let j = join(&est, &all);
+        assert!(j.rows > 0 && j.rho_err_rms_m.is_finite());
+        assert_eq!(j, join(&est, &part));
         // seq 9 has no truth row: left out of the errors, not of the NIS.
         assert_eq!(f.rows, 2);
         assert!((f.rho_err_rms_m - (12.5e-12f64).sqrt()).abs() < 1e-12);

@@ -53,15 +53,27 @@ impl RunCurves {
         let Ok(text) = std::fs::read_to_string(dir.join("reference.csv")) else {
             return self;
         };
-        let mut rho = Vec::new();
-        let mut mu = Vec::new();
-        for line in text.lines().skip(1) {
-            let v: Vec<f64> = line.split(',').filter_map(|x| x.parse().ok()).collect();
-            if let [t, r, m] = v[..] {
-                rho.push((t, r));
-                mu.push((t, m));
+        // Most runs hold one reference throughout, told by its text alone (one value,
+        // one `{}` text; NaN is never equal to itself, so a NaN reference "moves").
+        let mut rho_texts = text.lines().skip(1).filter_map(|l| l.split(',').nth(1));
+        if let Some(first) = rho_texts.next() {
+            let nan = first.trim().parse::<f64>().is_ok_and(f64::is_nan);
+            if !nan && rho_texts.all(|t| t == first) {
+                return self;
             }
         }
+        // The run files' own reader (a byte scan, in parts on the cores when large).
+        let names = ["t_s", "rho_ref_m", "mu_ref_am2"];
+        let Ok(table) = interfaces::files::telemetry::Table::parse_with(&text, &names) else {
+            return self;
+        };
+        let (t, r, m) = (
+            table.col(names[0]),
+            table.col(names[1]),
+            table.col(names[2]),
+        );
+        let rho: Vec<(f64, f64)> = t.iter().copied().zip(r.iter().copied()).collect();
+        let mu: Vec<(f64, f64)> = t.iter().copied().zip(m.iter().copied()).collect();
         let moved = rho.windows(2).any(|w| w[0].1 != w[1].1);
         if moved {
             self.rho_ref = decimate(&rho, MAX_POINTS_PER_CURVE);
@@ -270,4 +282,38 @@ fn unique_labels(runs: &[RunCurves]) -> Vec<String> {
 /// `fsw::plot::draw_svg`, its error typed (it names the file already).
 fn svg(path: &Path, plot: &LinePlot<'_>) -> Result<()> {
     draw_svg(path, plot).map_err(|e| Error::failed("", e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn curves_of(reference: &str) -> RunCurves {
+        let dir = std::env::temp_dir().join(format!(
+            "fluxpin-plots-{}-{}",
+            std::process::id(),
+            reference.len()
+        ));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("reference.csv"), reference).unwrap();
+        let tel = Telemetry::default();
+        let c = RunCurves::new("x", &tel, 0.7, 0.2).with_reference(&dir);
+        std::fs::remove_dir_all(&dir).unwrap();
+        c
+    }
+
+    /// The reference curves are drawn when rho_ref moves, not when it holds (told by
+    /// its text), and a NaN reference counts as moving, as the values would say.
+    #[test]
+    fn the_reference_is_drawn_when_it_moves() {
+        let head = "t_s,rho_ref_m,mu_ref_am2\n";
+        let held = format!("{head}0,0.7,0.2212\n0.1,0.7,0.2212\n0.2,0.7,0.2212\n");
+        assert!(curves_of(&held).rho_ref.is_empty());
+        let moved = format!("{head}0,0.7,0.2212\n0.1,0.7,0.2212\n0.2,0.705,0.23\n");
+        let c = curves_of(&moved);
+        assert_eq!(c.rho_ref, [(0.0, 0.7), (0.1, 0.7), (0.2, 0.705)]);
+        assert_eq!(c.mu_ref.last(), Some(&(0.2, 0.23)));
+        let nan = format!("{head}0,NaN,0.2\n0.1,NaN,0.2\n");
+        assert_eq!(curves_of(&nan).rho_ref.len(), 2);
+    }
 }

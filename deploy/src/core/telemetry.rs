@@ -62,11 +62,32 @@ pub struct Telemetry {
     pub mode: Vec<String>,
 }
 
+/// The numeric columns a run's summary, plots and navigation figures read
+/// ([`Telemetry::stats`], `plots::RunCurves`, `nav::read`): what `sil run` parses.
+pub const SUMMARY_COLUMNS: [&str; 6] = [
+    "t_s",
+    "rho_m",
+    "u1_m_s",
+    "mu_cmd_am2",
+    "mu_applied_am2",
+    "seq",
+];
+
 impl Telemetry {
     /// Reads `path`; the error names the file and what was wrong.
     pub fn read(path: &Path) -> Result<Self> {
+        Self::read_columns(path, None)
+    }
+
+    /// [`Telemetry::read`] with only [`SUMMARY_COLUMNS`] as numbers (the rest of the
+    /// header is kept, its numbers not): a third of the parsing.
+    pub fn read_for_summary(path: &Path) -> Result<Self> {
+        Self::read_columns(path, Some(&SUMMARY_COLUMNS))
+    }
+
+    fn read_columns(path: &Path, numbers: Option<&[&str]>) -> Result<Self> {
         let text = std::fs::read_to_string(path).at(path, FileOp::Read)?;
-        Self::parse(&text).map_err(|e| match e {
+        Self::parse_columns(&text, numbers).map_err(|e| match e {
             Error::Content { at, what, .. } => Error::Content {
                 path: path.to_path_buf(),
                 at,
@@ -80,7 +101,17 @@ impl Telemetry {
     /// the required columns by name, a cut last row dropped). The error is an
     /// [`Error::Content`] with an empty path, which [`Telemetry::read`] fills.
     pub fn parse(text: &str) -> Result<Self> {
-        let t = Table::parse(text).map_err(|e| Error::content(Path::new(""), e.at(), e.what()))?;
+        Self::parse_columns(text, None)
+    }
+
+    fn parse_columns(text: &str, numbers: Option<&[&str]>) -> Result<Self> {
+        let required: Vec<&str> = interfaces::files::telemetry::COLUMNS
+            [..interfaces::files::telemetry::REQUIRED]
+            .iter()
+            .map(|c| c.name)
+            .collect();
+        let t = Table::parse_columns(text, &required, numbers)
+            .map_err(|e| Error::content(Path::new(""), e.at(), e.what()))?;
         Ok(Self {
             header: t.header,
             numeric: t.numeric,
@@ -203,7 +234,7 @@ pub fn decimate(points: &[(f64, f64)], max_points: usize) -> Vec<(f64, f64)> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     const CSV: &str = "\
@@ -226,6 +257,61 @@ seq,t_s,theta1_rad,theta2_rad,rho_m,u1_m_s,u2_m_s,u3_m_s,mu_cmd_am2,mu_applied_a
         assert!((s.max_abs_mu_cmd_dev_am2 - 0.1).abs() < 1e-12);
         assert_eq!(s.mode_changes, 2);
         assert_eq!(s.t_last_s, 0.3);
+    }
+
+    /// A file of every column with values in each, as the plant writes it.
+    pub(crate) fn full_file(rows: u64) -> String {
+        use interfaces::files::telemetry::{Row, TelemetryWriter};
+        let mut buf = Vec::new();
+        let mut w = TelemetryWriter::new(&mut buf).unwrap();
+        for k in 0..rows {
+            let v = |i: u64| ((k * 7 + i * 13) % 101) as f64 * 1e-3 + i as f64;
+            w.write_row(&Row {
+                t_s: k as f64 * 0.1,
+                x: [v(1), v(2), 0.7 + v(3) * 1e-3, v(4), v(5), v(6)],
+                mu_cmd_am2: 0.2 + v(7) * 1e-2,
+                mu_applied_am2: 0.2 - v(8) * 1e-2,
+                mode: ["standby", "regulate", "safehold"][(k / 50 % 3) as usize],
+                seq: k,
+                coil_current_a: v(9),
+                watchdog_tripped: k % 5 == 0,
+                fsw_flags: k as u32,
+            })
+            .unwrap();
+        }
+        w.flush().unwrap();
+        drop(w);
+        String::from_utf8(buf).unwrap()
+    }
+
+    /// What a run's finish reads from the summary's partial parse is what it reads
+    /// from the whole one: the figures, the plotted curves, the header and the modes
+    /// (the navigation join is held to it in `nav`).
+    #[test]
+    fn the_summary_columns_are_all_the_summary_reads() {
+        let dir = std::env::temp_dir().join(format!("fluxpin-tel-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("telemetry.csv");
+        std::fs::write(&path, full_file(400)).unwrap();
+        let (all, part) = (
+            Telemetry::read(&path).unwrap(),
+            Telemetry::read_for_summary(&path).unwrap(),
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(part.numeric.len(), SUMMARY_COLUMNS.len());
+        assert!(all.numeric.len() > part.numeric.len());
+        assert_eq!((&all.header, &all.mode), (&part.header, &part.mode));
+        assert_eq!(all.stats(0.2), part.stats(0.2));
+        let (a, b) = (
+            crate::core::plots::RunCurves::new("x", &all, 0.7, 0.2),
+            crate::core::plots::RunCurves::new("x", &part, 0.7, 0.2),
+        );
+        assert_eq!(
+            (a.rho, a.mu_cmd, a.mu_applied),
+            (b.rho, b.mu_cmd, b.mu_applied)
+        );
+        // And a column the summary does not read is not there.
+        assert!(part.col("coil_current_a").is_empty() && !all.col("coil_current_a").is_empty());
     }
 
     #[test]

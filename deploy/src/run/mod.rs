@@ -237,7 +237,24 @@ fn run_one(p: &Planned, plant_exe: &Path, fsw_exe: &Path) -> Result<RunCurves, i
     pair.helpers = helpers;
     pair.grace = grace();
     pair.progress = Some(p.name.clone());
-    let rec = launch::run_pair(&pair);
+    // The telemetry is read as soon as plant-sim has finished, while the fsw still
+    // writes its reports: the two take the cores at the same time, not one by one.
+    let (tx, plant_done) = std::sync::mpsc::channel();
+    pair.plant_done = Some(tx);
+    let tel_path = p.out_dir.join("telemetry.csv");
+    let (rec, tel) = std::thread::scope(|s| {
+        let tel_path = &tel_path;
+        let reader = s.spawn(move || {
+            plant_done
+                .recv()
+                .ok()
+                .map(|()| Telemetry::read_for_summary(tel_path))
+        });
+        let rec = launch::run_pair(&pair);
+        // No word came (the plant did not finish): the reader ends with nothing.
+        pair.plant_done = None;
+        (rec, reader.join().ok().flatten())
+    });
     if let Some(l) = &link {
         l.remove();
     }
@@ -246,7 +263,7 @@ fn run_one(p: &Planned, plant_exe: &Path, fsw_exe: &Path) -> Result<RunCurves, i
         _ => " before the first progress line".to_string(),
     };
     match &rec.outcome {
-        Outcome::Completed => match finish(p, &instance, &rec) {
+        Outcome::Completed => match finish(p, &instance, &rec, tel) {
             Ok((curves, text)) => {
                 print!("{text}");
                 if let Some(c) = rec.fsw_exit.filter(|c| *c != 0 && !rec.fsw_stopped_by_sil) {
@@ -302,7 +319,7 @@ fn run_one(p: &Planned, plant_exe: &Path, fsw_exe: &Path) -> Result<RunCurves, i
             };
             eprintln!("sil: interrupted ({name}){at}; stopped plant-sim and fsw");
             // A partial result is still worth keeping, if the telemetry reads.
-            if let Ok((_, text)) = finish(p, &instance, &rec) {
+            if let Ok((_, text)) = finish(p, &instance, &rec, None) {
                 print!("{text}");
             }
             Err(if *signal == libc::SIGINT {
@@ -314,9 +331,18 @@ fn run_one(p: &Planned, plant_exe: &Path, fsw_exe: &Path) -> Result<RunCurves, i
     }
 }
 
-/// Reads the results of a run and writes summary.json, timing.csv and the plots.
-fn finish(p: &Planned, instance: &str, rec: &Record) -> Result<(RunCurves, String)> {
-    let tel = Telemetry::read(&p.out_dir.join("telemetry.csv"))?;
+/// Reads the results of a run and writes summary.json, timing.csv and the plots;
+/// `tel` is the telemetry when it was read already.
+fn finish(
+    p: &Planned,
+    instance: &str,
+    rec: &Record,
+    tel: Option<Result<Telemetry>>,
+) -> Result<(RunCurves, String)> {
+    let tel = match tel {
+        Some(t) => t?,
+        None => Telemetry::read_for_summary(&p.out_dir.join("telemetry.csv"))?,
+    };
     let hk = report::read_housekeeping(&p.out_dir);
     let summary = report::summary(&SummaryInput {
         scenario_path: &p.path,

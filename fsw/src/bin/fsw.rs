@@ -108,6 +108,10 @@ fn fly<S: Scalar>(
         RunMode::Realtime => realtime(&mut runner, &link, scenario, &node),
     };
     let wall_s = start.elapsed().as_secs_f64();
+    // The plant lingers after its last state until this end's publisher is gone:
+    // gone now, the plant exits while the reports below are written, and the
+    // launcher can read its telemetry meanwhile.
+    drop(link);
     if let Some(Err(e)) = runner.core.ground.as_mut().map(fsw::ground::Ground::finish) {
         tracing::error!("{e}");
     }

@@ -173,6 +173,8 @@ struct Shape {
     cells: usize,
     /// The text column kept as text.
     mode_idx: usize,
+    /// Bit k set: column k is parsed as numbers (columns from 64 on always are).
+    keep: u64,
 }
 
 /// Columns and the text column of some rows.
@@ -182,36 +184,76 @@ impl Shape {
     /// The rows of `text`, whose first line is line `first_line` (from 0) of the file:
     /// blank lines skipped, a last line of the wrong shape dropped (the bool says it
     /// was), any other one an error naming its line.
+    ///
+    /// One SIMD pass finds every comma and line end (memchr); each line's cells are
+    /// bounds into the text, and a cell is trimmed only when an end byte is not
+    /// printable ASCII (the rule is `str::trim`'s). A test holds this reader to the
+    /// `lines`/`split`/`trim` reading of the same texts; the `str` iterators cost more
+    /// than the numbers' own parsing on a 30 000-row file.
     fn rows(self, text: &str, first_line: usize) -> Result<(Rows, bool), TableError> {
         // Sized once (a newline count is one fast pass): no column grows by copying.
-        let n = text.bytes().filter(|b| *b == b'\n').count() + 1;
-        let mut numeric: Vec<Vec<f64>> = (0..self.cells).map(|_| Vec::with_capacity(n)).collect();
+        let n = memchr::memchr_iter(b'\n', text.as_bytes()).count() + 1;
+        let mut numeric: Vec<Vec<f64>> = (0..self.cells)
+            .map(|k| Vec::with_capacity(if self.keeps(k) { n } else { 0 }))
+            .collect();
         let mut mode = Vec::with_capacity(n);
-        let mut cells: Vec<&str> = Vec::with_capacity(self.cells + 1);
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .filter(|(_, l)| !l.trim().is_empty())
-            .peekable();
-        while let Some((i, line)) = lines.next() {
-            cells.clear();
-            cells.extend(line.split(',').map(str::trim));
-            if cells.len() != self.cells {
-                if lines.peek().is_none() {
-                    return Ok(((numeric, mode), true));
+        // The line being read starts at `start` (line `i` of `text`); its cell k is
+        // text[bounds[k]..bounds[k + 1] - 1] (a comma or its line end follows each cell).
+        let mut bounds: Vec<usize> = Vec::with_capacity(self.cells + 2);
+        bounds.push(0);
+        let mut i = 0;
+        // A line of the wrong shape waits here: only a later row makes it an error.
+        let mut wrong: Option<(usize, usize)> = None;
+        let ends = memchr::memchr2_iter(b',', b'\n', text.as_bytes()).chain([text.len()]);
+        for at in ends {
+            if at < text.len() && text.as_bytes()[at] == b',' {
+                bounds.push(at + 1);
+                continue;
+            }
+            let start = bounds[0];
+            let line = &text[start..at];
+            let line = line.strip_suffix('\r').unwrap_or(line);
+            bounds.push(start + line.len() + 1);
+            let cells = bounds.len() - 1;
+            if cells > 1 || !line.trim().is_empty() {
+                if let Some((line, cells)) = wrong {
+                    return Err(TableError::Cells {
+                        line: first_line + line + 1,
+                        cells,
+                        header: self.cells,
+                    });
                 }
-                return Err(TableError::Cells {
-                    line: first_line + i + 1,
-                    cells: cells.len(),
-                    header: self.cells,
-                });
+                if cells == self.cells {
+                    let cell = |k: usize| trim(&text[bounds[k]..bounds[k + 1] - 1]);
+                    for (k, col) in numeric.iter_mut().enumerate() {
+                        if self.keeps(k) {
+                            col.push(cell(k).parse::<f64>().unwrap_or(f64::NAN));
+                        }
+                    }
+                    mode.push(cell(self.mode_idx).to_string());
+                } else {
+                    wrong = Some((i, cells));
+                }
             }
-            for (col, cell) in numeric.iter_mut().zip(&cells) {
-                col.push(cell.parse::<f64>().unwrap_or(f64::NAN));
-            }
-            mode.push(cells[self.mode_idx].to_string());
+            i += 1;
+            bounds.clear();
+            bounds.push(at + 1);
         }
-        Ok(((numeric, mode), false))
+        Ok(((numeric, mode), wrong.is_some()))
+    }
+
+    /// Column `k` is parsed as numbers.
+    fn keeps(self, k: usize) -> bool {
+        k >= 64 || self.keep >> k & 1 == 1
+    }
+}
+
+/// `str::trim`, without its character decoding for a cell that starts and ends in
+/// printable ASCII (every cell the plant writes).
+fn trim(cell: &str) -> &str {
+    match (cell.as_bytes().first(), cell.as_bytes().last()) {
+        (Some(a), Some(b)) if a.is_ascii_graphic() && b.is_ascii_graphic() => cell,
+        _ => cell.trim(),
     }
 }
 
@@ -354,6 +396,18 @@ impl Table {
     /// (`estimate.csv`): `required` names the columns it must have. A file without a
     /// `mode` column keeps its first column's text in `mode`.
     pub fn parse_with(text: &str, required: &[&str]) -> Result<Self, TableError> {
+        Self::parse_columns(text, required, None)
+    }
+
+    /// [`parse_with`](Self::parse_with), with only the columns named in `numbers`
+    /// (`None`: all) parsed as numbers: the others stay out of [`Table::numeric`]
+    /// (their header names and the row rules are the same). The numbers are most of a
+    /// parse's cost, and a reader such as `sil`'s summary uses a third of the columns.
+    pub fn parse_columns(
+        text: &str,
+        required: &[&str],
+        numbers: Option<&[&str]>,
+    ) -> Result<Self, TableError> {
         // The header: the first line that is not blank.
         let mut body_at = 0;
         let mut head_line = 0;
@@ -376,9 +430,18 @@ impl Table {
                 });
             }
         }
+        let keep = header.iter().enumerate().fold(0u64, |bits, (k, h)| {
+            let wanted = numbers.is_none_or(|names| names.contains(&h.as_str()));
+            if wanted && k < 64 {
+                bits | 1 << k
+            } else {
+                bits
+            }
+        });
         let shape = Shape {
             cells: header.len(),
             mode_idx: header.iter().position(|h| h == "mode").unwrap_or(0),
+            keep,
         };
         let body = &text[body_at..];
         let (numeric, mode) = match parse_in_parts(body, shape) {
@@ -386,7 +449,14 @@ impl Table {
             None => shape.rows(body, head_line + 1)?.0,
         };
         Ok(Self {
-            numeric: header.iter().cloned().zip(numeric).collect(),
+            numeric: header
+                .iter()
+                .cloned()
+                .zip(numeric)
+                .enumerate()
+                .filter(|(k, _)| shape.keeps(*k))
+                .map(|(_, c)| c)
+                .collect(),
             header,
             mode,
         })
@@ -479,6 +549,7 @@ mod tests {
             let shape = Shape {
                 cells: COLUMNS.len(),
                 mode_idx: 9,
+                keep: u64::MAX,
             };
             let body = &t[t.find('\n').unwrap() + 1..];
             shape.rows(body, 1).map(|(rows, _)| rows)
@@ -509,6 +580,126 @@ mod tests {
             Err(TableError::Cells { line, cells, .. }) => assert_eq!((line, cells), (7_002, 3)),
             other => panic!("{other:?}"),
         }
+    }
+
+    /// The reading of `Shape::rows` before it scanned bytes (`lines`, `split`, `trim`):
+    /// the rule the byte scanner must keep.
+    fn rows_by_str(
+        shape: Shape,
+        text: &str,
+        first_line: usize,
+    ) -> Result<(Rows, bool), TableError> {
+        let mut numeric: Vec<Vec<f64>> = vec![Vec::new(); shape.cells];
+        let mut mode = Vec::new();
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty())
+            .peekable();
+        while let Some((i, line)) = lines.next() {
+            let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+            if cells.len() != shape.cells {
+                if lines.peek().is_none() {
+                    return Ok(((numeric, mode), true));
+                }
+                return Err(TableError::Cells {
+                    line: first_line + i + 1,
+                    cells: cells.len(),
+                    header: shape.cells,
+                });
+            }
+            for (k, (col, cell)) in numeric.iter_mut().zip(&cells).enumerate() {
+                if shape.keeps(k) {
+                    col.push(cell.parse::<f64>().unwrap_or(f64::NAN));
+                }
+            }
+            mode.push(cells[shape.mode_idx].to_string());
+        }
+        Ok(((numeric, mode), false))
+    }
+
+    /// The byte scanner reads every text as the `str` reading does, over texts built
+    /// to hit its edges: blank and whitespace-only lines, CR LF, spaces and a Unicode
+    /// no-break space around cells, empty cells, words, a cut or short row anywhere
+    /// (an error in the middle, dropped at the end), no final newline, some columns
+    /// not kept.
+    #[test]
+    fn the_byte_scanner_reads_as_lines_split_and_trim() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move |m: u64| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed % m
+        };
+        let cells = [
+            "0",
+            "0.7000141011550187",
+            "-1e-5",
+            " 2.5",
+            "3 ",
+            "",
+            "regulate",
+            "nan",
+            "\u{a0}4",
+            "1e400",
+            "x,y",
+        ];
+        let mut differ_seen = [false; 3];
+        for case in 0..3000 {
+            let width = 1 + next(5) as usize;
+            let mut text = String::new();
+            for _ in 0..next(12) {
+                match next(10) {
+                    0 => text.push('\n'),
+                    1 => text.push_str("  \t\n"),
+                    _ => {
+                        let n = if next(8) == 0 {
+                            width + 1 - next(2) as usize * 2
+                        } else {
+                            width
+                        };
+                        let row: Vec<&str> = (0..n.max(1))
+                            .map(|_| cells[next(cells.len() as u64) as usize])
+                            .collect();
+                        text.push_str(&row.join(","));
+                        text.push_str(if next(4) == 0 { "\r\n" } else { "\n" });
+                    }
+                }
+            }
+            if next(3) == 0 {
+                text.pop();
+            }
+            let shape = Shape {
+                cells: width,
+                mode_idx: next(width as u64) as usize,
+                keep: if case % 2 == 0 {
+                    u64::MAX
+                } else {
+                    next(1 << width)
+                },
+            };
+            let (a, b) = (shape.rows(&text, 1), rows_by_str(shape, &text, 1));
+            match (&a, &b) {
+                (Ok(((na, ma), da)), Ok(((nb, mb), db))) => {
+                    assert_eq!((ma, da), (mb, db), "{text:?}");
+                    for (x, y) in na.iter().zip(nb) {
+                        assert_eq!(x.len(), y.len(), "{text:?}");
+                        assert!(
+                            x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()),
+                            "{text:?}"
+                        );
+                    }
+                    differ_seen[usize::from(*da)] = true;
+                }
+                _ => {
+                    assert_eq!(a, b, "{text:?}");
+                    differ_seen[2] = true;
+                }
+            }
+        }
+        // The cases reached all three endings: whole, a dropped last row, an error.
+        assert_eq!(differ_seen, [true; 3]);
     }
 
     /// The rows in memory are the table read back from their text, to the bit, over

@@ -222,7 +222,7 @@ pub fn write_file(path: &Path, cycles: &[CycleRow], figures: &[Figure]) -> Resul
         path: path.to_path_buf(),
         error,
     };
-    let mut w = io::BufWriter::new(std::fs::File::create(path).map_err(io)?);
+    let mut w = io::BufWriter::with_capacity(1 << 16, std::fs::File::create(path).map_err(io)?);
     write_rows(&mut w, cycles, figures)
         .and_then(|()| w.flush())
         .map_err(io)

@@ -10,6 +10,10 @@ use tracing::{info, warn};
 use super::run::Stop;
 use super::{END_LINGER, GIVE_UP_TIMEOUTS, SIGNAL_POLL};
 
+/// How often a lingering plant looks whether the fsw has left: the fsw drops its
+/// link as its loop ends, and every millisecond here is one the launcher waits.
+const LINGER_SLICE: Duration = Duration::from_millis(1);
+
 /// The link to the fsw and what waiting on it needs (apart from the plant, so that a
 /// cycle can wait on the peer while it holds the plant).
 pub(super) struct Peer {
@@ -107,10 +111,7 @@ impl Peer {
         let limit = END_LINGER.min(Duration::from_secs_f64(self.timeout_s));
         let start = Instant::now();
         while start.elapsed() < limit && self.link.peer_present() && self.poll_signal().is_none() {
-            match self
-                .link
-                .recv_matching(Duration::from_millis(10), |c| c.seq == seq)
-            {
+            match self.link.recv_matching(LINGER_SLICE, |c| c.seq == seq) {
                 Ok(Some(_)) => break,
                 Ok(None) | Err(IpcError::Interrupted { .. }) => {}
                 Err(_) => break,

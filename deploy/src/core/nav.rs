@@ -226,14 +226,11 @@ mod tests {
         let f = join(&est, &tel);
         // The partial read of `sil run` joins the same.
         let text = crate::core::telemetry::tests::full_file(30);
-        let (all, part) = (Telemetry::parse(&text).unwrap(), {
-            let dir = std::env::temp_dir().join(format!("fluxpin-nav-{}", std::process::id()));
-            std::fs::create_dir_all(&dir).unwrap();
-            std::fs::write(dir.join("telemetry.csv"), &text).unwrap();
-            let t = Telemetry::read_for_summary(&dir.join("telemetry.csv")).unwrap();
-            std::fs::remove_dir_all(&dir).unwrap();
-            t
-        });
+        let summary = crate::core::telemetry::SUMMARY_COLUMNS;
+        let (all, part) = (
+            Telemetry::parse(&text).unwrap(),
+            Telemetry::parse_columns(&text, Some(&summary)).unwrap(),
+        );
         let j = join(&est, &all);
         assert!(j.rows > 0 && j.rho_err_rms_m.is_finite());
         assert_eq!(j, join(&est, &part));

@@ -104,13 +104,9 @@ impl Telemetry {
         Self::parse_columns(text, None)
     }
 
-    fn parse_columns(text: &str, numbers: Option<&[&str]>) -> Result<Self> {
-        let required: Vec<&str> = interfaces::files::telemetry::COLUMNS
-            [..interfaces::files::telemetry::REQUIRED]
-            .iter()
-            .map(|c| c.name)
-            .collect();
-        let t = Table::parse_columns(text, &required, numbers)
+    /// [`Telemetry::parse`] with only the columns named in `numbers` (`None`: all) as numbers.
+    pub(crate) fn parse_columns(text: &str, numbers: Option<&[&str]>) -> Result<Self> {
+        let t = Table::parse_numbers(text, numbers)
             .map_err(|e| Error::content(Path::new(""), e.at(), e.what()))?;
         Ok(Self {
             header: t.header,
@@ -289,15 +285,11 @@ seq,t_s,theta1_rad,theta2_rad,rho_m,u1_m_s,u2_m_s,u3_m_s,mu_cmd_am2,mu_applied_a
     /// (the navigation join is held to it in `nav`).
     #[test]
     fn the_summary_columns_are_all_the_summary_reads() {
-        let dir = std::env::temp_dir().join(format!("fluxpin-tel-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join("telemetry.csv");
-        std::fs::write(&path, full_file(400)).unwrap();
+        let text = full_file(400);
         let (all, part) = (
-            Telemetry::read(&path).unwrap(),
-            Telemetry::read_for_summary(&path).unwrap(),
+            Telemetry::parse(&text).unwrap(),
+            Telemetry::parse_columns(&text, Some(&SUMMARY_COLUMNS)).unwrap(),
         );
-        std::fs::remove_dir_all(&dir).unwrap();
         assert_eq!(part.numeric.len(), SUMMARY_COLUMNS.len());
         assert!(all.numeric.len() > part.numeric.len());
         assert_eq!((&all.header, &all.mode), (&part.header, &part.mode));

@@ -388,8 +388,14 @@ impl Table {
     /// A last row with the wrong number of cells (a writer stopped mid-line)
     /// is dropped; anywhere else it is an error naming the line.
     pub fn parse(text: &str) -> Result<Self, TableError> {
+        Self::parse_numbers(text, None)
+    }
+
+    /// [`parse`](Self::parse) with only the columns named in `numbers` (`None`: all)
+    /// parsed as numbers ([`parse_columns`](Self::parse_columns)).
+    pub fn parse_numbers(text: &str, numbers: Option<&[&str]>) -> Result<Self, TableError> {
         let required: Vec<&str> = COLUMNS[..REQUIRED].iter().map(|c| c.name).collect();
-        Self::parse_with(text, &required)
+        Self::parse_columns(text, &required, numbers)
     }
 
     /// [`parse`](Self::parse) for another CSV file of a run with the same rules

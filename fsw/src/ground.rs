@@ -35,6 +35,7 @@ use crate::commands::{execute, CommandCounters};
 use crate::control::{Controller, Scalar};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
+use interfaces::files::text::push_f64;
 use interfaces::ipc::{open_pubsub, IpcService};
 use interfaces::{Channel, CommandAck, CommandKind, FswMode, GroundCommand};
 use std::io::Write;
@@ -355,16 +356,16 @@ pub fn write_reference(dir: &Path, rows: &[RefRow]) -> Result<(), String> {
     // per stretch of repeats (`{}` is a function of the bits, so the bytes are the same).
     let (mut rho, mut mu) = (Repeat::default(), Repeat::default());
     let mut r = writeln!(w, "t_s,rho_ref_m,mu_ref_am2");
+    let mut line = String::with_capacity(80);
     for row in rows {
-        r = r.and_then(|_| {
-            writeln!(
-                w,
-                "{},{},{}",
-                row.t_ns as f64 * 1e-9,
-                rho.text(row.rho_ref_m),
-                mu.text(row.mu_ref_am2)
-            )
-        });
+        line.clear();
+        push_f64(&mut line, row.t_ns as f64 * 1e-9);
+        line.push(',');
+        line.push_str(rho.text(row.rho_ref_m));
+        line.push(',');
+        line.push_str(mu.text(row.mu_ref_am2));
+        line.push('\n');
+        r = r.and_then(|_| w.write_all(line.as_bytes()));
     }
     r.and_then(|_| w.flush())
         .map_err(|e| format!("cannot write {}: {e}", path.display()))
@@ -382,7 +383,7 @@ impl Repeat {
         // An empty text is none yet: `{}` of an f64 is never empty.
         if self.text.is_empty() || v.to_bits() != self.bits {
             self.text.clear();
-            let _ = core::fmt::Write::write_fmt(&mut self.text, format_args!("{v}"));
+            push_f64(&mut self.text, v);
             self.bits = v.to_bits();
         }
         &self.text

@@ -25,7 +25,7 @@
 //! # Ok::<(), std::io::Error>(())
 //! ```
 
-use core::fmt::Write as _;
+use super::text::{push_f64, push_int};
 use std::io::{self, BufWriter, Write};
 use std::string::String;
 
@@ -79,16 +79,24 @@ pub struct Row {
 impl Row {
     /// Appends the row's line (with its newline) to `line`.
     pub fn format_into(&self, line: &mut String) {
-        // Writing into a String cannot fail.
-        let _ = write!(line, "{},{}", self.t_s, self.seq);
+        push_f64(line, self.t_s);
+        line.push(',');
+        push_int(line, self.seq);
         for v in self.x {
-            let _ = write!(line, ",{v}");
+            line.push(',');
+            push_f64(line, v);
         }
-        let _ = write!(line, ",{},{},", self.rho_sd_m, self.u1_sd_m_s);
+        line.push(',');
+        push_f64(line, self.rho_sd_m);
+        line.push(',');
+        push_f64(line, self.u1_sd_m_s);
+        line.push(',');
         if let Some(n) = self.nis {
-            let _ = write!(line, "{n}");
+            push_f64(line, n);
         }
-        let _ = writeln!(line, ",{}", self.rejected);
+        line.push(',');
+        push_int(line, self.rejected);
+        line.push('\n');
     }
 }
 

@@ -8,7 +8,8 @@
 //! - [`estimate`]: `estimate.csv`, the fsw's navigation estimate per control cycle
 //!   (written by fsw with `[nav] filter = "kalman"`, read by `sil` and the tests);
 //! - [`timing`]: `timing.csv`, wall-clock figures: the fsw's per-cycle rows and the
-//!   summary figures of the fsw and of the launcher, in one table.
+//!   summary figures of the fsw and of the launcher, in one table;
+//! - [`text`]: how their numbers become text (`{}`'s bytes, made fast).
 //!
 //! Column names and JSON keys are contracts relied on outside the repo: they are
 //! kept exactly; new ones are added, never renamed.
@@ -16,6 +17,7 @@
 pub mod estimate;
 pub mod housekeeping;
 pub mod telemetry;
+pub mod text;
 pub mod timing;
 
 /// A file of a run that could not be read, parsed or written; names the file.

@@ -25,6 +25,7 @@ use std::path::Path;
 use std::string::{String, ToString};
 use std::vec::Vec;
 
+use super::text::push_int;
 use super::FileError;
 
 /// The file name inside a run directory.
@@ -67,11 +68,25 @@ pub struct CycleRow {
 impl CycleRow {
     /// Writes the row as one line.
     pub fn write(&self, out: &mut impl Write) -> io::Result<()> {
-        writeln!(
-            out,
-            "{},{},{},{},{},{FSW},,,",
-            self.cycle, self.seq, self.wait_or_late_ns, self.step_ns, self.cycle_ns
-        )
+        let mut line = String::with_capacity(64);
+        self.format_into(&mut line);
+        out.write_all(line.as_bytes())
+    }
+
+    /// Appends the row's line (with its newline) to `line`.
+    pub fn format_into(&self, line: &mut String) {
+        for v in [
+            self.cycle,
+            self.seq,
+            self.wait_or_late_ns,
+            self.step_ns,
+            self.cycle_ns,
+        ] {
+            push_int(line, v);
+            line.push(',');
+        }
+        line.push_str(FSW);
+        line.push_str(",,,\n");
     }
 }
 
@@ -207,8 +222,12 @@ impl TimingFile {
 /// holds, without gathering them into a [`TimingFile`] first.
 pub fn write_rows(out: &mut impl Write, cycles: &[CycleRow], figures: &[Figure]) -> io::Result<()> {
     writeln!(out, "{HEADER}")?;
+    // One reused line: 30 000 rows a default run, written as its fsw exits.
+    let mut line = String::with_capacity(64);
     for r in cycles {
-        r.write(out)?;
+        line.clear();
+        r.format_into(&mut line);
+        out.write_all(line.as_bytes())?;
     }
     for f in figures {
         f.write(out)?;

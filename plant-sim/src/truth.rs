@@ -188,6 +188,12 @@ impl Truth {
     }
 
     fn check_inputs(&self, x: &[f64; 6], mu_fp_am2: f64) -> Result<f64, PlantError> {
+        self.check_finite(x, mu_fp_am2)?;
+        self.check_domain(x, libm::cos(x[1]))
+    }
+
+    /// A non-finite state element or dipole: the first error of [`Truth::deriv`]'s.
+    fn check_finite(&self, x: &[f64; 6], mu_fp_am2: f64) -> Result<(), PlantError> {
         if let Some((index, &value)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(PlantError::NonFiniteState {
                 model: "truth",
@@ -200,7 +206,12 @@ impl Truth {
                 value_am2: mu_fp_am2,
             });
         }
-        let c2 = libm::cos(x[1]);
+        Ok(())
+    }
+
+    /// theta2 at +-pi/2 (`c2` = cos theta2), then contact or a separation beyond
+    /// `s_max_m`; the surface separation s in metres when neither.
+    fn check_domain(&self, x: &[f64; 6], c2: f64) -> Result<f64, PlantError> {
         if c2.abs() < COS_THETA2_MIN {
             return Err(PlantError::Theta2Singular { theta2_rad: x[1] });
         }
@@ -230,14 +241,17 @@ impl Truth {
     /// Errors (never panics): a non-finite state or dipole, contact (s <= 0), a
     /// surface separation beyond `s_max_m`, or theta2 at +-pi/2.
     pub fn deriv(&self, x: &[f64; 6], mu_fp_am2: f64) -> Result<[f64; 6], PlantError> {
-        let s = self.check_inputs(x, mu_fp_am2)?;
+        self.check_finite(x, mu_fp_am2)?;
         let [q1, q2, q3, u1, u2, u3] = *x;
+        // libm's sincos and cos take the same path to the same bits: one call for both
+        // the domain check and Eqs. 4-7 (the right-hand side runs ~13 times a period).
+        let (s2, c2) = libm::sincos(q2);
+        let s = self.check_domain(x, c2)?;
         let p = &self.params;
         let omega = self.omega_rad_s;
         let mu = p.mu_central_m3_s2;
         let r_cm = p.r_cm_m();
         let (s1, c1) = libm::sincos(q1);
-        let (s2, c2) = libm::sincos(q2);
         let t2 = s2 / c2;
         let rad = self.radii(c1 * c2, q3);
         let f = self.flux_force_conservative_n(s, mu_fp_am2) + p.damping_n_s_m * u1;
@@ -316,6 +330,33 @@ impl Truth {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+
+    /// `deriv` checks the domain on sincos's cosine where `energy_integral_j` and the
+    /// rest use cos: the same bits, or the two would judge a state differently.
+    #[test]
+    fn sincos_cosine_is_cos_to_the_bit() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut angles = vec![
+            0.0,
+            -0.0,
+            1e-300,
+            2e-9,
+            core::f64::consts::FRAC_PI_4,
+            core::f64::consts::FRAC_PI_2,
+        ];
+        for _ in 0..200_000 {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            // Uniform over +-4 pi, and over magnitudes 1e-12 .. 1e6.
+            let u = (seed >> 11) as f64 / (1u64 << 53) as f64;
+            angles.push((u - 0.5) * 8.0 * core::f64::consts::PI);
+            angles.push(libm::pow(10.0, u * 18.0 - 12.0));
+        }
+        for a in angles {
+            assert_eq!(libm::sincos(a).1.to_bits(), libm::cos(a).to_bits(), "{a:e}");
+        }
+    }
 
     /// Bisection for a zero of the Fig. 4 residual between `lo` and `hi` (signs differ).
     pub(crate) fn bisect_root(truth: &Truth, mu: f64, mut lo: f64, mut hi: f64) -> f64 {

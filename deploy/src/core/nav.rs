@@ -226,7 +226,7 @@ mod tests {
         let f = join(&est, &tel);
         // The partial read of `sil run` joins the same.
         let text = crate::core::telemetry::tests::full_file(30);
-        let summary = crate::core::telemetry::SUMMARY_COLUMNS;
+        let summary = crate::core::telemetry::NAV_COLUMNS;
         let (all, part) = (
             Telemetry::parse(&text).unwrap(),
             Telemetry::parse_columns(&text, Some(&summary)).unwrap(),

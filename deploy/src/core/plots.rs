@@ -54,11 +54,18 @@ impl RunCurves {
             return self;
         };
         // Most runs hold one reference throughout, told by its text alone (one value,
-        // one `{}` text; NaN is never equal to itself, so a NaN reference "moves").
-        let mut rho_texts = text.lines().skip(1).filter_map(|l| l.split(',').nth(1));
-        if let Some(first) = rho_texts.next() {
-            let nan = first.trim().parse::<f64>().is_ok_and(f64::is_nan);
-            if !nan && rho_texts.all(|t| t == first) {
+        // one `{}` text; NaN is never equal to itself, so a NaN reference "moves"): every
+        // row's text after its time (`rho_ref,mu_ref`) the same. A row that differs only
+        // in mu_ref is parsed, and judged by rho_ref as every moving one is.
+        let mut rests = text.lines().skip(1).map(|l| {
+            l.bytes()
+                .position(|b| b == b',')
+                .map_or("", |i| &l[i + 1..])
+        });
+        if let Some(first) = rests.next() {
+            let rho = first.split(',').next().unwrap_or("");
+            let nan = rho.trim().parse::<f64>().is_ok_and(f64::is_nan);
+            if !nan && rests.all(|t| t == first) {
                 return self;
             }
         }
@@ -129,9 +136,26 @@ fn hline(v: f64, (t0, t1): (f64, f64)) -> Vec<(f64, f64)> {
     vec![(t0, v), (t1, v)]
 }
 
-/// Draws `dir/separation.svg` and `dir/dipole.svg` of one run.
+/// Draws `dir/separation.svg` and `dir/dipole.svg` of one run, on two threads (the
+/// files are independent, and `sil run` draws them with the run over and the cores free).
 pub fn draw_run(dir: &Path, run: &RunCurves) -> Result<()> {
     let t = span(std::slice::from_ref(run));
+    std::thread::scope(|s| {
+        let separation = s.spawn(|| draw_separation(dir, run, t));
+        let dipole = draw_dipole(dir, run, t);
+        separation
+            .join()
+            .unwrap_or_else(|_| {
+                Err(Error::failed(
+                    "drawing separation.svg",
+                    "the thread panicked",
+                ))
+            })
+            .and(dipole)
+    })
+}
+
+fn draw_separation(dir: &Path, run: &RunCurves, t: (f64, f64)) -> Result<()> {
     let rho0 = hline(run.rho0_m, t);
     let rho0_label = format!("rho0 = {:.6} m", run.rho0_m);
     let mut sep = vec![Series {
@@ -162,7 +186,10 @@ pub fn draw_run(dir: &Path, run: &RunCurves) -> Result<()> {
             markers: &[],
             y_range: None,
         },
-    )?;
+    )
+}
+
+fn draw_dipole(dir: &Path, run: &RunCurves, t: (f64, f64)) -> Result<()> {
     let mu_bar = hline(run.mu_bar_am2, t);
     let mu_bar_label = format!("mu_bar = {:.6} A m^2", run.mu_bar_am2);
     let moving = !run.mu_ref.is_empty();
@@ -313,6 +340,9 @@ mod tests {
         let c = curves_of(&moved);
         assert_eq!(c.rho_ref, [(0.0, 0.7), (0.1, 0.7), (0.2, 0.705)]);
         assert_eq!(c.mu_ref.last(), Some(&(0.2, 0.23)));
+        // mu_ref alone moving is parsed, and judged by rho_ref: held.
+        let mu_only = format!("{head}0,0.7,0.2212\n0.1,0.7,0.23\n");
+        assert!(curves_of(&mu_only).rho_ref.is_empty());
         let nan = format!("{head}0,NaN,0.2\n0.1,NaN,0.2\n");
         assert_eq!(curves_of(&nan).rho_ref.len(), 2);
     }

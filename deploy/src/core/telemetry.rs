@@ -62,14 +62,18 @@ pub struct Telemetry {
     pub mode: Vec<String>,
 }
 
-/// The numeric columns a run's summary, plots and navigation figures read
-/// ([`Telemetry::stats`], `plots::RunCurves`, `nav::read`): what `sil run` parses.
-pub const SUMMARY_COLUMNS: [&str; 6] = [
+/// The numeric columns a run's summary and plots read ([`Telemetry::stats`],
+/// `plots::RunCurves`): what `sil run` parses for a run without a navigation filter.
+pub const SUMMARY_COLUMNS: [&str; 4] = ["t_s", "rho_m", "mu_cmd_am2", "mu_applied_am2"];
+
+/// [`SUMMARY_COLUMNS`] and what the navigation figures join on (`nav::read`): what
+/// `sil run` parses for a run with `[nav] filter = "kalman"`.
+pub const NAV_COLUMNS: [&str; 6] = [
     "t_s",
     "rho_m",
-    "u1_m_s",
     "mu_cmd_am2",
     "mu_applied_am2",
+    "u1_m_s",
     "seq",
 ];
 
@@ -79,10 +83,12 @@ impl Telemetry {
         Self::read_columns(path, None)
     }
 
-    /// [`Telemetry::read`] with only [`SUMMARY_COLUMNS`] as numbers (the rest of the
-    /// header is kept, its numbers not): a third of the parsing.
-    pub fn read_for_summary(path: &Path) -> Result<Self> {
-        Self::read_columns(path, Some(&SUMMARY_COLUMNS))
+    /// [`Telemetry::read`] with only [`SUMMARY_COLUMNS`] as numbers, or
+    /// [`NAV_COLUMNS`] when `nav` (the rest of the header is kept, its numbers not):
+    /// the numbers are most of a read's time, and a summary needs four of fourteen.
+    pub fn read_for_summary(path: &Path, nav: bool) -> Result<Self> {
+        let columns: &[&str] = if nav { &NAV_COLUMNS } else { &SUMMARY_COLUMNS };
+        Self::read_columns(path, Some(columns))
     }
 
     fn read_columns(path: &Path, numbers: Option<&[&str]>) -> Result<Self> {

@@ -23,7 +23,8 @@ use crate::core::stem;
 use crate::core::telemetry::Telemetry;
 use crate::{EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE};
 use board::FswTarget;
-use interfaces::scenario::Scenario;
+use interfaces::files::estimate::FILE_NAME;
+use interfaces::scenario::{NavFilterKind, Scenario};
 use interfaces::ChildArgs;
 use report::SummaryInput;
 use std::path::{Path, PathBuf};
@@ -242,13 +243,14 @@ fn run_one(p: &Planned, plant_exe: &Path, fsw_exe: &Path) -> Result<RunCurves, i
     let (tx, plant_done) = std::sync::mpsc::channel();
     pair.plant_done = Some(tx);
     let tel_path = p.out_dir.join("telemetry.csv");
+    let nav = p.scenario.nav.filter == NavFilterKind::Kalman;
     let (rec, tel) = std::thread::scope(|s| {
         let tel_path = &tel_path;
         let reader = s.spawn(move || {
             plant_done
                 .recv()
                 .ok()
-                .map(|()| Telemetry::read_for_summary(tel_path))
+                .map(|()| Telemetry::read_for_summary(tel_path, nav))
         });
         let rec = launch::run_pair(&pair);
         // No word came (the plant did not finish): the reader ends with nothing.
@@ -339,9 +341,12 @@ fn finish(
     rec: &Record,
     tel: Option<Result<Telemetry>>,
 ) -> Result<(RunCurves, String)> {
+    let tel_path = p.out_dir.join("telemetry.csv");
     let tel = match tel {
-        Some(t) => t?,
-        None => Telemetry::read_for_summary(&p.out_dir.join("telemetry.csv"))?,
+        // An estimate.csv that the scenario did not announce still gets its join.
+        Some(Ok(t)) if t.numeric.contains_key("seq") || !p.out_dir.join(FILE_NAME).exists() => t,
+        Some(Err(e)) => return Err(e),
+        _ => Telemetry::read_for_summary(&tel_path, true)?,
     };
     let hk = report::read_housekeeping(&p.out_dir);
     let summary = report::summary(&SummaryInput {

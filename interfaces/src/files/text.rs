@@ -54,7 +54,8 @@ pub fn push_f64(out: &mut String, v: f64) {
     }
     let mut buf = zmij::Buffer::new();
     let s = buf.format_finite(v);
-    let Some(e) = s.find('e') else {
+    // A byte search: `str::find` with a char pattern costs more than the ~20 bytes.
+    let Some(e) = s.bytes().rposition(|b| b == b'e') else {
         // Fixed notation already; `{}` writes an integral value without ".0" (the
         // shortest digits never end in a zero after the point otherwise).
         out.push_str(s.strip_suffix(".0").unwrap_or(s));

@@ -25,7 +25,7 @@
 //! # Ok::<(), std::io::Error>(())
 //! ```
 
-use super::text::{push_f64, push_int};
+use super::text::{push_f64, push_f64_cells, push_int};
 use std::io::{self, BufWriter, Write};
 use std::string::String;
 
@@ -82,14 +82,8 @@ impl Row {
         push_f64(line, self.t_s);
         line.push(',');
         push_int(line, self.seq);
-        for v in self.x {
-            line.push(',');
-            push_f64(line, v);
-        }
-        line.push(',');
-        push_f64(line, self.rho_sd_m);
-        line.push(',');
-        push_f64(line, self.u1_sd_m_s);
+        push_f64_cells(line, self.x);
+        push_f64_cells(line, [self.rho_sd_m, self.u1_sd_m_s]);
         line.push(',');
         if let Some(n) = self.nis {
             push_f64(line, n);

@@ -25,7 +25,7 @@
 //! # Ok::<(), std::io::Error>(())
 //! ```
 
-use super::text::{push_f64, push_int};
+use super::text::{push_f64, push_f64_cells, push_int};
 use std::collections::BTreeMap;
 use std::io::{self, BufWriter, Write};
 use std::string::String;
@@ -127,14 +127,8 @@ impl<W: Write> TelemetryWriter<W> {
         let l = &mut self.line;
         l.clear();
         push_f64(l, r.t_s);
-        for v in r.x {
-            l.push(',');
-            push_f64(l, v);
-        }
-        l.push(',');
-        push_f64(l, r.mu_cmd_am2);
-        l.push(',');
-        push_f64(l, r.mu_applied_am2);
+        push_f64_cells(l, r.x);
+        push_f64_cells(l, [r.mu_cmd_am2, r.mu_applied_am2]);
         l.push(',');
         l.push_str(r.mode);
         l.push(',');

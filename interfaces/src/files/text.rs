@@ -125,6 +125,14 @@ fn may_tie(v: f64) -> bool {
     k <= 26 && u128::from(m) * 5u128.pow(k as u32) < 10u128.pow(18)
 }
 
+/// Appends `,v` for each of `values` (the cells after a row's first), as [`push_f64`].
+pub fn push_f64_cells(out: &mut String, values: impl IntoIterator<Item = f64>) {
+    for v in values {
+        out.push(',');
+        push_f64(out, v);
+    }
+}
+
 fn push_zeros(out: &mut String, n: i32) {
     out.extend(core::iter::repeat_n('0', n.max(0) as usize));
 }

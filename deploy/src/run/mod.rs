@@ -23,7 +23,7 @@ use crate::core::stem;
 use crate::core::telemetry::Telemetry;
 use crate::{EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE};
 use board::FswTarget;
-use interfaces::files::estimate::FILE_NAME;
+use interfaces::files::estimate;
 use interfaces::scenario::{NavFilterKind, Scenario};
 use interfaces::ChildArgs;
 use report::SummaryInput;
@@ -344,7 +344,11 @@ fn finish(
     let tel_path = p.out_dir.join("telemetry.csv");
     let tel = match tel {
         // An estimate.csv that the scenario did not announce still gets its join.
-        Some(Ok(t)) if t.numeric.contains_key("seq") || !p.out_dir.join(FILE_NAME).exists() => t,
+        Some(Ok(t))
+            if t.numeric.contains_key("seq") || !p.out_dir.join(estimate::FILE_NAME).exists() =>
+        {
+            t
+        }
         Some(Err(e)) => return Err(e),
         _ => Telemetry::read_for_summary(&tel_path, true)?,
     };

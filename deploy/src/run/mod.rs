@@ -341,7 +341,6 @@ fn finish(
     rec: &Record,
     tel: Option<Result<Telemetry>>,
 ) -> Result<(RunCurves, String)> {
-    let tel_path = p.out_dir.join("telemetry.csv");
     let tel = match tel {
         // An estimate.csv that the scenario did not announce still gets its join.
         Some(Ok(t))
@@ -350,7 +349,7 @@ fn finish(
             t
         }
         Some(Err(e)) => return Err(e),
-        _ => Telemetry::read_for_summary(&tel_path, true)?,
+        _ => Telemetry::read_for_summary(&p.out_dir.join("telemetry.csv"), true)?,
     };
     let hk = report::read_housekeeping(&p.out_dir);
     let summary = report::summary(&SummaryInput {

@@ -61,21 +61,20 @@ pub fn push_f64(out: &mut String, v: f64) {
         out.push_str(s.strip_suffix(".0").unwrap_or(s));
         return;
     };
-    let Ok(exp) = s[e + 1..].parse::<i32>() else {
-        // zmij always writes an exponent; should it not, std's own text is the contract.
+    let (neg, mantissa) = match s[..e].strip_prefix('-') {
+        Some(m) => (true, m),
+        None => (false, &s[..e]),
+    };
+    let (Ok(exp), Some(first)) = (s[e + 1..].parse::<i32>(), mantissa.get(..1)) else {
+        // zmij always writes "d[.ddd]e<exp>"; should it not, std's own text is the contract.
         let _ = write!(out, "{v}");
         return;
     };
-    let mantissa = &s[..e];
-    let mantissa = match mantissa.strip_prefix('-') {
-        Some(m) => {
-            out.push('-');
-            m
-        }
-        None => mantissa,
-    };
+    if neg {
+        out.push('-');
+    }
     // "d" or "d.ddd": the digits are the first and everything after the point.
-    let (first, rest) = (&mantissa[..1], mantissa.get(2..).unwrap_or(""));
+    let rest = mantissa.get(2..).unwrap_or("");
     let n = 1 + rest.len() as i32;
     // Digits before the decimal point in fixed notation.
     let point = exp + 1;
@@ -89,6 +88,7 @@ pub fn push_f64(out: &mut String, v: f64) {
         out.push_str(rest);
         push_zeros(out, point - n);
     } else {
+        // 0 < point < n here, so the split falls inside `rest`.
         let split = (point - 1) as usize;
         out.push_str(first);
         out.push_str(&rest[..split]);

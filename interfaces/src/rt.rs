@@ -21,6 +21,10 @@
 //!   `clock_nanosleep` wake-up of a SCHED_OTHER thread.
 //! - Pinning: with two or more allowed CPUs the plant takes the first and the
 //!   fsw the second ([`loop_cpu`]), so neither preempts the other.
+//! - The fsw's CPU is its loop's alone: both processes move their other threads
+//!   (the writers, started before) to the remaining CPUs ([`others_cpus`]). A
+//!   SCHED_OTHER thread inside a long write() on the loop's CPU would hold off
+//!   the FIFO wake-up until the kernel reaches a preemption point.
 
 use crate::scenario::RealtimePolicy;
 use std::fmt;
@@ -73,6 +77,10 @@ pub struct RtReport {
     pub timer_slack_ns: u64,
     /// The CPU the loop thread is pinned to, if pinned.
     pub cpu: Option<usize>,
+    /// The process's other threads moved onto `others_cpus` (0 when not moved).
+    pub others_moved: usize,
+    /// Where they were moved: [`others_cpus`] as it was before the loop was pinned.
+    pub others_cpus: Vec<usize>,
     /// One line per thing that was not granted (empty when everything was).
     pub notes: Vec<String>,
 }
@@ -87,6 +95,8 @@ impl RtReport {
             memory_locked: false,
             timer_slack_ns: timer_slack_ns(),
             cpu: None,
+            others_moved: 0,
+            others_cpus: Vec::new(),
             notes: Vec::new(),
         }
     }
@@ -94,7 +104,7 @@ impl RtReport {
     /// One line for the log.
     pub fn line(&self) -> String {
         format!(
-            "real time: realtime_policy = {:?} -> SCHED_{}{}, memory {}, timer slack {} ns, {}",
+            "real time: realtime_policy = {:?} -> SCHED_{}{}, memory {}, timer slack {} ns, {}{}",
             self.requested.as_str(),
             self.class.as_str().to_uppercase(),
             if self.class == SchedClass::Fifo {
@@ -111,7 +121,11 @@ impl RtReport {
             self.cpu.map_or_else(
                 || "not pinned".to_string(),
                 |c| format!("pinned to CPU {c}")
-            )
+            ),
+            match self.others_moved {
+                0 => String::new(),
+                n => format!(", {n} other thread(s) moved to CPUs {:?}", self.others_cpus),
+            }
         )
     }
 }
@@ -159,6 +173,66 @@ pub fn loop_cpu(who: LoopOf) -> Option<usize> {
     })
 }
 
+/// Where a real-time process's threads other than its loop run: every allowed CPU
+/// but the two loops', or but the fsw's when that leaves none; empty with fewer
+/// than two allowed CPUs (nothing to keep apart).
+pub fn others_cpus() -> Vec<usize> {
+    let (Some(plant), Some(fsw)) = (loop_cpu(LoopOf::Plant), loop_cpu(LoopOf::Fsw)) else {
+        return Vec::new();
+    };
+    let cpus = allowed_cpus();
+    let rest: Vec<usize> = cpus
+        .iter()
+        .copied()
+        .filter(|&c| c != plant && c != fsw)
+        .collect();
+    if rest.is_empty() {
+        cpus.into_iter().filter(|&c| c != fsw).collect()
+    } else {
+        rest
+    }
+}
+
+/// Moves every thread of this process but the calling one onto `cpus`; returns how many.
+fn move_other_threads(cpus: &[usize]) -> Result<usize, std::io::Error> {
+    // SAFETY: gettid takes nothing and returns the calling thread's id.
+    let me = unsafe { libc::gettid() };
+    // SAFETY: a zeroed cpu_set_t is the empty set; CPU_SET writes inside it.
+    let set = unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        for &c in cpus {
+            libc::CPU_SET(c, &mut set);
+        }
+        set
+    };
+    let mut moved = 0;
+    for entry in std::fs::read_dir("/proc/self/task")? {
+        let Some(tid) = entry?
+            .file_name()
+            .to_str()
+            .and_then(|s| s.parse::<libc::pid_t>().ok())
+        else {
+            continue;
+        };
+        if tid == me {
+            continue;
+        }
+        // SAFETY: sched_setaffinity reads the set we own; a thread that has just
+        // ended gives ESRCH, which is not an error here.
+        if unsafe { libc::sched_setaffinity(tid, std::mem::size_of::<libc::cpu_set_t>(), &set) }
+            == 0
+        {
+            moved += 1;
+        } else {
+            let e = std::io::Error::last_os_error();
+            if e.raw_os_error() != Some(libc::ESRCH) {
+                return Err(e);
+            }
+        }
+    }
+    Ok(moved)
+}
+
 /// Sets up the calling thread for a real-time loop (see the module docs).
 /// Only `RealtimePolicy::Fifo` can fail; everything else not granted is a note.
 pub fn prepare(policy: RealtimePolicy, who: LoopOf) -> Result<RtReport, RtError> {
@@ -189,6 +263,8 @@ pub fn prepare(policy: RealtimePolicy, who: LoopOf) -> Result<RtReport, RtError>
             std::io::Error::last_os_error()
         ));
     }
+    // Before the pinning below, which narrows this thread's (and so allowed_cpus's) set.
+    let others = others_cpus();
     let cpu = loop_cpu(who).and_then(|c| match pin(c) {
         Ok(()) => Some(c),
         Err(e) => {
@@ -196,6 +272,14 @@ pub fn prepare(policy: RealtimePolicy, who: LoopOf) -> Result<RtReport, RtError>
             None
         }
     });
+    let others_moved = if others.is_empty() {
+        0
+    } else {
+        move_other_threads(&others).unwrap_or_else(|e| {
+            notes.push(format!("other threads not moved to CPUs {others:?}: {e}"));
+            0
+        })
+    };
     prefault_stack();
     let memory_locked = match lock_memory() {
         Ok(()) => true,
@@ -211,6 +295,8 @@ pub fn prepare(policy: RealtimePolicy, who: LoopOf) -> Result<RtReport, RtError>
         memory_locked,
         timer_slack_ns: timer_slack_ns(),
         cpu,
+        others_moved,
+        others_cpus: others,
         notes,
     })
 }

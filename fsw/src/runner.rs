@@ -196,6 +196,9 @@ pub struct Runner<S: Scalar = f64> {
     /// Real time: the scheduling class the loop got (`fifo`/`other`), for
     /// housekeeping.json; `None` in lockstep, which never changes it.
     pub realtime_policy: Option<&'static str>,
+    /// Real time: deadlines passed over because the loop was already past them
+    /// (housekeeping.json); `None` in lockstep, which has no deadlines.
+    pub deadlines_skipped: Option<u64>,
 }
 
 impl<S: Scalar> Runner<S> {
@@ -231,6 +234,7 @@ impl<S: Scalar> Runner<S> {
             timing: Vec::with_capacity(max_cycles),
             timing_dropped: 0,
             realtime_policy: None,
+            deadlines_skipped: None,
         }
     }
 
@@ -586,6 +590,7 @@ impl<S: Scalar> Runner<S> {
             plant_restarts: Some(self.core.counters.plant_restarts),
             wall_s: Some(wall_s),
             realtime_policy: self.realtime_policy.map(Into::into),
+            deadlines_skipped: self.deadlines_skipped,
             ..Default::default()
         };
         if let Some(l) = self.core.ground.as_ref().and_then(|g| g.link.as_ref()) {
@@ -672,6 +677,18 @@ pub fn percentiles(values: impl Iterator<Item = u64>) -> (u64, u64, u64) {
     (at(0.5), at(0.99), v[v.len() - 1])
 }
 
+/// Real time: the index of the deadline after cycle `k` (deadlines at `t0_ns + i *
+/// period_ns`) that ended at `done_ns`. `k + 1` while that one is still ahead; else the
+/// first one not yet passed, so that a stall skips the deadlines it missed (counted by
+/// the caller) instead of running them back to back on the same state, as cyclictest
+/// skips them too.
+pub fn next_deadline(k: u64, t0_ns: u64, period_ns: u64, done_ns: u64) -> u64 {
+    done_ns
+        .saturating_sub(t0_ns)
+        .div_ceil(period_ns.max(1))
+        .max(k + 1)
+}
+
 /// CLOCK_MONOTONIC in nanoseconds: the clock both processes stamp real-time states with.
 pub fn monotonic_ns() -> u64 {
     let mut ts = libc::timespec {
@@ -683,4 +700,29 @@ pub fn monotonic_ns() -> u64 {
         libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts);
     }
     (ts.tv_sec as u64).saturating_mul(1_000_000_000) + ts.tv_nsec as u64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::next_deadline;
+
+    #[test]
+    fn a_stall_skips_the_deadlines_it_passed_and_no_other() {
+        // Deadlines at 1000 + 100 i ns; cycle 3 woke at 1300.
+        let next = |done| next_deadline(3, 1000, 100, done);
+        assert_eq!(next(1320), 4, "on time: the next one");
+        assert_eq!(
+            next(1400),
+            4,
+            "ending on deadline 4 itself: run it, late by 0"
+        );
+        assert_eq!(next(1401), 5, "1 ns past it: deadline 4 is skipped");
+        assert_eq!(next(1650), 7, "3.5 periods: 4, 5 and 6 skipped");
+        assert_eq!(next(0), 4, "a clock before t0 never goes back");
+        assert_eq!(
+            next_deadline(0, 5, 0, 10),
+            5,
+            "a zero period divides by 1 ns"
+        );
+    }
 }

@@ -61,6 +61,16 @@ fn a_realtime_run_reports_the_class_it_got_and_lockstep_none() {
             );
         }
         assert_eq!(summary["telemetry_rows_dropped"], 0);
+        // A number (0 on a quiet machine; a stall's missed deadlines otherwise), and no
+        // more than the run had.
+        let skipped = summary["deadlines_skipped"]
+            .as_u64()
+            .unwrap_or_else(|| panic!("{}", summary["deadlines_skipped"]));
+        assert!(skipped < 100, "{skipped}");
+        if interfaces::rt::loop_cpu(interfaces::rt::LoopOf::Fsw).is_some() {
+            // The writer thread, started before the loop's set-up, leaves the fsw's CPU.
+            assert!(log.contains("other thread(s) moved to CPUs"), "{log}");
+        }
         classes.push(fsw_class);
     }
 
@@ -101,6 +111,10 @@ fn a_realtime_run_reports_the_class_it_got_and_lockstep_none() {
         summary["realtime_policy"]
     );
     assert!(summary["plant_realtime_policy"].is_null());
+    assert!(
+        summary["deadlines_skipped"].is_null(),
+        "lockstep has no deadlines"
+    );
     assert_eq!(summary["wait_mode"], "hybrid");
     let _ = std::fs::remove_dir_all(&dir);
 }

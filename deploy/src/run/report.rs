@@ -145,6 +145,8 @@ pub fn summary(inp: &SummaryInput<'_>) -> Value {
         "max_abs_mu_cmd_minus_mu_bar_am2": num(st.max_abs_mu_cmd_dev_am2),
         "min_surface_separation_m": num(st.min_rho_m - f.delta1_m - f.delta2_m),
         "overruns": hk.and_then(|h| h.overruns),
+        // Real time only (null in lockstep): deadlines passed over after an overrun.
+        "deadlines_skipped": hk.and_then(|h| h.deadlines_skipped),
         "mode_changes": hk.and_then(|h| h.mode_changes).unwrap_or(st.mode_changes),
         "rejects": rejects,
         "final_mode": final_mode,

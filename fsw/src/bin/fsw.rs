@@ -11,7 +11,7 @@
 
 use fsw::control::{Controller, Scalar};
 use fsw::ports_ipc::{LatestSource, LockstepSource};
-use fsw::runner::{monotonic_ns, CycleOutcome, Runner, RunnerFault};
+use fsw::runner::{monotonic_ns, next_deadline, CycleOutcome, Runner, RunnerFault};
 use interfaces::child_args::{ChildArgs, Parsed};
 use interfaces::ipc::{self, FswLink, IpcError, WaitMode};
 use interfaces::scenario::{LawScalar, RunMode, Scenario};
@@ -165,24 +165,37 @@ fn realtime<S: Scalar>(
         tracing::warn!("fsw real time: {n}");
     }
     runner.realtime_policy = Some(rt.class.as_str());
+    runner.deadlines_skipped = Some(0);
     let period_ns = runner.controller().config().period_ns;
     let mut src = LatestSource(link);
     let n = (s.run.duration_s * s.control.rate_hz).round() as u64;
     let t0 = monotonic_ns();
     // A little longer than the plant, so that its last state is answered.
-    for k in 0..n + (s.control.rate_hz as u64).max(1) {
+    let last = n + (s.control.rate_hz as u64).max(1);
+    let mut skipped = 0u64;
+    let mut k = 0u64;
+    while k < last {
         let deadline = t0 + k * period_ns;
         sleep_until(deadline);
         let now = monotonic_ns();
         let late = now.saturating_sub(deadline);
-        match runner.realtime_cycle(now, late, &mut src, &mut &*link) {
+        let outcome = runner.realtime_cycle(now, late, &mut src, &mut &*link);
+        // The next deadline ahead: one that already passed (this cycle overran, or
+        // woke a period late) is skipped and counted, not run back to back on the same
+        // state. cyclictest does the same, so its lateness and ours count a stall once.
+        let done = monotonic_ns();
+        let next = next_deadline(k, t0, period_ns, done);
+        if done > deadline + period_ns {
+            runner.controller_mut().record_overrun();
+        }
+        skipped += next - (k + 1);
+        runner.deadlines_skipped = Some(skipped);
+        k = next;
+        match outcome {
             Ok(CycleOutcome::EndOfRun) => return Ok(()),
             Ok(_) => {}
             Err(RunnerFault::State(IpcError::Interrupted { .. })) => return Ok(()),
             Err(e) => return Err(Failure::Other(e.to_string())),
-        }
-        if monotonic_ns() > deadline + period_ns {
-            runner.controller_mut().record_overrun();
         }
         // iceoryx2 owns SIGINT/SIGTERM; a zero wait on the node reports them.
         if node.wait(Duration::ZERO).is_err() {

@@ -40,6 +40,11 @@ pub struct HousekeepingFile {
     /// Control cycles run.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cycles: Option<u64>,
+    /// Real time: control deadlines the loop passed over because it was already past
+    /// them (an overrun or a wake-up a period late); it goes on at the next deadline
+    /// ahead instead of running the missed cycles back to back. Absent in lockstep.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub deadlines_skipped: Option<u64>,
     /// Navigation: estimate rows not kept (the buffer was full).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub estimate_rows_dropped: Option<u64>,

@@ -181,8 +181,8 @@ pub fn atomic_pingpong(n: usize) -> Result<Vec<f64>> {
     Ok(out)
 }
 
-/// What one cyclictest run reported, in us.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// What one cyclictest run reported (or several, pooled), in us.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Cyclic {
     /// Wake-ups measured.
     pub n: u64,
@@ -194,6 +194,52 @@ pub struct Cyclic {
     pub max_us: f64,
     /// Wake-ups beyond the histogram's range (counted at its end for the percentiles).
     pub overflows: u64,
+    /// The histogram: (lateness in us, wake-ups), increasing lateness, no empty bucket.
+    pub buckets: Vec<(u64, u64)>,
+}
+
+impl Cyclic {
+    fn of(mut buckets: Vec<(u64, u64)>, max_us: f64, overflows: u64) -> Result<Cyclic> {
+        buckets.retain(|b| b.1 > 0);
+        buckets.sort_unstable();
+        let n: u64 = buckets.iter().map(|b| b.1).sum::<u64>() + overflows;
+        if n == 0 {
+            return Err(failed("cyclictest", "an empty histogram"));
+        }
+        let at = |q: f64| {
+            let want = (q * n as f64).ceil().max(1.0) as u64;
+            let mut seen = 0;
+            for (us, c) in &buckets {
+                seen += c;
+                if seen >= want {
+                    return *us as f64;
+                }
+            }
+            HIST_US as f64
+        };
+        Ok(Cyclic {
+            n,
+            p50_us: at(0.5),
+            p99_us: at(0.99),
+            max_us,
+            overflows,
+            buckets,
+        })
+    }
+
+    /// Several runs as one: the percentiles of all their wake-ups together (runs
+    /// alternated with the loop's, so that both sample the same minutes of the host).
+    pub fn pooled(runs: &[Cyclic]) -> Result<Cyclic> {
+        let mut merged = std::collections::BTreeMap::new();
+        for (us, c) in runs.iter().flat_map(|r| r.buckets.iter()) {
+            *merged.entry(*us).or_insert(0u64) += c;
+        }
+        Cyclic::of(
+            merged.into_iter().collect(),
+            runs.iter().map(|r| r.max_us).fold(f64::NAN, f64::max),
+            runs.iter().map(|r| r.overflows).sum(),
+        )
+    }
 }
 
 /// Histogram range in us: anything later is an overflow.
@@ -256,29 +302,8 @@ pub fn parse_histogram(text: &str) -> Result<Cyclic> {
             }
         }
     }
-    let n: u64 = buckets.iter().map(|b| b.1).sum::<u64>() + overflows;
     let max_us = max_us.ok_or_else(|| failed("cyclictest", "no \"# Max Latencies\" line"))?;
-    if n == 0 {
-        return Err(failed("cyclictest", "an empty histogram"));
-    }
-    let at = |q: f64| {
-        let want = (q * n as f64).ceil().max(1.0) as u64;
-        let mut seen = 0;
-        for (us, c) in &buckets {
-            seen += c;
-            if seen >= want {
-                return *us as f64;
-            }
-        }
-        HIST_US as f64
-    };
-    Ok(Cyclic {
-        n,
-        p50_us: at(0.5),
-        p99_us: at(0.99),
-        max_us,
-        overflows,
-    })
+    Cyclic::of(buckets, max_us, overflows)
 }
 
 #[cfg(test)]
@@ -297,5 +322,27 @@ mod tests {
         let c = parse_histogram(text).unwrap();
         assert_eq!((c.n, c.p99_us), (100, HIST_US as f64));
         assert!(parse_histogram("# Total: 0\n").is_err());
+    }
+
+    #[test]
+    fn pooled_runs_are_one_histogram_of_all_their_wake_ups() {
+        // Run a: 99 at 10 us, 1 at 900 us; run b: 90 at 20 us, 10 at 500 us. Together
+        // (200 wake-ups) the 99th percentile is the 198th: 500 us, neither run's own p99.
+        let a = parse_histogram(
+            "000010 000099\n000900 000001\n# Max Latencies: 00900\n# Histogram Overflows: 00000\n",
+        )
+        .unwrap();
+        let b = parse_histogram(
+            "000020 000090\n000500 000010\n# Max Latencies: 00500\n# Histogram Overflows: 00001\n",
+        )
+        .unwrap();
+        assert_eq!((a.p99_us, b.p99_us), (10.0, 500.0));
+        let p = Cyclic::pooled(&[a.clone(), b]).unwrap();
+        assert_eq!((p.n, p.overflows, p.max_us), (201, 1, 900.0));
+        assert_eq!((p.p50_us, p.p99_us), (20.0, 500.0));
+        assert_eq!(p.buckets, vec![(10, 99), (20, 90), (500, 10), (900, 1)]);
+        // One run pooled is itself.
+        assert_eq!(Cyclic::pooled(std::slice::from_ref(&a)).unwrap(), a);
+        assert!(Cyclic::pooled(&[]).is_err());
     }
 }

@@ -32,7 +32,7 @@ use fsw::linear::linearize_equilibrium;
 use fsw::lqr::lqr_in_plane;
 use interfaces::files::housekeeping::HousekeepingFile;
 use interfaces::files::timing::{self, TimingFile};
-use interfaces::scenario::Scenario;
+use interfaces::scenario::{RunMode, Scenario};
 use interfaces::ChildArgs;
 use interfaces::PlantState;
 use serde_json::{json, Map, Value};
@@ -693,8 +693,12 @@ fn run_binaries_tuned(
     pair.timeout = Some(Duration::from_secs_f64(
         parsed.run.duration_s.min(600.0) + 60.0,
     ));
-    // Fine polling: the wall time of the pair is one of the figures.
-    pair.poll = Duration::from_micros(500);
+    // Fine polling in lockstep, where the pair's wall time is one of the figures; in
+    // real time the launcher's own, as `sil run` launches it (a bench process awake
+    // every 0.5 ms is load the 1 kHz run would not have).
+    if parsed.run.mode == RunMode::Lockstep {
+        pair.poll = Duration::from_micros(500);
+    }
     pair.interruptible = false;
     let rec = launch::run_pair(&pair);
     let wall_s = rec.wall_s;
@@ -794,45 +798,136 @@ fn binaries(cx: &mut Ctx) {
     cx.put("sil_binaries", Value::Object(out));
 }
 
+/// Launches of the real binaries at one rate and tuning, pooled, and the cyclictest
+/// runs alternated with them.
+struct RtRounds {
+    /// Wake-up lateness of every fsw cycle of every launch, us.
+    late_us: Vec<f64>,
+    /// |period - nominal| between consecutive wake-ups within each launch, us.
+    dev_us: Vec<f64>,
+    overruns: u64,
+    /// The class the first launch ran in ("fifo" or "other"), from its housekeeping.
+    policy: Option<String>,
+    /// cyclictest under `policy` (or the one asked for), one run after each launch.
+    cyclic: Vec<floor::Cyclic>,
+    /// Why a cyclictest run did not count: not installed, or its error.
+    cyclic_skipped: Option<String>,
+}
+
+/// `rounds` launches of `secs / rounds` each, as `sil run` launches them; after each,
+/// when `cyclic` asks for it, cyclictest for as long at the same rate, on the fsw's
+/// CPU, under the class the first launch got (`None`) or the one given. Alternating
+/// makes the two sample the same minutes of a shared host, whose own cyclictest p99
+/// moves by 10x between half minutes here.
+fn rt_rounds(
+    cx: &Ctx,
+    rate: f64,
+    tuning: FswTuning,
+    secs: f64,
+    rounds: usize,
+    cyclic: Option<Option<&str>>,
+) -> Result<RtRounds> {
+    let each = secs / rounds as f64;
+    let text = variant(|t| {
+        section(t, "control").insert("rate_hz".into(), toml::Value::Float(rate));
+        section(t, "plant").insert("sensor_rate_hz".into(), toml::Value::Float(rate));
+        let run = section(t, "run");
+        run.insert("duration_s".into(), toml::Value::Float(each));
+        run.insert("mode".into(), toml::Value::String("realtime".into()));
+        if tuning == FswTuning::PolicyOther {
+            run.insert(
+                "realtime_policy".into(),
+                toml::Value::String("other".into()),
+            );
+        }
+    })?;
+    let mut out = RtRounds {
+        late_us: Vec::new(),
+        dev_us: Vec::new(),
+        overruns: 0,
+        policy: None,
+        cyclic: Vec::new(),
+        cyclic_skipped: None,
+    };
+    let cpu = interfaces::rt::loop_cpu(interfaces::rt::LoopOf::Fsw);
+    let loops = ((each * rate).round() as u64).max(100);
+    let interval_us = (1e6 / rate).round() as u64;
+    for round in 0..rounds {
+        let r = run_binaries_tuned(
+            cx,
+            &format!("rt-{rate}-{tuning:?}-{round}"),
+            &text,
+            "hybrid",
+            tuning,
+        )?;
+        let late: Vec<f64> = r.rows.iter().map(|(l, _)| l / 1e3).collect();
+        out.dev_us
+            .extend(late.windows(2).map(|w| (w[1] - w[0]).abs()));
+        out.late_us.extend(late);
+        out.overruns += r.hk.overruns.unwrap_or(0);
+        if out.policy.is_none() {
+            out.policy = r.hk.realtime_policy.clone();
+        }
+        let Some(asked) = cyclic else { continue };
+        if out.cyclic_skipped.is_some() {
+            continue;
+        }
+        let policy = asked
+            .map(str::to_string)
+            .or_else(|| out.policy.clone())
+            .unwrap_or_else(|| "other".into());
+        match floor::cyclictest(
+            &policy,
+            interfaces::rt::FSW_FIFO_PRIORITY,
+            interval_us,
+            loops,
+            cpu,
+        ) {
+            Ok(Some(c)) => out.cyclic.push(c),
+            Ok(None) => {
+                out.cyclic_skipped = Some("cyclictest not installed (rt-tests)".into());
+            }
+            Err(e) => out.cyclic_skipped = Some(e.to_string()),
+        }
+    }
+    Ok(out)
+}
+
 fn realtime(cx: &mut Ctx) {
     let secs = cx
         .opts
         .rt_ms
         .map_or(if cx.opts.quick { 3.0 } else { 60.0 }, |ms| ms as f64 / 1e3);
+    // Enough rounds that both sides see the host's good and bad half minutes, few
+    // enough that start-up stays a small part of each launch.
+    let rounds: usize = if cx.opts.quick { 1 } else { 6 };
     say(&format!(
-        "\n[5] real time: plant-sim + fsw on the wall clock, {secs} s per rate; fsw wake-up lateness behind its absolute deadline (clock_nanosleep TIMER_ABSTIME)"
+        "\n[5] real time: plant-sim + fsw on the wall clock, {secs} s per rate; fsw wake-up lateness behind its absolute deadline (clock_nanosleep TIMER_ABSTIME); the 1 kHz runs in {rounds} launch{} alternated with cyclictest at the same policy",
+        if rounds == 1 { "" } else { "es" }
     ));
     let mut out = Map::new();
+    let mut cyclic_out = Map::new();
+    let third = (secs / 3.0).max(0.1);
     let variants = [
-        (100.0, FswTuning::AsLaunched, secs),
-        (1000.0, FswTuning::AsLaunched, secs),
-        (1000.0, FswTuning::TimerSlack1ns, (secs / 3.0).max(0.1)),
-        (1000.0, FswTuning::Fifo, (secs / 3.0).max(0.1)),
-        (1000.0, FswTuning::PolicyOther, (secs / 3.0).max(0.1)),
+        (100.0, FswTuning::AsLaunched, secs, 1, None),
+        (1000.0, FswTuning::AsLaunched, secs, rounds, Some(None)),
+        (1000.0, FswTuning::TimerSlack1ns, third, 1, None),
+        (1000.0, FswTuning::Fifo, third, 1, None),
+        (
+            1000.0,
+            FswTuning::PolicyOther,
+            third,
+            rounds.div_ceil(3),
+            Some(Some("other")),
+        ),
     ];
-    for (rate, tuning, secs) in variants {
-        let text = variant(|t| {
-            section(t, "control").insert("rate_hz".into(), toml::Value::Float(rate));
-            section(t, "plant").insert("sensor_rate_hz".into(), toml::Value::Float(rate));
-            let run = section(t, "run");
-            run.insert("duration_s".into(), toml::Value::Float(secs));
-            run.insert("mode".into(), toml::Value::String("realtime".into()));
-            if tuning == FswTuning::PolicyOther {
-                run.insert(
-                    "realtime_policy".into(),
-                    toml::Value::String("other".into()),
-                );
-            }
-        });
-        let r = text.and_then(|text| {
-            run_binaries_tuned(
-                cx,
-                &format!("rt-{rate}-{tuning:?}"),
-                &text,
-                "hybrid",
-                tuning,
-            )
-        });
+    for (rate, tuning, secs, n, cyclic) in variants {
+        // cyclictest "other" once: the as-launched rounds already ran it if they ran "other".
+        let cyclic = match cyclic {
+            Some(Some(p)) if cyclic_out.contains_key(p) => None,
+            c => c,
+        };
+        let r = rt_rounds(cx, rate, tuning, secs, n, cyclic);
         let key = format!(
             "rt{}{}",
             if rate >= 1000.0 { "1k" } else { "100" },
@@ -845,31 +940,50 @@ fn realtime(cx: &mut Ctx) {
         );
         match r {
             Ok(r) => {
-                let period_ns = 1e9 / rate;
-                let late: Vec<f64> = r.rows.iter().map(|(l, _)| l / 1e3).collect();
-                let d = Dist::of(&late);
-                let dev: Vec<f64> = late.windows(2).map(|w| (w[1] - w[0]).abs()).collect();
-                let dp = Dist::of(&dev);
-                let missed = r.rows.iter().filter(|(l, _)| *l >= period_ns).count();
-                let overruns = r.hk.overruns.unwrap_or(0);
-                let policy = json!(r.hk.realtime_policy);
+                let period_us = 1e6 / rate;
+                let d = Dist::of(&r.late_us);
+                let dp = Dist::of(&r.dev_us);
+                let missed = r.late_us.iter().filter(|l| **l >= period_us).count();
+                let policy = json!(r.policy);
                 say(&format!(
-                    "  {rate:>6} Hz, {secs} s, fsw {} (ran {policy}): lateness {}; |period - nominal| median {:.1} us, p99 {:.1} us; overruns (fsw hk) {overruns}, wake-ups a whole period late {missed}",
+                    "  {rate:>6} Hz, {secs} s in {n} launch{}, fsw {} (ran {policy}): lateness {}; |period - nominal| median {:.1} us, p99 {:.1} us; overruns (fsw hk) {}, wake-ups a whole period late {missed}",
+                    if n == 1 { "" } else { "es" },
                     tuning.name(),
                     d.line("us"),
                     dp.p50,
-                    dp.p99
+                    dp.p99,
+                    r.overruns
                 ));
                 out.insert(
                     key.clone(),
-                    json!({"rate_hz": rate, "seconds": secs, "lateness_us": d.json(),
-                           "period_dev_us": dp.json(), "overruns": overruns,
-                           "late_by_a_period": missed, "realtime_policy": policy}),
+                    json!({"rate_hz": rate, "seconds": secs, "launches": n,
+                           "lateness_us": d.json(), "period_dev_us": dp.json(),
+                           "overruns": r.overruns, "late_by_a_period": missed,
+                           "realtime_policy": policy}),
                 );
                 if rate >= 1000.0 && tuning == FswTuning::AsLaunched {
                     cx.put("rt1k_jitter_p99_us", json!(d.p99));
                     cx.put("rt1k_policy", policy);
-                    cx.put("rt1k_overruns", json!(overruns));
+                    cx.put("rt1k_overruns", json!(r.overruns));
+                }
+                if let Some(asked) = cyclic {
+                    let policy = asked
+                        .map(str::to_string)
+                        .or(r.policy)
+                        .unwrap_or_else(|| "other".into());
+                    let v = match (floor::Cyclic::pooled(&r.cyclic), r.cyclic_skipped) {
+                        (_, Some(why)) => json!({"skipped": why}),
+                        (Ok(c), None) => {
+                            if asked.is_none() {
+                                cx.put("cyclictest_p99_us", json!(c.p99_us));
+                            }
+                            json!({"p50_us": c.p50_us, "p99_us": c.p99_us, "max_us": c.max_us,
+                                   "n": c.n, "overflows": c.overflows, "runs": r.cyclic.len(),
+                                   "alternated_with": key})
+                        }
+                        (Err(e), None) => json!({"error": e.to_string()}),
+                    };
+                    cyclic_out.insert(policy, v);
                 }
             }
             Err(e) => {
@@ -883,58 +997,34 @@ fn realtime(cx: &mut Ctx) {
         cx.put("rt1k_policy", Value::Null);
     }
     cx.put("realtime", Value::Object(out));
-    cyclictest(cx, (secs / 3.0).max(0.1));
+    cyclictest_report(cx, cyclic_out);
 }
 
-/// [5b] the kernel's own floor: cyclictest at the 1 kHz loop's interval, under the
-/// class the 1 kHz run got (`rt1k_policy`, the fsw's FIFO priority, on the fsw's CPU)
-/// and under SCHED_OTHER. `cyclictest_p99_us` is the former; null when cyclictest is
-/// not installed.
-fn cyclictest(cx: &mut Ctx, secs: f64) {
-    let loops = (secs * 1000.0).round().max(100.0) as u64;
-    let ran = cx
-        .json
-        .get("rt1k_policy")
-        .and_then(Value::as_str)
-        .unwrap_or("other")
-        .to_string();
-    say(&format!(
-        "\n[5b] the kernel's floor: cyclictest -i1000 -l{loops} -m, one thread on the fsw's CPU, under {ran} (the 1 kHz run's class) and other"
-    ));
-    let cpu = interfaces::rt::loop_cpu(interfaces::rt::LoopOf::Fsw);
-    let mut out = Map::new();
-    let mut policies = vec![ran.clone()];
-    if ran != "other" {
-        policies.push("other".into());
-    }
-    for policy in policies {
-        match floor::cyclictest(&policy, interfaces::rt::FSW_FIFO_PRIORITY, 1000, loops, cpu) {
-            Ok(Some(c)) => {
-                say(&format!(
-                    "  cyclictest {policy:<5}: lateness p50 {:.0} us, p99 {:.0} us, max {:.0} us ({} wake-ups, {} beyond the histogram)",
-                    c.p50_us, c.p99_us, c.max_us, c.n, c.overflows
-                ));
-                if policy == ran {
-                    cx.put("cyclictest_p99_us", json!(c.p99_us));
-                }
-                out.insert(
-                    policy,
-                    json!({"p50_us": c.p50_us, "p99_us": c.p99_us, "max_us": c.max_us,
-                           "n": c.n, "overflows": c.overflows}),
-                );
-            }
-            Ok(None) => {
-                say("  cyclictest not installed (Debian package rt-tests): cyclictest_p99_us = null");
-                out.insert(
-                    "skipped".into(),
-                    json!("cyclictest not installed (rt-tests)"),
-                );
-                break;
-            }
-            Err(e) => {
-                say(&format!("  cyclictest {policy}: skipped: {e}"));
-                out.insert(policy, json!({"error": e.to_string()}));
-            }
+/// [5b] the kernel's own floor: cyclictest at the 1 kHz loop's interval, on the fsw's
+/// CPU, one run after each 1 kHz launch: under the class the as-launched run got
+/// (`rt1k_policy`, at the fsw's FIFO priority) and under SCHED_OTHER beside the
+/// `realtime_policy = "other"` runs. `cyclictest_p99_us` is the former, null when
+/// cyclictest is not installed.
+fn cyclictest_report(cx: &mut Ctx, out: Map<String, Value>) {
+    say("\n[5b] the kernel's floor: cyclictest -i1000 -m, one thread on the fsw's CPU, one run after each 1 kHz launch above, as long, at its policy");
+    for (policy, v) in &out {
+        let f = |k: &str| v.get(k).and_then(Value::as_f64).unwrap_or(f64::NAN);
+        if let Some(why) = v.get("skipped").or_else(|| v.get("error")) {
+            say(&format!(
+                "  cyclictest {policy:<5}: skipped: {}",
+                why.as_str().unwrap_or("?")
+            ));
+        } else {
+            say(&format!(
+                "  cyclictest {policy:<5}: lateness p50 {:.0} us, p99 {:.0} us, max {:.0} us ({} wake-ups in {} runs, {} beyond the histogram; beside {})",
+                f("p50_us"),
+                f("p99_us"),
+                f("max_us"),
+                f("n"),
+                f("runs"),
+                f("overflows"),
+                v.get("alternated_with").and_then(Value::as_str).unwrap_or("?"),
+            ));
         }
     }
     if !cx.json.contains_key("cyclictest_p99_us") {

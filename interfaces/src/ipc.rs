@@ -54,9 +54,63 @@ pub use wait::{WaitMode, WaitModeError, HYBRID_MIN_SPIN, HYBRID_SPIN_BUDGET, WAI
 /// The iceoryx2 crate these helpers are built on, so runners need no direct dependency.
 pub use iceoryx2;
 
-/// iceoryx2's inter-process service type (`iceoryx2::prelude::ipc::Service`),
-/// named so that it does not clash with this module's name.
-pub type IpcService = iceoryx2::service::ipc::Service;
+/// The inter-process service type both processes, the ground tools and the tests use:
+/// [`FutexService`], named so that it does not clash with this module's name.
+pub type IpcService = FutexService;
+
+/// iceoryx2's inter-process service (`iceoryx2::service::ipc::Service`) with one concept
+/// changed: the event is a counting bit set with a semaphore in shared memory (a futex:
+/// `SemaphoreShmCountingBitSet`) instead of a Unix datagram socket.
+///
+/// Why: a blocked wait woken through the socket costs ~20 us a hop in this VM, even with
+/// both processes on one CPU (a whole run on event waits took 1.58 s against 0.40 s on
+/// the futex, BENCHMARKS.md); the futex wakes the peer without a syscall into the socket
+/// layer. The hybrid wait falls back to the event whenever its spin runs out, which is
+/// every cycle when two runs share two cores. Every other concept (shared memory, the
+/// zero-copy connection, monitoring, the reactor) is `ipc::Service`'s, so two processes
+/// must both use this type to meet: a process built on `ipc::Service` does not see these
+/// services' events.
+#[derive(Debug, Clone)]
+pub struct FutexService {}
+
+mod futex_service {
+    use super::FutexService;
+    use core::fmt::Debug;
+    use iceoryx2_bb_elementary_traits::testing::abandonable::Abandonable;
+    use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+    use iceoryx2_cal::shm_allocator::bump_allocator::BumpAllocator;
+    use iceoryx2_cal::shm_allocator::pool_allocator::PoolAllocator;
+    use iceoryx2_cal::{
+        arc_sync_policy, bag, dynamic_storage, event, hash, monitoring, reactor,
+        resizable_shared_memory, serialize, shared_memory, static_storage, zero_copy_connection,
+    };
+
+    // Mirrors iceoryx2 0.10's `service::ipc::Service` line for line but for `Event`.
+    impl iceoryx2::service::Service for FutexService {
+        type StaticStorage = static_storage::recommended::Ipc;
+        type ConfigSerializer = serialize::recommended::Recommended;
+        type PersistentDynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
+            dynamic_storage::recommended::PersistentIpc<T>;
+        type Bag = bag::recommended::Recommended;
+        type DynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
+            dynamic_storage::recommended::Ipc<T>;
+        type ServiceNameHasher = hash::recommended::Recommended;
+        type SharedMemory = shared_memory::recommended::Ipc<PoolAllocator>;
+        type ResizableSharedMemory = resizable_shared_memory::recommended::Ipc<PoolAllocator>;
+        type Connection = zero_copy_connection::recommended::Ipc;
+        type Event = event::SemaphoreShmCountingBitSet;
+        type Monitoring = monitoring::recommended::Ipc;
+        type Reactor = reactor::recommended::Ipc;
+        type ArcThreadSafetyPolicy<T: Send + Debug + Abandonable> =
+            arc_sync_policy::single_threaded::SingleThreaded<T>;
+        type BlackboardMgmt<KeyType: Send + Sync + Debug + ZeroCopySend + 'static> =
+            dynamic_storage::recommended::Ipc<KeyType>;
+        type BlackboardPayload = shared_memory::recommended::Ipc<BumpAllocator>;
+        type UniqueId = iceoryx2::unique_id_generator::unique_system_id::UniqueSystemId;
+    }
+
+    impl iceoryx2::service::internal::ServiceInternal<FutexService> for FutexService {}
+}
 /// iceoryx2's process-local service type, for fast in-process tests.
 pub type LocalService = iceoryx2::service::local::Service;
 

@@ -808,8 +808,10 @@ struct RtRounds {
     overruns: u64,
     /// The class the first launch ran in ("fifo" or "other"), from its housekeeping.
     policy: Option<String>,
-    /// cyclictest under `policy` (or the one asked for), one run after each launch.
+    /// cyclictest under `cyclic_policy`, one run after each launch.
     cyclic: Vec<floor::Cyclic>,
+    /// The class cyclictest ran in: the one asked for, else the first launch's, else "other".
+    cyclic_policy: Option<String>,
     /// Why a cyclictest run did not count: not installed, or its error.
     cyclic_skipped: Option<String>,
 }
@@ -847,6 +849,7 @@ fn rt_rounds(
         overruns: 0,
         policy: None,
         cyclic: Vec::new(),
+        cyclic_policy: None,
         cyclic_skipped: None,
     };
     let cpu = interfaces::rt::loop_cpu(interfaces::rt::LoopOf::Fsw);
@@ -872,12 +875,14 @@ fn rt_rounds(
         if out.cyclic_skipped.is_some() {
             continue;
         }
-        let policy = asked
-            .map(str::to_string)
-            .or_else(|| out.policy.clone())
-            .unwrap_or_else(|| "other".into());
+        let policy = out.cyclic_policy.get_or_insert_with(|| {
+            asked
+                .map(str::to_string)
+                .or_else(|| out.policy.clone())
+                .unwrap_or_else(|| "other".into())
+        });
         match floor::cyclictest(
-            &policy,
+            policy,
             interfaces::rt::FSW_FIFO_PRIORITY,
             interval_us,
             loops,
@@ -967,10 +972,8 @@ fn realtime(cx: &mut Ctx) {
                     cx.put("rt1k_overruns", json!(r.overruns));
                 }
                 if let Some(asked) = cyclic {
-                    let policy = asked
-                        .map(str::to_string)
-                        .or(r.policy)
-                        .unwrap_or_else(|| "other".into());
+                    // The first round always sets it (rounds >= 1).
+                    let policy = r.cyclic_policy.unwrap_or_else(|| "other".into());
                     let v = match (floor::Cyclic::pooled(&r.cyclic), r.cyclic_skipped) {
                         (_, Some(why)) => json!({"skipped": why}),
                         (Ok(c), None) => {

@@ -172,7 +172,6 @@ fn realtime<S: Scalar>(
     let t0 = monotonic_ns();
     // A little longer than the plant, so that its last state is answered.
     let last = n + (s.control.rate_hz as u64).max(1);
-    let mut skipped = 0u64;
     let mut k = 0u64;
     while k < last {
         let deadline = t0 + k * period_ns;
@@ -188,8 +187,9 @@ fn realtime<S: Scalar>(
         if done > deadline + period_ns {
             runner.controller_mut().record_overrun();
         }
-        skipped += next - (k + 1);
-        runner.deadlines_skipped = Some(skipped);
+        if let Some(skipped) = runner.deadlines_skipped.as_mut() {
+            *skipped += next - (k + 1);
+        }
         k = next;
         match outcome {
             Ok(CycleOutcome::EndOfRun) => return Ok(()),

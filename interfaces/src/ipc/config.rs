@@ -273,7 +273,7 @@ pub fn cleanup_dead_nodes<S: Service>(config: &Config) -> Result<CleanupReport, 
 
 /// Creates an iceoryx2 node named `name` with the config [`load_config`]
 /// picks, after reclaiming the resources of dead nodes.
-pub fn node(name: &str) -> Result<Node<iceoryx2::service::ipc::Service>, IpcError> {
+pub fn node(name: &str) -> Result<Node<super::IpcService>, IpcError> {
     let (config, source) = load_config()?;
     tracing::debug!(node = name, config = %source, "creating iceoryx2 node");
     node_with_config(name, &config)

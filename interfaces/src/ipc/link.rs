@@ -66,9 +66,9 @@ pub struct Link<
 }
 
 /// The plant's end: publishes [`PlantState`], receives [`DipoleCommand`].
-pub type PlantLink<S = iceoryx2::service::ipc::Service> = Link<S, PlantState, DipoleCommand>;
+pub type PlantLink<S = super::IpcService> = Link<S, PlantState, DipoleCommand>;
 /// The fsw's end: publishes [`DipoleCommand`], receives [`PlantState`].
-pub type FswLink<S = iceoryx2::service::ipc::Service> = Link<S, DipoleCommand, PlantState>;
+pub type FswLink<S = super::IpcService> = Link<S, DipoleCommand, PlantState>;
 
 impl<S: Service> Link<S, PlantState, DipoleCommand> {
     /// Opens the plant's end on `instance`. Refuses with

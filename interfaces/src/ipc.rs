@@ -33,6 +33,7 @@
 
 mod config;
 mod error;
+mod futex;
 mod link;
 mod services;
 mod wait;
@@ -59,17 +60,17 @@ pub use iceoryx2;
 pub type IpcService = FutexService;
 
 /// iceoryx2's inter-process service (`iceoryx2::service::ipc::Service`) with one concept
-/// changed: the event is a counting bit set with a semaphore in shared memory (a futex:
-/// `SemaphoreShmCountingBitSet`) instead of a Unix datagram socket.
+/// changed: the event's wake-up is a futex in the event's shared memory
+/// (`ipc::futex`, this crate's) instead of a Unix datagram socket.
 ///
-/// Why: a blocked wait woken through the socket costs ~20 us a hop in this VM, even with
-/// both processes on one CPU (a whole run on event waits took 1.58 s against 0.40 s on
-/// the futex, BENCHMARKS.md); the futex wakes the peer without a syscall into the socket
-/// layer. The hybrid wait falls back to the event whenever its spin runs out, which is
-/// every cycle when two runs share two cores. Every other concept (shared memory, the
-/// zero-copy connection, monitoring, the reactor) is `ipc::Service`'s, so two processes
-/// must both use this type to meet: a process built on `ipc::Service` does not see these
-/// services' events.
+/// Why: a blocked wait woken through the socket costs ~20 us a hop in this VM, even
+/// with both processes on one CPU, and the hybrid wait falls back to the event whenever
+/// its spin runs out, which is every cycle when two runs share two cores. iceoryx2's
+/// other shared-memory trigger, a POSIX semaphore, waits with a timeout by yielding in a
+/// loop (10 000 `sched_yield`s, then 100 us sleeps) and so burns the core a blocked
+/// process should give back. Every other concept (shared memory, the zero-copy
+/// connection, monitoring, the reactor) is `ipc::Service`'s; the two processes must
+/// both use this type to meet (a process on `ipc::Service` does not see these events).
 #[derive(Debug, Clone)]
 pub struct FutexService {}
 
@@ -81,8 +82,8 @@ mod futex_service {
     use iceoryx2_cal::shm_allocator::bump_allocator::BumpAllocator;
     use iceoryx2_cal::shm_allocator::pool_allocator::PoolAllocator;
     use iceoryx2_cal::{
-        arc_sync_policy, bag, dynamic_storage, event, hash, monitoring, reactor,
-        resizable_shared_memory, serialize, shared_memory, static_storage, zero_copy_connection,
+        arc_sync_policy, bag, dynamic_storage, hash, monitoring, reactor, resizable_shared_memory,
+        serialize, shared_memory, static_storage, zero_copy_connection,
     };
 
     // Mirrors iceoryx2 0.10's `service::ipc::Service` line for line but for `Event`.
@@ -98,7 +99,7 @@ mod futex_service {
         type SharedMemory = shared_memory::recommended::Ipc<PoolAllocator>;
         type ResizableSharedMemory = resizable_shared_memory::recommended::Ipc<PoolAllocator>;
         type Connection = zero_copy_connection::recommended::Ipc;
-        type Event = event::SemaphoreShmCountingBitSet;
+        type Event = super::futex::FutexShmCountingBitSet;
         type Monitoring = monitoring::recommended::Ipc;
         type Reactor = reactor::recommended::Ipc;
         type ArcThreadSafetyPolicy<T: Send + Debug + Abandonable> =

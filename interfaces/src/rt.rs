@@ -2,7 +2,7 @@
 //! stack, the scheduling class, timer slack and the CPU it runs on.
 //!
 //! This module owns what both processes do once, before their real-time loop
-//! starts (never in lockstep), and the record of what the kernel granted
+//! starts, and the record of what the kernel granted
 //! ([`RtReport`], written into housekeeping.json / plant.json and
 //! summary.json). Call [`prepare`] on the loop thread after every other
 //! thread is started: scheduling class and affinity are per thread and are
@@ -25,6 +25,10 @@
 //!   (the writers, started before) to the remaining CPUs ([`others_cpus`]). A
 //!   SCHED_OTHER thread inside a long write() on the loop's CPU would hold off
 //!   the FIFO wake-up until the kernel reaches a preemption point.
+//!
+//! Lockstep takes none of that (a spinning FIFO pair can lock a 2-core machine) but
+//! one thing: on exactly two allowed CPUs its loop threads go onto different CPUs
+//! ([`pin_lockstep_loop`]).
 
 use crate::scenario::RealtimePolicy;
 use std::fmt;
@@ -377,6 +381,27 @@ pub fn timer_slack_ns() -> u64 {
     // SAFETY: PR_GET_TIMERSLACK takes no pointer and returns the slack.
     let v = unsafe { libc::prctl(libc::PR_GET_TIMERSLACK, 0, 0, 0, 0) };
     u64::try_from(v).unwrap_or(0)
+}
+
+/// Lockstep: pins the calling thread (the loop; threads it starts later inherit it) to
+/// [`loop_cpu`] when exactly two CPUs are allowed, and returns that CPU; `None`, and
+/// nothing changed, otherwise.
+///
+/// Why: the kernel wakes a process on its waker's CPU when it can, so the two
+/// processes of a lockstep run drift onto one CPU. Alone that costs little, but with
+/// two runs on two cores each run's pair ends up sharing a CPU, where the hybrid wait's
+/// spin only keeps the peer from answering: two runs at once took 1.1-1.3 s against
+/// 0.4-0.55 s with each pair split (BENCHMARKS.md, session 11). On two CPUs the split is
+/// balanced however many runs share them (every plant on one, every fsw on the other);
+/// with more CPUs fixed CPUs would crowd two of them, so the kernel keeps the choice.
+pub fn pin_lockstep_loop(who: LoopOf) -> Result<Option<usize>, std::io::Error> {
+    if allowed_cpus().len() != 2 {
+        return Ok(None);
+    }
+    match loop_cpu(who) {
+        Some(cpu) => pin(cpu).map(|()| Some(cpu)),
+        None => Ok(None),
+    }
 }
 
 #[cfg(test)]

@@ -536,3 +536,68 @@ fn killed_fsw_is_reclaimed_and_replaced() {
     let s = replacement.recv_timeout(WAIT).unwrap().expect("state");
     assert_eq!(s, state(0));
 }
+
+/// CPU time of the calling thread.
+fn thread_cpu_time() -> Duration {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes the timespec we own.
+    assert_eq!(
+        unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) },
+        0
+    );
+    Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32)
+}
+
+/// A blocked event wait gives its core back (the futex of `ipc::FutexService`: iceoryx2's
+/// own semaphore trigger waits with a timeout by calling sched_yield 10 000 times and then
+/// sleeping 100 us at a time, a loop that burns the core), and a notification from
+/// another thread ends a long wait at once, carrying its event id.
+#[test]
+fn a_blocked_event_wait_sleeps_and_a_notification_wakes_it() {
+    let node = ipc_node("test-futex-listener");
+    let inst = instance("futex");
+    let events = ipc::open_events(&node, &inst, Channel::PlantState).unwrap();
+    let listener = events.listener_builder().create().unwrap();
+
+    // In slices, as `Link::recv_timeout` blocks (each slice a wait of its own: the
+    // semaphore's yield loop starts again in each).
+    let cpu0 = thread_cpu_time();
+    let t0 = Instant::now();
+    let mut n = 0;
+    for _ in 0..30 {
+        n += listener.timed_wait(|_| {}, ipc::EVENT_WAIT_SLICE).unwrap();
+    }
+    let waited = t0.elapsed();
+    let cpu = thread_cpu_time() - cpu0;
+    assert_eq!(n, 0, "nothing was notified");
+    assert!(waited >= ipc::EVENT_WAIT_SLICE * 30, "{waited:?}");
+    assert!(
+        cpu < waited / 4,
+        "a blocked wait spent {cpu:?} of CPU in {waited:?}"
+    );
+
+    let notifier_inst = inst.clone();
+    let notifier = thread::spawn(move || {
+        let node = ipc_node("test-futex-notifier");
+        let events = ipc::open_events(&node, &notifier_inst, Channel::PlantState).unwrap();
+        let notifier = events.notifier_builder().create().unwrap();
+        thread::sleep(Duration::from_millis(50));
+        notifier
+            .notify_with_custom_event_id(ipc::EVENT_NEW_SAMPLE)
+            .unwrap();
+        // Kept until the listener has seen it.
+        thread::sleep(Duration::from_millis(200));
+    });
+    let t0 = Instant::now();
+    let mut ids = Vec::new();
+    while !ids.contains(&ipc::EVENT_NEW_SAMPLE) && t0.elapsed() < WAIT {
+        listener.timed_wait(|a| ids.push(a.id), WAIT).unwrap();
+    }
+    let woke = t0.elapsed();
+    notifier.join().unwrap();
+    assert!(ids.contains(&ipc::EVENT_NEW_SAMPLE), "{ids:?}");
+    assert!(woke < WAIT / 2, "woken after {woke:?}");
+}

@@ -136,6 +136,13 @@ fn lockstep<S: Scalar>(
     link: &FswLink<ipc::IpcService>,
     s: &Scenario,
 ) -> Result<(), Failure> {
+    match interfaces::rt::pin_lockstep_loop(interfaces::rt::LoopOf::Fsw) {
+        Ok(Some(cpu)) => {
+            tracing::info!("fsw lockstep loop pinned to CPU {cpu}, the plant's to the other")
+        }
+        Ok(None) => {}
+        Err(e) => tracing::warn!("fsw lockstep: loop not pinned ({e}); the kernel places it"),
+    }
     let mut src = LockstepSource::new(link, Duration::from_secs_f64(s.run.lockstep_timeout_s));
     loop {
         match runner.lockstep_cycle(&mut src, &mut &*link) {

@@ -6,9 +6,17 @@ use super::report::push_row;
 use super::run::{End, Run, Stop};
 use crate::cycle::CycleError;
 use crate::error::PlantError;
+use tracing::{info, warn};
 
 impl Run {
     pub(super) fn lockstep(&mut self) -> i32 {
+        match interfaces::rt::pin_lockstep_loop(interfaces::rt::LoopOf::Plant) {
+            Ok(Some(cpu)) => {
+                info!("plant-sim lockstep loop pinned to CPU {cpu}, the fsw's to the other")
+            }
+            Ok(None) => {}
+            Err(e) => warn!("plant-sim lockstep: loop not pinned ({e}); the kernel places it"),
+        }
         let n = self.cycles;
         let every = Self::progress_every(n);
         let mut end = End::Complete;

@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
 # Proves the fsw core and everything it depends on build and run without std or alloc.
 #
-#  1. Feature graph: `cargo tree -e normal,features` of fluxpin-fsw without default
-#     features (and of the no_std example workspace) enables no `std` or `alloc`
-#     feature on any crate, and reaches no iceoryx2/std-only crate.
+#  0. The core crate is `#![no_std]` in every build: a host build of it with
+#     `--cfg fluxpin_std_probe`, which adds one function that names `std::`, must fail
+#     for want of `std` (and the same build without the cfg must succeed).
+#  1. Feature graph: `cargo tree -e normal,features` of fluxpin-fsw-core (and of the
+#     no_std example workspace) enables no `std` or `alloc` feature on any crate, and
+#     reaches no iceoryx2/std-only crate.
 #  2. Link proof: the two `#![no_std] #![no_main]` binaries in fsw/nostd-check
 #     (their own #[panic_handler], no #[global_allocator]) build. A dependency that
 #     linked std would clash with the panic handler (duplicate lang item); one that
@@ -26,8 +29,19 @@ else
   target="$root/fsw/nostd-check/target"
 fi
 
-echo "-- 1. feature graph of fluxpin-fsw --no-default-features"
-tree="$(cd "$root" && cargo tree -p fluxpin-fsw --no-default-features -e normal,features --prefix none)"
+echo "-- 0. a host build of the core that names std:: does not compile"
+probe_target="${CARGO_TARGET_DIR:-$root/target}/std-probe"
+(cd "$root" && cargo rustc -q -p fluxpin-fsw-core --lib --target-dir "$probe_target") \
+  || fail "the core does not build on the host without the probe"
+if probe_out="$(cd "$root" && cargo rustc -q -p fluxpin-fsw-core --lib --target-dir "$probe_target" -- --cfg fluxpin_std_probe 2>&1)"; then
+  fail "the core built with a function that names std:: (is it still #![no_std]?)"
+fi
+grep -qE "(use of unresolved module or unlinked crate|failed to resolve: use of undeclared crate or module) \`std\`" <<<"$probe_out" \
+  || fail "the std probe failed, but not for want of std:"$'\n'"$probe_out"
+echo "   std:: in the core: refused by the compiler, as it must be"
+
+echo "-- 1. feature graph of fluxpin-fsw-core"
+tree="$(cd "$root" && cargo tree -p fluxpin-fsw-core -e normal,features --prefix none)"
 bad="$(grep -E 'feature "(std|alloc)"' <<<"$tree" | sort -u || true)"
 [[ -z "$bad" ]] || fail "a dependency of the core enables std/alloc:"$'\n'"$bad"
 for c in iceoryx2 tracing serde_json toml plotters libc; do

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<!-- Generated from fsw/src/ccsds/table.rs by the fsw-xtce binary of fluxpin-fsw: do not edit. -->
+<!-- Generated from fsw/core/src/ccsds/table.rs by the fsw-xtce binary of fluxpin-fsw-linux: do not edit. -->
 <SpaceSystem name="fluxpin" xmlns="http://www.omg.org/spec/XTCE/20180204" xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" xsi:schemaLocation="http://www.omg.org/spec/XTCE/20180204 https://www.omg.org/spec/XTCE/20180204/SpaceSystem.xsd" shortDescription="Fluxpin flight software: CCSDS telemetry and telecommands">
   <TelemetryMetaData>
     <ParameterTypeSet>

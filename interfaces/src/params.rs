@@ -33,7 +33,7 @@ pub const MU0_H_M: f64 = 4.0e-7 * core::f64::consts::PI;
 pub const S_VALIDATED_M: f64 = 0.10;
 
 /// Which equilibrium root of Fig. 4: the scenario's `control.target` and the root the
-/// design is about (`fsw::design::TargetRoot` is this type).
+/// design is about (`fsw_core::design::TargetRoot` is this type).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]

@@ -11,7 +11,7 @@
 //! `no_std`: the flight core checks its own configuration with these constants.
 //!
 //! Adding a key: one line here (in its section's block) and one line in the
-//! section's `validate`. `tests/tests/faults_files.rs` walks [`ALL`] through
+//! section's `validate`. `tests/tests/system/faults_files.rs` walks [`ALL`] through
 //! `fsw`, `plant-sim` and `sil` and fails for a numeric key without a range.
 //!
 //! ```
@@ -242,7 +242,7 @@ table! {
     /// `[nav]`: the fsw's filter noise model. Each noise must be > 0: a filter without
     /// measurement noise divides by zero, one without process noise stops listening to
     /// its sensors. The flight core checks its own configuration with these
-    /// (`fsw::nav::NavConfig::validate`).
+    /// (`fsw_core::nav::NavConfig::validate`).
     nav {
         /// The filter's bearing noise, in rad: worse than 0.1 rad (6 degrees) is no sensor.
         ANGLE_NOISE_RAD = Range::closed("nav.angle_noise_rad", 1e-12, 0.1);

@@ -90,7 +90,7 @@ pub enum NavFilterKind {
     /// Eq. 10 acts on the received state as it is (today's path).
     #[default]
     None,
-    /// Eq. 10 acts on the estimate of the navigation filter (`fsw::nav`), which uses only
+    /// Eq. 10 acts on the estimate of the navigation filter (`fsw_core::nav`), which uses only
     /// theta1, theta2 and rho of each sample.
     Kalman,
 }

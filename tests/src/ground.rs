@@ -7,8 +7,8 @@
 //! test fails instead.
 
 use crate::{repo_root, Telemetry};
-use fsw::ccsds::codec::{decode, split_packets, Value};
-use fsw::ccsds::table::Direction;
+use fsw_core::ccsds::codec::{decode, split_packets, Value};
+use fsw_core::ccsds::table::Direction;
 use std::collections::HashMap;
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};

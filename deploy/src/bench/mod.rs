@@ -26,10 +26,10 @@ use crate::core::error::{Error, FileOp, IoContext, Result};
 use crate::core::instance::instance_id_with;
 use crate::core::launch::{self, Outcome, Output, Pair, Program, Sched};
 use crate::core::programs::{self, Child};
-use fsw::control::{config_from_scenario, Controller, GainSet};
-use fsw::design::{paper_weights, target_equilibrium, TargetRoot};
-use fsw::linear::linearize_equilibrium;
-use fsw::lqr::lqr_in_plane;
+use fsw_core::control::{Controller, GainSet};
+use fsw_core::design::{paper_weights, target_equilibrium, TargetRoot};
+use fsw_core::linear::linearize_equilibrium;
+use fsw_core::lqr::lqr_in_plane;
 use interfaces::files::housekeeping::HousekeepingFile;
 use interfaces::files::timing::{self, TimingFile};
 use interfaces::scenario::{RunMode, Scenario};
@@ -306,7 +306,8 @@ fn batched(batches: usize, per: u32, mut f: impl FnMut()) -> Vec<f64> {
 
 fn in_process(cx: &mut Ctx) -> Result<()> {
     say("\n[1] in process (no IPC)");
-    let cfg = config_from_scenario(&cx.far).map_err(|e| Error::failed("the far scenario", e))?;
+    let cfg = fsw_linux::config::controller_config(&cx.far)
+        .map_err(|e| Error::failed("the far scenario", e))?;
     let mut ctl = Controller::new(&cfg).map_err(|e| Error::failed("the far controller", e))?;
     let x_bar = ctl.x_bar();
     let mut s = PlantState {

@@ -15,7 +15,7 @@
 //! [`PlantLink`] / [`FswLink`], exactly as plant-sim and fsw do.
 
 use crate::core::error::{Error, Result};
-use fsw::control::{config_from_scenario, Controller};
+use fsw_core::control::Controller;
 use interfaces::ipc::{self, iceoryx2, FswLink, IpcService, PlantLink, WaitMode};
 use interfaces::scenario::Scenario;
 use interfaces::{DipoleCommand, FswMode, PlantState};
@@ -591,7 +591,7 @@ fn peer(args: &[String]) -> Result<()> {
     let role = role.ok_or_else(|| Error::missing(AT, "--role", "ping or loop"))?;
     let addr = addr.ok_or_else(|| Error::missing(AT, "--addr", ""))?;
     let sc = Scenario::from_file(&scenario.ok_or_else(|| Error::missing(AT, "--scenario", ""))?)?;
-    let cfg = config_from_scenario(&sc).map_err(|e| Error::failed("", e))?;
+    let cfg = fsw_linux::config::controller_config(&sc).map_err(|e| Error::failed("", e))?;
     let ctl = Controller::new(&cfg).map_err(|e| Error::failed("", e))?;
     match kind {
         TransportKind::IoxBusy | TransportKind::IoxEvent | TransportKind::IoxHybrid => {

@@ -432,10 +432,10 @@ fn read_back(s: &Scenario, section: &str, field: &str) -> Option<f64> {
     v.get(section)?.get(field)?.as_f64()
 }
 
-/// `target` root of `p` in the fsw's design model (`fsw::design::target_equilibrium`),
+/// `target` root of `p` in the fsw's design model (`fsw_core::design::target_equilibrium`),
 /// NaN if none: the separation the fsw holds.
 pub fn design_target_rho_m(p: &interfaces::FormationParams, target: Target) -> f64 {
-    fsw::design::target_equilibrium(p, target).map_or(f64::NAN, |e| e.rho_m)
+    fsw_core::design::target_equilibrium(p, target).map_or(f64::NAN, |e| e.rho_m)
 }
 
 fn absolute(p: &Path) -> PathBuf {

@@ -3,7 +3,7 @@
 //!
 //! This module owns the campaign's default way to fly a run (`--loop in-process`).
 //! Nothing of the flight is written again here: the runner is the one the `fsw`
-//! process builds ([`fsw::process::controller_for`], [`fsw::process::runner_for`]),
+//! process builds ([`fsw_linux::process::controller_for`], [`fsw_linux::process::runner_for`]),
 //! its cycle the one every runner flies ([`Runner::lockstep_cycle`]); the plant's
 //! side is [`PlantCycle::step`], the one plant-sim's lockstep loop and `sil bench`
 //! take. A lockstep run does not depend on how its messages travel, so its rows are
@@ -18,10 +18,10 @@
 //! a far run, each a wake-up of a blocked process on a machine where every core has
 //! a run of its own.
 
-use fsw::control::{Controller, Scalar};
-use fsw::ports::{LastCommand, OneState};
-use fsw::process::{controller_for, runner_for, Failure};
-use fsw::runner::{CycleOutcome, Runner};
+use fsw_core::control::{Controller, Scalar};
+use fsw_core::ports::{LastCommand, OneState};
+use fsw_linux::process::{controller_for, runner_for, Failure};
+use fsw_linux::runner::{CycleOutcome, Runner};
 use interfaces::files::estimate;
 use interfaces::files::telemetry::{Row, TelemetryWriter};
 use interfaces::scenario::{LawScalar, Scenario};

@@ -17,7 +17,7 @@ const BLUE: RGBColor = RGBColor(31, 119, 180);
 const RED: RGBColor = RGBColor(214, 39, 40);
 
 fn range(v: &[f64]) -> (f64, f64) {
-    fsw::plot::fit(v.iter().copied())
+    fsw_linux::plot::fit(v.iter().copied())
 }
 
 fn file_safe(s: &str) -> String {

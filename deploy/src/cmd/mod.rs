@@ -48,7 +48,7 @@ pub fn parse(words: &[String]) -> Result<GroundCommand> {
             let m = words
                 .get(1)
                 .ok_or_else(|| Error::missing(AT, "MODE", USAGE))?;
-            c.mode = fsw::ground::mode_from_str(m)
+            c.mode = fsw_linux::ground::mode_from_str(m)
                 .ok_or_else(|| {
                     Error::value(AT, "MODE", format!("{m:?}"), "standby, regulate, safehold")
                 })?
@@ -123,7 +123,7 @@ pub fn cmd_verb(args: &[String]) -> i32 {
         .map_or(0, |d| d.as_nanos() as u64);
     cmd.id = (u64::from(std::process::id()) << 32) ^ nanos;
     // The command-once rule: an fsw that starts after this instant never executes it.
-    cmd.sent_mono_ns = fsw::runner::monotonic_ns();
+    cmd.sent_mono_ns = fsw_linux::runner::monotonic_ns();
     match send_and_wait(instance, &cmd) {
         Ok(Some(a)) if a.is_accepted() => {
             println!("accepted: {}", a.reason());

@@ -132,7 +132,7 @@ pub enum Error {
     /// A step of a verb failed because of something below it (a run, a transport,
     /// a library): what the step was, and the cause in the lower layer's words.
     Failed {
-        /// The step, e.g. `iceoryx2-busy loop`, `fsw::control::Controller::new`.
+        /// The step, e.g. `iceoryx2-busy loop`, `fsw_core::control::Controller::new`.
         what: String,
         /// The cause.
         cause: String,

@@ -16,7 +16,7 @@
 use crate::core::error::{Error, Result};
 use crate::core::plots::MAX_POINTS_PER_CURVE;
 use crate::core::telemetry::{decimate, Telemetry};
-use fsw::plot::{draw_svg, LinePlot, Series};
+use fsw_linux::plot::{draw_svg, LinePlot, Series};
 use interfaces::files::estimate;
 use interfaces::files::telemetry::Table;
 use serde_json::{json, Value};

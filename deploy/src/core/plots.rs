@@ -1,11 +1,11 @@
 //! `separation.svg` (rho(t), Figs. 5a/6a) and `dipole.svg` (mu_FP(t),
 //! Figs. 5b/6b), for one run or as an overlay of several, through
-//! `fsw::plot` (pure-Rust SVG). Long runs are decimated to
+//! `fsw_linux::plot` (pure-Rust SVG). Long runs are decimated to
 //! [`MAX_POINTS_PER_CURVE`] points per curve, keeping min and max per bucket.
 
 use crate::core::error::{Error, Result};
 use crate::core::telemetry::{decimate, Telemetry};
-use fsw::plot::{draw_svg, LinePlot, Series};
+use fsw_linux::plot::{draw_svg, LinePlot, Series};
 use std::path::Path;
 
 /// Points per plotted curve at most.
@@ -306,7 +306,7 @@ fn unique_labels(runs: &[RunCurves]) -> Vec<String> {
     out
 }
 
-/// `fsw::plot::draw_svg`, its error typed (it names the file already).
+/// `fsw_linux::plot::draw_svg`, its error typed (it names the file already).
 fn svg(path: &Path, plot: &LinePlot<'_>) -> Result<()> {
     draw_svg(path, plot).map_err(|e| Error::failed("", e))
 }

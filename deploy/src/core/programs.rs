@@ -30,7 +30,7 @@ impl Child {
     pub fn package(self) -> &'static str {
         match self {
             Child::PlantSim => "fluxpin-plant-sim",
-            Child::Fsw => "fluxpin-fsw",
+            Child::Fsw => "fluxpin-fsw-linux",
         }
     }
 
@@ -85,7 +85,7 @@ fn build_with_cargo() -> Option<Result<()>> {
             "-p",
             "fluxpin-plant-sim",
             "-p",
-            "fluxpin-fsw",
+            "fluxpin-fsw-linux",
         ])
         .arg("--target-dir")
         .arg(target_dir);

@@ -65,11 +65,11 @@ fn check_gain_file(path: &Path, s: &Scenario) -> Result<()> {
     let file = path
         .parent()
         .map_or_else(|| PathBuf::from(g), |d| d.join(g));
-    let cfg = fsw::control::config_from_scenario(s).map_err(|e| Error::content(path, "", e))?;
+    let cfg = fsw_linux::config::controller_config(s).map_err(|e| Error::content(path, "", e))?;
     // The gain file's own errors name the file, the line and the key.
-    let gains = fsw::gainfile::read_gain_file(&file, &cfg.params)
+    let gains = fsw_linux::gainfile::read_gain_file(&file, &cfg.params)
         .map_err(|e| Error::content(Path::new(""), "", e))?;
-    fsw::control::Controller::with_gains(&cfg, gains)
+    fsw_core::control::Controller::with_gains(&cfg, gains)
         .map(|_| ())
         .map_err(|e| Error::content(&file, "", e))
 }

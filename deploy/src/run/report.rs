@@ -24,7 +24,7 @@
 use crate::core::error::Result;
 use crate::core::launch::{Outcome, Record};
 use crate::core::telemetry::{unit_of, Stats, Telemetry};
-use fsw::design::target_equilibrium;
+use fsw_core::design::target_equilibrium;
 use interfaces::files::housekeeping::HousekeepingFile;
 use interfaces::files::timing::{self, Figure};
 use interfaces::files::FileError;

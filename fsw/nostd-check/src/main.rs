@@ -6,7 +6,7 @@
 #![no_main]
 
 use core::fmt::Write;
-use fsw::design::{design_target, TargetRoot};
+use fsw_core::design::{design_target, TargetRoot};
 use interfaces::FormationParams;
 
 // libc supplies the entry point (crt1 calls `main`) and `write`; no Rust std is linked.
@@ -39,7 +39,7 @@ pub extern "C" fn rust_eh_personality() {}
 pub extern "C" fn main(_argc: i32, _argv: *const *const u8) -> i32 {
     let p = FormationParams::default();
     let mut line: heapless::String<256> = heapless::String::new();
-    let eqs = match fsw::model::equilibria(&p) {
+    let eqs = match fsw_core::model::equilibria(&p) {
         Ok(e) => e,
         Err(_) => {
             out("no equilibrium\n");

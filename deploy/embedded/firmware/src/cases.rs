@@ -2,12 +2,12 @@
 //! board by tests/core_on_target.rs: the same source, the same fsw core, two CPUs.
 //!
 //! Each case designs the controller (`Controller::new`: equilibria, linearization, CARE)
-//! for the paper's formation and flies it through `fsw::ports::run_cycle` against the
-//! in-memory design-model plant (`fsw::ports_sim::ModelPlant`) from 5 mm off the root.
-use fsw::control::{Controller, ControllerConfig};
-use fsw::design::TargetRoot;
-use fsw::ports::{run_cycle, NoHousekeeping, TickClock};
-use fsw::ports_sim::ModelPlant;
+//! for the paper's formation and flies it through `fsw_core::ports::run_cycle` against the
+//! in-memory design-model plant (`fsw_core::ports_sim::ModelPlant`) from 5 mm off the root.
+use fsw_core::control::{Controller, ControllerConfig};
+use fsw_core::design::TargetRoot;
+use fsw_core::ports::{run_cycle, NoHousekeeping, TickClock};
+use fsw_core::ports_sim::ModelPlant;
 use interfaces::FormationParams;
 
 /// Control cycles flown per case (30 s at 10 Hz).

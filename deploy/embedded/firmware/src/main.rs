@@ -7,7 +7,7 @@
 //! its gains (`Controller::new`, timed), times one re-design about the same target (so
 //! the re-design figure exists without a manoeuvre) and answers [`Kind::Ready`].
 //!
-//! Then one lockstep cycle per [`Kind::State`] frame: `fsw::ports::run_cycle` at
+//! Then one lockstep cycle per [`Kind::State`] frame: `fsw_core::ports::run_cycle` at
 //! t = seq x period, exactly as the Linux runner steps, answered by a
 //! [`Kind::Command`] frame. A [`Kind::Tick`] (the host's deadline passed without a
 //! good state frame) is a stale cycle: the core holds its last command or goes to
@@ -17,7 +17,7 @@
 //! never decoded into a value. [`Kind::End`]: a [`Kind::Report`] and a semihosting exit.
 //!
 //! With `[nav] filter = "kalman"` (the Config frame carries the filter's configuration)
-//! the board flies the host's flight core, `fsw::nav::NavStage` in front of the
+//! the board flies the host's flight core, `fsw_core::nav::NavStage` in front of the
 //! controller, in f64 whatever the law's scalar: the filter's cost is inside each
 //! cycle's instruction count, and every Command frame carries the cycle's estimate (the
 //! host writes it to estimate.csv).
@@ -27,16 +27,16 @@
 
 use cortex_m_rt::{entry, exception};
 use fluxpin_board::{host_link, icount, stack, uart, FORMATION};
-use fsw::commands::{execute, CommandCounters};
-use fsw::control::Scalar;
-use fsw::control::{Controller, ControllerConfig};
-use fsw::design::TargetRoot;
-use fsw::frame::{
+use fsw_core::commands::{execute, CommandCounters};
+use fsw_core::control::Scalar;
+use fsw_core::control::{Controller, ControllerConfig};
+use fsw_core::design::TargetRoot;
+use fsw_core::frame::{
     self, BoardConfig, CommandReply, Deframer, Hello, Kind, LinkCounters, Ready, Report,
 };
-use fsw::lqr::LqrWeights;
-use fsw::nav::{NavRecord, NavStage};
-use fsw::ports::{
+use fsw_core::lqr::LqrWeights;
+use fsw_core::nav::{NavRecord, NavStage};
+use fsw_core::ports::{
     run_cycle, DipoleSink, FlightCore, LockstepClock, NoHousekeeping, StateSource, NO_STATE_SEQ,
 };
 use interfaces::{DipoleCommand, PlantState};
@@ -66,7 +66,7 @@ macro_rules! with_core {
 }
 
 /// The flight core of one cycle: the controller, behind the filter when there is one
-/// (the same pair `fsw::nav::Navigated` makes on the host, borrowed apart here because
+/// (the same pair `fsw_core::nav::Navigated` makes on the host, borrowed apart here because
 /// the law's scalar is chosen at run time).
 struct Flight<'a, S: Scalar> {
     ctl: &'a mut Controller<S>,

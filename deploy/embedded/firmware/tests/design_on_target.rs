@@ -12,8 +12,8 @@
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
 use fluxpin_board::icount;
-use fsw::control::{Controller, ControllerConfig};
-use fsw::design::TargetRoot;
+use fsw_core::control::{Controller, ControllerConfig};
+use fsw_core::design::TargetRoot;
 use interfaces::FormationParams;
 use panic_semihosting as _;
 

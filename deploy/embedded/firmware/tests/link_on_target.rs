@@ -1,4 +1,4 @@
-//! On-target test: the board link's frame codec (fsw::frame) on the Cortex-M4F, and the
+//! On-target test: the board link's frame codec (fsw_core::frame) on the Cortex-M4F, and the
 //! instruction counter the board figures rest on.
 //!
 //! - a state round-trips bit for bit through encode/decode on the board;
@@ -11,7 +11,7 @@
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
 use fluxpin_board::icount;
-use fsw::frame::{decode, encode, get_state, put_state, Kind, MAX_FRAME, STATE_LEN};
+use fsw_core::frame::{decode, encode, get_state, put_state, Kind, MAX_FRAME, STATE_LEN};
 use interfaces::PlantState;
 use panic_semihosting as _;
 

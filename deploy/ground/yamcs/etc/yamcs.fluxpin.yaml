@@ -1,6 +1,6 @@
 # The Fluxpin instance: UDP telemetry (live runs), a file link for tm.ccsds (lockstep
 # runs, copied into @INCOMING@), UDP telecommands, and the XTCE database generated from
-# fsw/src/ccsds/table.rs.
+# fsw/core/src/ccsds/table.rs.
 services:
   - class: org.yamcs.archive.XtceTmRecorder
   - class: org.yamcs.archive.ParameterRecorder

@@ -1,8 +1,8 @@
 //! A bare-metal-style port of the fsw core, run on the host: `#![no_std]`,
 //! `#![no_main]`, no `alloc`, a timer interrupt at a fixed rate, the same
-//! `fsw::ports::run_cycle` and `Controller::step` the Linux runner flies, and an
+//! `fsw_core::ports::run_cycle` and `Controller::step` the Linux runner flies, and an
 //! in-memory plant (the design model on a fixed-step RK4,
-//! `fsw::ports_sim::ModelPlant`). libc stands in for the board: its entry point
+//! `fsw_core::ports_sim::ModelPlant`). libc stands in for the board: its entry point
 //! calls `main`, `write` is the UART, SIGALRM from `setitimer` is the timer
 //! interrupt, `pause` is `wfi`, and `makecontext` gives the stack measurement a
 //! painted stack of its own.
@@ -12,7 +12,7 @@
 //! `f32` line every 100 cycles comparing an f32 core flying its own copy of the
 //! plant, and a `summary`. Only the `timer` line depends on the host's timing:
 //! simulated time is the tick count x the period, so the commands are the same
-//! on every run and every machine with IEEE f64 (`fsw/tests/embedded_port.rs`
+//! on every run and every machine with IEEE f64 (`fsw/linux/tests/embedded_port.rs`
 //! compares them bit for bit with the same plant flown through iceoryx2).
 //!
 //! Usage: `fluxpin-port-example [cycles]` (default 600, i.e. 60 s at 10 Hz).
@@ -22,10 +22,10 @@
 
 use core::fmt::Write;
 use core::sync::atomic::{AtomicU32, Ordering};
-use fsw::control::{Controller, ControllerConfig};
-use fsw::design::TargetRoot;
-use fsw::ports::{run_cycle, CommandLine, LastHousekeeping, TickClock};
-use fsw::ports_sim::ModelPlant;
+use fsw_core::control::{Controller, ControllerConfig};
+use fsw_core::design::TargetRoot;
+use fsw_core::ports::{run_cycle, CommandLine, LastHousekeeping, TickClock};
+use fsw_core::ports_sim::ModelPlant;
 use interfaces::{FormationParams, PlantState};
 
 /// Default number of control cycles.

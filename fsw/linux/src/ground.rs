@@ -1,0 +1,507 @@
+//! The fsw's ground interface: the scenario's command timeline and commands over iceoryx2.
+//!
+//! This module owns how commands reach [`fsw_core::commands::execute`]:
+//!
+//! - a scenario's `[[events]]` timeline, each entry `{ t_s = .., command = "set-target",
+//!   rho_m = .., rate_m_s = .. }`, `{ command = "set-mode", mode = "safehold" }`,
+//!   `{ command = "ping" }` or `{ command = "activate-gains" }`. The fsw executes each
+//!   at the first cycle whose time is at or after `t_s`, before that cycle's step: in
+//!   lockstep that is a fixed cycle boundary of simulated time, so a timeline replays
+//!   bit for bit. (The fsw, not the launcher, delivers it: only the lockstep pair knows
+//!   simulated time, and a message from a third process could not land on a chosen cycle.)
+//! - `fluxpin/<instance>/ground_cmd`, answered on `fluxpin/<instance>/cmd_ack`
+//!   (`sil cmd` is the ground side), polled once per cycle without blocking.
+//! - CCSDS telecommands over UDP (`[ground] tc_udp`), checked by
+//!   [`crate::ccsds::link`] (APID, length, CRC, range, replay) and executed here like the
+//!   others. Every acknowledgement, from every source, also goes down as an `event`
+//!   packet when a [`GroundLink`] is open.
+//!
+//! The command-once rule ([`sent_before_start`]): a command is executed at most once,
+//! and never by an fsw that started after it was sent. `sil cmd` stamps its command with
+//! CLOCK_MONOTONIC; one stamped before this fsw started listening (iceoryx2 keeps the
+//! last sample for a late subscriber) is answered "rejected: sent before this fsw
+//! started" and changes nothing. A telecommand cannot outlive its fsw (the socket is
+//! opened by the fsw, so an earlier datagram was never queued on it), and one executed
+//! already is refused as replayed.
+//!
+//! It also keeps the reference log (t, rho_ref, mu_ref per cycle) the launcher plots
+//! against the telemetry.
+
+use crate::ccsds::link::{GroundLink, TC_PER_CYCLE};
+use fsw_core::ccsds::table::{SOURCE_SIL_CMD, SOURCE_TC, SOURCE_TIMELINE};
+use fsw_core::ccsds::tc::Telecommand;
+use fsw_core::ccsds::tm::CycleOutput;
+use fsw_core::commands::{execute, CommandCounters};
+use fsw_core::control::{Controller, Scalar};
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use interfaces::files::text::push_f64;
+use interfaces::ipc::{open_pubsub, IpcService};
+use interfaces::{Channel, CommandAck, CommandKind, FswMode, GroundCommand};
+use std::io::Write;
+use std::path::Path;
+
+/// One timeline entry, parsed and checked at start.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimedCommand {
+    /// When, in seconds of run time.
+    pub t_s: f64,
+    /// What.
+    pub cmd: GroundCommand,
+}
+
+/// Parses a scenario's `[[events]]` into commands sorted by time; the error names the entry
+/// and the key.
+pub fn parse_timeline(events: &[toml::Table]) -> Result<Vec<TimedCommand>, String> {
+    let mut out = Vec::with_capacity(events.len());
+    for (i, e) in events.iter().enumerate() {
+        let at = |key: &str| format!("events[{i}].{key}");
+        let num = |key: &str, required: bool| -> Result<Option<f64>, String> {
+            match e.get(key) {
+                None if required => Err(format!("{} is required", at(key))),
+                None => Ok(None),
+                Some(toml::Value::Float(v)) => Ok(Some(*v)),
+                Some(toml::Value::Integer(v)) => Ok(Some(*v as f64)),
+                Some(v) => Err(format!("{} = {v} must be a number", at(key))),
+            }
+        };
+        for k in e.keys() {
+            if !matches!(
+                k.as_str(),
+                "t_s" | "command" | "rho_m" | "rate_m_s" | "mode"
+            ) {
+                return Err(format!(
+                    "{}: unknown key (allowed t_s, command, rho_m, rate_m_s, mode)",
+                    at(k)
+                ));
+            }
+        }
+        let t_s = num("t_s", true)?.unwrap_or(0.0);
+        if !(t_s.is_finite() && (0.0..=1e7).contains(&t_s)) {
+            return Err(format!(
+                "{} = {t_s} is out of range: allowed 0 ..= 1e7",
+                at("t_s")
+            ));
+        }
+        let name = match e.get("command") {
+            Some(toml::Value::String(s)) => s.as_str(),
+            Some(v) => return Err(format!("{} = {v} must be a string", at("command"))),
+            None => return Err(format!("{} is required", at("command"))),
+        };
+        let mut cmd = GroundCommand {
+            id: i as u64 + 1,
+            ..GroundCommand::default()
+        };
+        match name {
+            "ping" => cmd.kind = CommandKind::Ping as u32,
+            "activate-gains" => cmd.kind = CommandKind::ActivateGains as u32,
+            "set-target" => {
+                cmd.kind = CommandKind::SetTarget as u32;
+                cmd.target_rho_m = num("rho_m", true)?.unwrap_or(f64::NAN);
+                cmd.rate_m_s = num("rate_m_s", false)?.unwrap_or(0.0);
+            }
+            "set-mode" => {
+                cmd.kind = CommandKind::SetMode as u32;
+                let m = match e.get("mode") {
+                    Some(toml::Value::String(s)) => s.as_str(),
+                    _ => {
+                        return Err(format!(
+                            "{} is required: standby, regulate or safehold",
+                            at("mode")
+                        ))
+                    }
+                };
+                cmd.mode = mode_from_str(m)
+                    .ok_or_else(|| {
+                        format!(
+                            "{} = {m:?}: allowed standby, regulate, safehold",
+                            at("mode")
+                        )
+                    })?
+                    .as_u32();
+            }
+            other => {
+                return Err(format!(
+                    "{} = {other:?}: allowed ping, set-target, set-mode, activate-gains",
+                    at("command")
+                ))
+            }
+        }
+        out.push(TimedCommand { t_s, cmd });
+    }
+    out.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+    Ok(out)
+}
+
+/// The mode of a command-line or timeline name.
+pub fn mode_from_str(s: &str) -> Option<FswMode> {
+    FswMode::ALL.iter().copied().find(|m| m.as_str() == s)
+}
+
+/// The reason a command stamped before this fsw started is refused with.
+pub const SENT_BEFORE_START: &str =
+    "sent before this fsw started: not executed (a command runs once, on the fsw running when it was sent)";
+
+/// The command-once rule: the refusal of `cmd` when it was sent (`sent_mono_ns`,
+/// CLOCK_MONOTONIC) before `started_mono_ns`, the instant this fsw began listening; an
+/// unstamped command (0) is refused too, since nothing says it is not an old one.
+/// `None`: it may be executed.
+pub fn sent_before_start(
+    cmd: &GroundCommand,
+    started_mono_ns: u64,
+    cycle: u64,
+) -> Option<CommandAck> {
+    (cmd.sent_mono_ns < started_mono_ns)
+        .then(|| CommandAck::new(cmd.id, cycle, false, SENT_BEFORE_START))
+}
+
+/// One row of the reference log (reference.csv).
+#[derive(Debug, Clone, Copy)]
+pub struct RefRow {
+    /// The cycle's time, in ns.
+    pub t_ns: u64,
+    /// The separation the law held the cycle to, in metres.
+    pub rho_ref_m: f64,
+    /// The feedforward dipole of the cycle, in A m^2.
+    pub mu_ref_am2: f64,
+}
+
+/// The fsw's ground side: timeline, command service, acknowledgements, reference log.
+pub struct Ground {
+    timeline: Vec<TimedCommand>,
+    next: usize,
+    sub: Option<Subscriber<IpcService, GroundCommand, ()>>,
+    ack: Option<Publisher<IpcService, CommandAck, ()>>,
+    /// Accepted and rejected counts.
+    pub counters: CommandCounters,
+    log: Vec<RefRow>,
+    /// The CCSDS link (tm.ccsds, UDP telemetry and telecommands), if open.
+    pub link: Option<GroundLink>,
+    /// CLOCK_MONOTONIC when this fsw began listening for commands, in ns.
+    started_mono_ns: u64,
+}
+
+impl Ground {
+    /// A ground interface with `timeline`; `node`/`instance` open the command services
+    /// (None: timeline only). `max_cycles` sizes the reference log.
+    pub fn new(
+        timeline: Vec<TimedCommand>,
+        node: Option<(&iceoryx2::node::Node<IpcService>, &str)>,
+        max_cycles: usize,
+    ) -> Result<Self, String> {
+        // Before the subscriber exists: a command sent after this instant can reach this
+        // fsw only as a new sample.
+        let started_mono_ns = crate::runner::monotonic_ns();
+        let (sub, ack) = match node {
+            None => (None, None),
+            Some((node, instance)) => {
+                let cmd_service = open_pubsub::<IpcService, GroundCommand>(
+                    node,
+                    instance,
+                    Channel::GroundCommand,
+                )
+                .map_err(|e| e.to_string())?;
+                let ack_service =
+                    open_pubsub::<IpcService, CommandAck>(node, instance, Channel::CommandAck)
+                        .map_err(|e| e.to_string())?;
+                let sub = cmd_service
+                    .subscriber_builder()
+                    .create()
+                    .map_err(|e| format!("ground command subscriber: {e}"))?;
+                let ack = ack_service
+                    .publisher_builder()
+                    .create()
+                    .map_err(|e| format!("command acknowledgement publisher: {e}"))?;
+                (Some(sub), Some(ack))
+            }
+        };
+        Ok(Self {
+            timeline,
+            next: 0,
+            sub,
+            ack,
+            counters: CommandCounters::default(),
+            log: Vec::with_capacity(max_cycles),
+            link: None,
+            started_mono_ns,
+        })
+    }
+
+    /// Flies `link` as this fsw's CCSDS link.
+    pub fn with_link(mut self, link: GroundLink) -> Self {
+        self.link = Some(link);
+        self
+    }
+
+    /// After a cycle: its `fsw_state` (and housekeeping when due) to the link.
+    pub fn downlink(&mut self, out: &CycleOutput, hk: &interfaces::Housekeeping, late_ns: u64) {
+        let counts = (self.counters.accepted, self.counters.rejected);
+        if let Some(l) = self.link.as_mut() {
+            l.cycle(out, hk, counts, late_ns);
+        }
+    }
+
+    /// A mode change, as an `event` packet.
+    pub fn mode_change(&mut self, from: FswMode, to: FswMode, t_ns: u64, cycle: u64) {
+        if let Some(l) = self.link.as_mut() {
+            l.mode_change(from, to, t_ns, cycle);
+        }
+    }
+
+    /// Flushes the link's `tm.ccsds`; the error if writing it ever failed.
+    pub fn finish(&mut self) -> Result<(), String> {
+        self.link.as_mut().map_or(Ok(()), GroundLink::finish)
+    }
+
+    /// Executes every timeline entry due at run time `t_ns` and every command that
+    /// arrived, before the cycle's step; `now_ns` is the cycle's clock (simulated in
+    /// lockstep, CLOCK_MONOTONIC in real time), the time their events are stamped with.
+    pub fn poll<S: Scalar>(&mut self, c: &mut Controller<S>, t_ns: u64, now_ns: u64) {
+        let cycle = c.housekeeping().cycles;
+        while let Some(tc) = self.timeline.get(self.next) {
+            if tc.t_s * 1e9 > t_ns as f64 {
+                break;
+            }
+            let cmd = tc.cmd;
+            let before = c.mode();
+            let a = execute(c, &cmd, cycle, &mut self.counters);
+            report(&cmd, &a, "timeline");
+            self.publish(&a);
+            if let Some(l) = self.link.as_mut() {
+                l.ack(SOURCE_TIMELINE, &cmd, &a, None, now_ns, before, c.mode());
+            }
+            self.next += 1;
+        }
+        let mut received = [GroundCommand::default(); 8];
+        let mut n = 0;
+        if let Some(sub) = &self.sub {
+            while n < received.len() {
+                match sub.receive() {
+                    Ok(Some(s)) => {
+                        received[n] = *s;
+                        n += 1;
+                    }
+                    _ => break,
+                }
+            }
+        }
+        for cmd in &received[..n] {
+            let before = c.mode();
+            let a = match sent_before_start(cmd, self.started_mono_ns, cycle) {
+                Some(refused) => {
+                    self.counters.rejected += 1;
+                    refused
+                }
+                None => execute(c, cmd, cycle, &mut self.counters),
+            };
+            report(cmd, &a, "ground");
+            self.publish(&a);
+            if let Some(l) = self.link.as_mut() {
+                l.ack(SOURCE_SIL_CMD, cmd, &a, None, now_ns, before, c.mode());
+            }
+        }
+        let Some(l) = self.link.as_mut() else {
+            return;
+        };
+        let mut tcs = [Telecommand {
+            cmd: GroundCommand::default(),
+            apid: 0,
+            seq_count: 0,
+        }; TC_PER_CYCLE];
+        let k = l.receive_tc(now_ns, cycle, c.mode(), &mut tcs);
+        for t in &tcs[..k] {
+            let before = c.mode();
+            let a = execute(c, &t.cmd, cycle, &mut self.counters);
+            report(&t.cmd, &a, "telecommand");
+            l.ack(SOURCE_TC, &t.cmd, &a, Some(t), now_ns, before, c.mode());
+        }
+    }
+
+    /// Records the reference flown at `t_ns` (after the step).
+    pub fn log_reference<S: Scalar>(&mut self, c: &Controller<S>, t_ns: u64) {
+        if self.log.len() < self.log.capacity() {
+            let g = c.gains();
+            self.log.push(RefRow {
+                t_ns,
+                rho_ref_m: g.rho_ref_m,
+                mu_ref_am2: g.mu_bar_am2,
+            });
+        }
+    }
+
+    fn publish(&self, a: &CommandAck) {
+        if let Some(p) = &self.ack {
+            let _ = p.send_copy(*a);
+        }
+    }
+
+    /// Writes DIR/reference.csv: `t_s,rho_ref_m,mu_ref_am2`, one row per answered cycle.
+    pub fn write_reference(&self, dir: &Path) -> Result<(), String> {
+        write_reference(dir, &self.log)
+    }
+
+    /// The reference rows so far (what [`Ground::write_reference`] writes).
+    pub fn reference_rows(&self) -> &[RefRow] {
+        &self.log
+    }
+}
+
+/// Writes DIR/reference.csv from `rows` (plain data: any thread may write it).
+pub fn write_reference(dir: &Path, rows: &[RefRow]) -> Result<(), String> {
+    let path = dir.join("reference.csv");
+    let f = std::fs::File::create(&path)
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    let mut w = std::io::BufWriter::with_capacity(1 << 16, f);
+    // The reference holds still for most of a run: each value's text is made once
+    // per stretch of repeats (`{}` is a function of the bits, so the bytes are the same).
+    let (mut rho, mut mu) = (Repeat::default(), Repeat::default());
+    let mut r = writeln!(w, "t_s,rho_ref_m,mu_ref_am2");
+    let mut line = String::with_capacity(80);
+    for row in rows {
+        line.clear();
+        push_f64(&mut line, row.t_ns as f64 * 1e-9);
+        line.push(',');
+        line.push_str(rho.text(row.rho_ref_m));
+        line.push(',');
+        line.push_str(mu.text(row.mu_ref_am2));
+        line.push('\n');
+        r = r.and_then(|_| w.write_all(line.as_bytes()));
+    }
+    r.and_then(|_| w.flush())
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+/// The `{}` text of the last value asked for, remade only when the value changes.
+#[derive(Default)]
+struct Repeat {
+    bits: u64,
+    text: String,
+}
+
+impl Repeat {
+    fn text(&mut self, v: f64) -> &str {
+        // An empty text is none yet: `{}` of an f64 is never empty.
+        if self.text.is_empty() || v.to_bits() != self.bits {
+            self.text.clear();
+            push_f64(&mut self.text, v);
+            self.bits = v.to_bits();
+        }
+        &self.text
+    }
+}
+
+fn report(cmd: &GroundCommand, a: &CommandAck, source: &str) {
+    let kind = CommandKind::from_u32(cmd.kind).map_or("unknown", CommandKind::as_str);
+    if a.is_accepted() {
+        tracing::info!(
+            "{source} command {} ({kind}) accepted: {}",
+            cmd.id,
+            a.reason()
+        );
+    } else {
+        tracing::warn!(
+            "{source} command {} ({kind}) rejected: {}",
+            cmd.id,
+            a.reason()
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// reference.csv is the plain `{}` of every row, whatever repeats and changes:
+    /// held still, moved by an ulp, 0 and -0, NaN, and back.
+    #[test]
+    fn the_reference_file_is_every_rows_own_text() {
+        let values = [
+            0.7,
+            0.7,
+            0.7000000000000001,
+            0.7,
+            0.0,
+            -0.0,
+            -0.0,
+            f64::NAN,
+            0.2212,
+        ];
+        let rows: Vec<RefRow> = (0..200)
+            .map(|k| RefRow {
+                t_ns: k * 100_000_000,
+                rho_ref_m: values[(k as usize / 3) % values.len()],
+                mu_ref_am2: values[(k as usize / 5 + 2) % values.len()],
+            })
+            .collect();
+        let dir = std::env::temp_dir().join(format!("fluxpin-ref-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        write_reference(&dir, &rows).unwrap();
+        let got = std::fs::read_to_string(dir.join("reference.csv")).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        let mut want = String::from("t_s,rho_ref_m,mu_ref_am2\n");
+        for r in &rows {
+            want += &format!(
+                "{},{},{}\n",
+                r.t_ns as f64 * 1e-9,
+                r.rho_ref_m,
+                r.mu_ref_am2
+            );
+        }
+        assert!(want.contains(",-0,") && want.contains("NaN"));
+        assert_eq!(got, want);
+    }
+
+    fn events(text: &str) -> Vec<toml::Table> {
+        let t: toml::Table = toml::from_str(text).unwrap();
+        t["events"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_table().unwrap().clone())
+            .collect()
+    }
+
+    #[test]
+    fn timelines_parse_and_bad_entries_name_the_key() {
+        let tl = parse_timeline(&events(
+            "[[events]]\nt_s = 100\ncommand = \"set-target\"\nrho_m = 0.7\n[[events]]\nt_s = 5\ncommand = \"ping\"\n",
+        ))
+        .unwrap();
+        assert_eq!(tl.len(), 2);
+        assert_eq!(tl[0].t_s, 5.0);
+        assert_eq!(tl[1].cmd.target_rho_m, 0.7);
+        for (bad, want) in [
+            (
+                "[[events]]\ncommand = \"ping\"\n",
+                "events[0].t_s is required",
+            ),
+            (
+                "[[events]]\nt_s = 1\ncommand = \"jump\"\n",
+                "events[0].command",
+            ),
+            (
+                "[[events]]\nt_s = 1\ncommand = \"set-mode\"\nmode = \"dance\"\n",
+                "events[0].mode",
+            ),
+            (
+                "[[events]]\nt_s = -1\ncommand = \"ping\"\n",
+                "events[0].t_s = -1",
+            ),
+            (
+                "[[events]]\nt_s = 1\ncommand = \"ping\"\ncolour = 3\n",
+                "events[0].colour",
+            ),
+            (
+                "[[events]]\nt_s = 1\ncommand = \"set-target\"\n",
+                "events[0].rho_m is required",
+            ),
+            (
+                "[[events]]\nt_s = 1\ncommand = \"set-target\"\nrho_m = \"far\"\n",
+                "must be a number",
+            ),
+        ] {
+            let e = parse_timeline(&events(bad)).unwrap_err();
+            assert!(e.contains(want), "{bad}: {e}");
+        }
+    }
+}

@@ -1,0 +1,25 @@
+//! Fluxpin flight software on Linux: everything around the flight core
+//! (`fsw_core`) that needs an operating system.
+//!
+//! - [`config`]: a scenario file -> the core's controller and filter configurations;
+//! - [`runner`]: the fsw process's lockstep and real-time loops around the core's cycle;
+//! - [`ports_ipc`]: the core's ports over iceoryx2 (state in, command and housekeeping out);
+//! - [`ground`]: ground commands from `sil cmd`, `[[events]]` and telecommands, routed
+//!   to the core, and the reference log;
+//! - [`process`]: the `fsw` process (CLI, set-up, exit codes) shared by the binaries;
+//! - [`ccsds`]: the links that move the core's packets (`tm.ccsds`, UDP) and the XTCE
+//!   mission database rendered from the core's packet table;
+//! - [`gainfile`]: gain tables on disk (`fsw-design` writes them, `fsw --gains` reads them);
+//! - [`plot`]: the ground tool's figures.
+//!
+//! The binaries `fsw`, `fsw-board` (the board bridge), `fsw-design` and `fsw-xtce` live here.
+#![deny(missing_docs)]
+
+pub mod ccsds;
+pub mod config;
+pub mod gainfile;
+pub mod ground;
+pub mod plot;
+pub mod ports_ipc;
+pub mod process;
+pub mod runner;

@@ -1,7 +1,0 @@
-//! `fsw-xtce`: prints the XTCE 1.2 mission database of the fsw's CCSDS packets
-//! (`deploy/ground/fluxpin.xtce.xml` is this output; a test compares the two).
-#![deny(missing_docs)]
-
-fn main() {
-    print!("{}", fsw::ccsds::xtce::render());
-}

@@ -1,0 +1,28 @@
+//! The system tests: the real plant-sim and fsw processes (and the board and Yamcs where
+//! installed) flown end to end through the launcher, and the flight core against them.
+//!
+//! One test binary: each file here is a module (the cold build links the workspace once per
+//! binary, not once per file).
+
+mod board_pil;
+mod embedded_f32;
+mod embedded_port;
+mod faults_files;
+mod faults_process;
+mod faults_props;
+mod ground;
+mod ground_cmd;
+mod inprocess;
+mod manoeuvre;
+mod nav_closed_loop;
+mod nav_plant;
+mod nav_sil;
+mod python_client;
+mod range_table;
+mod realtime_policy;
+mod sil;
+mod soak;
+mod telemetry_hashes;
+mod wait_modes;
+mod writer_throttled;
+mod yamcs;

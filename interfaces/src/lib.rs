@@ -1,6 +1,7 @@
 //! The contract between the Fluxpin processes, and nothing else.
 //!
 //! - [`params`]: the formation parameter set (Table 1) and its validation;
+//! - [`error`]: [`ParamError`], a refused value with its key and allowed range;
 //! - [`ranges`]: the range table, the allowed range of every numeric scenario key;
 //! - [`scenario`] (feature `std`): the scenario file every binary reads;
 //! - [`files`] (feature `std`): the files a run leaves (`telemetry.csv`,
@@ -9,14 +10,14 @@
 //!   [`Housekeeping`]) and the service names built from an instance id;
 //! - [`child_args`] (feature `std`): the command line the launcher hands a
 //!   child process and the child parses;
-//! - `ipc` (feature `ipc`): the iceoryx2 transport helpers both processes use;
-//! - [`rt`] (feature `std`): real-time set-up of a loop thread (SCHED_FIFO with
-//!   fallback, mlockall, prefaulted stack, timer slack, pinning);
-//! - [`writer`] (feature `std`): per-cycle records off the loop thread, to a
-//!   writer thread through a bounded, allocation-free queue.
+//!
+//! With feature `ipc` the messages derive iceoryx2's `ZeroCopySend` under their
+//! versioned type names; the transport that moves them, the real-time loop threads and
+//! the writer thread are the runtime crate's (`fluxpin-runtime`), never this one's.
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 #![deny(missing_docs)]
 
+pub mod error;
 #[cfg(feature = "std")]
 pub mod files;
 pub mod messages;
@@ -29,13 +30,6 @@ pub mod scenario;
 pub mod child_args;
 #[cfg(feature = "std")]
 pub use child_args::ChildArgs;
-
-#[cfg(feature = "ipc")]
-pub mod ipc;
-#[cfg(feature = "std")]
-pub mod rt;
-#[cfg(feature = "std")]
-pub mod writer;
 
 pub use messages::names::{
     dipole_cmd_service, events_service, housekeeping_service, plant_state_service,

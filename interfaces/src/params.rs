@@ -21,8 +21,8 @@
 //! slightly different planet radius; with ours u2_bar comes out 0.0006716 and
 //! 0.0007582 m/s. We keep the documented standard value rather than fit one.
 
+pub use crate::error::ParamError;
 use crate::ranges::Range;
-use core::fmt;
 
 /// Permeability of free space, in henries per metre (N/A^2), as the paper uses it (4 pi 1e-7).
 pub const MU0_H_M: f64 = 4.0e-7 * core::f64::consts::PI;
@@ -93,142 +93,6 @@ impl Default for FormationParams {
         }
     }
 }
-
-/// A parameter value that was refused, with the key, the value and the allowed range.
-#[derive(Debug, Clone, Copy, PartialEq)]
-#[non_exhaustive]
-pub enum ParamError {
-    /// The value is NaN or infinite.
-    NotFinite {
-        /// The scenario key, e.g. `formation.d0_m`.
-        key: &'static str,
-        /// The value that was given.
-        value: f64,
-    },
-    /// The value lies outside its allowed closed range.
-    OutOfRange {
-        /// The scenario key, e.g. `formation.d0_m`.
-        key: &'static str,
-        /// The value that was given.
-        value: f64,
-        /// Smallest allowed value.
-        min: f64,
-        /// Largest allowed value.
-        max: f64,
-    },
-    /// The value lies outside its allowed range `min < value ..= max` (the minimum excluded).
-    NotAboveMin {
-        /// The scenario key, e.g. `run.duration_s`.
-        key: &'static str,
-        /// The value that was given.
-        value: f64,
-        /// The value must be larger than this.
-        min: f64,
-        /// Largest allowed value.
-        max: f64,
-    },
-    /// The value breaks a rule that relates it to another key's value.
-    Relation {
-        /// The scenario key refused, e.g. `control.mu_max_am2`.
-        key: &'static str,
-        /// The value that was given.
-        value: f64,
-        /// The relation the value must hold to the other key: `<`, `<=`, `>`, `>=`.
-        op: &'static str,
-        /// The other key, e.g. `formation.mu_bar_am2`.
-        other_key: &'static str,
-        /// The other key's value.
-        other_value: f64,
-        /// Why the rule exists (one clause).
-        why: &'static str,
-    },
-    /// A word-valued key (a mode, a filter) whose value is not allowed with the others.
-    Choice {
-        /// The scenario key refused, e.g. `sensor.mode`.
-        key: &'static str,
-        /// The value that was given, as written in the file, e.g. `relative`.
-        value: &'static str,
-        /// What is allowed instead (one clause).
-        allowed: &'static str,
-        /// Why (one clause).
-        why: &'static str,
-    },
-}
-
-impl ParamError {
-    /// The key that was refused.
-    pub fn key(&self) -> &'static str {
-        match *self {
-            ParamError::NotFinite { key, .. }
-            | ParamError::OutOfRange { key, .. }
-            | ParamError::NotAboveMin { key, .. }
-            | ParamError::Relation { key, .. }
-            | ParamError::Choice { key, .. } => key,
-        }
-    }
-
-    /// The value that was refused (NaN for a [`ParamError::Choice`], whose value is a word).
-    pub fn value(&self) -> f64 {
-        match *self {
-            ParamError::NotFinite { value, .. }
-            | ParamError::OutOfRange { value, .. }
-            | ParamError::NotAboveMin { value, .. }
-            | ParamError::Relation { value, .. } => value,
-            // A word has no number: NaN compares unequal to every value.
-            ParamError::Choice { .. } => f64::NAN,
-        }
-    }
-}
-
-impl fmt::Display for ParamError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match *self {
-            ParamError::NotFinite { key, value } => {
-                write!(f, "{key} = {value} is not a finite number")
-            }
-            ParamError::OutOfRange {
-                key,
-                value,
-                min,
-                max,
-            } => write!(
-                f,
-                "{key} = {value} is out of range: allowed {min:e} ..= {max:e}"
-            ),
-            ParamError::NotAboveMin {
-                key,
-                value,
-                min,
-                max,
-            } => write!(
-                f,
-                "{key} = {value} is out of range: allowed {min:e} < value ..= {max:e}"
-            ),
-            ParamError::Relation {
-                key,
-                value,
-                op,
-                other_key,
-                other_value,
-                why,
-            } => write!(
-                f,
-                "{key} = {value} is out of range: allowed {op} {other_key} = {other_value} ({why})"
-            ),
-            ParamError::Choice {
-                key,
-                value,
-                allowed,
-                why,
-            } => write!(
-                f,
-                "{key} = \"{value}\" is refused: allowed {allowed} ({why})"
-            ),
-        }
-    }
-}
-
-impl core::error::Error for ParamError {}
 
 /// Checks that `value` is finite and within `min ..= max`, naming `key` if not
 /// (the same check as [`Range::check`], for a range that is not a scenario key).

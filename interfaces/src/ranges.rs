@@ -22,7 +22,7 @@
 //! assert!(ranges::ALL.iter().any(|r| r.key == "plant.rtol"));
 //! ```
 
-use crate::params::ParamError;
+use crate::error::ParamError;
 
 /// The allowed values of one key: finite, and `min ..= max` (or `min < v ..= max`
 /// when `min_open`).

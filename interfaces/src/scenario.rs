@@ -37,7 +37,7 @@ pub enum RunMode {
 
 /// `[run] realtime_policy`: the scheduling class both processes ask for in
 /// `mode = "realtime"` (lockstep never changes it: a spinning FIFO pair could
-/// lock a 2-core machine). See `interfaces::rt`.
+/// lock a 2-core machine). See `runtime::rt`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum RealtimePolicy {

@@ -10,10 +10,10 @@ use std::time::{Duration, Instant};
 
 use deploy::core::launch::{self, GroupChild, Output, Program};
 use interfaces::files::telemetry::{COLUMNS, HEADER};
-use interfaces::ipc::{self, FswLink, IpcService, WaitMode};
 use interfaces::scenario::Scenario;
 use interfaces::{ChildArgs, DipoleCommand, FswMode, PlantState};
 use plant_sim::{equilibria, Plant};
+use runtime::ipc::{self, FswLink, IpcService, WaitMode};
 
 const HARD_TIMEOUT: Duration = Duration::from_secs(60);
 

@@ -15,10 +15,10 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use deploy::core::launch::{self, GroupChild, Output, Program};
-use interfaces::ipc::iceoryx2::node::Node;
-use interfaces::ipc::iceoryx2::port::subscriber::Subscriber;
-use interfaces::ipc::{self, IpcService};
 use interfaces::{ChildArgs, DipoleCommand, Housekeeping};
+use runtime::ipc::iceoryx2::node::Node;
+use runtime::ipc::iceoryx2::port::subscriber::Subscriber;
+use runtime::ipc::{self, IpcService};
 
 /// An instance id unique to this test process and test name.
 pub fn instance(test: &str) -> String {

@@ -19,8 +19,8 @@ mod cases;
 /// Precedes the formation hash in the ELF (deploy/src/run/board.rs looks for it).
 const MARK_MAGIC: &[u8; 24] = b"FLUXPIN-FORMATION-HASH::";
 
-fn formation() -> interfaces::FormationParams {
-    let mut p = interfaces::FormationParams::default();
+fn formation() -> fsw_core::interfaces::FormationParams {
+    let mut p = fsw_core::interfaces::FormationParams::default();
     let Ok(text) = std::env::var("FLUXPIN_BOARD_FORMATION") else {
         return p;
     };
@@ -69,7 +69,7 @@ fn main() {
     writeln!(
         s,
         "/// The formation this firmware was built for (FLUXPIN_BOARD_FORMATION at build time).\n\
-         pub const FORMATION: interfaces::FormationParams = interfaces::FormationParams {{\n\
+         pub const FORMATION: fsw_core::interfaces::FormationParams = fsw_core::interfaces::FormationParams {{\n\
          m1_kg: {}, m2_kg: {}, delta1_m: {}, delta2_m: {}, d0_m: {}, mu_bar_am2: {},\n\
          damping_n_s_m: {}, altitude_m: {}, mu_central_m3_s2: {}, r_central_m: {}, s_max_m: {} }};",
         b(p.m1_kg),

@@ -13,9 +13,9 @@
 
 use crate::core::error::{Error, Result};
 use crate::core::instance::instance_id_with;
-use interfaces::ipc::{self, open_pubsub};
 use interfaces::messages::Channel;
 use interfaces::{DipoleCommand, PlantState};
+use runtime::ipc::{self, open_pubsub};
 use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;

@@ -853,7 +853,7 @@ fn rt_rounds(
         cyclic_policy: None,
         cyclic_skipped: None,
     };
-    let cpu = interfaces::rt::loop_cpu(interfaces::rt::LoopOf::Fsw);
+    let cpu = runtime::rt::loop_cpu(runtime::rt::LoopOf::Fsw);
     let loops = ((each * rate).round() as u64).max(100);
     let interval_us = (1e6 / rate).round() as u64;
     for round in 0..rounds {
@@ -884,7 +884,7 @@ fn rt_rounds(
         });
         match floor::cyclictest(
             policy,
-            interfaces::rt::FSW_FIFO_PRIORITY,
+            runtime::rt::FSW_FIFO_PRIORITY,
             interval_us,
             loops,
             cpu,

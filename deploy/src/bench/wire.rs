@@ -16,10 +16,10 @@
 
 use crate::core::error::{Error, Result};
 use fsw_core::control::Controller;
-use interfaces::ipc::{self, iceoryx2, FswLink, IpcService, PlantLink, WaitMode};
 use interfaces::scenario::Scenario;
 use interfaces::{DipoleCommand, FswMode, PlantState};
 use plant_sim::cycle::{CycleError, PlantCycle};
+use runtime::ipc::{self, iceoryx2, FswLink, IpcService, PlantLink, WaitMode};
 use std::io::ErrorKind;
 use std::net::UdpSocket;
 use std::os::unix::net::UnixDatagram;

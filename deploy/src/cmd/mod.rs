@@ -7,9 +7,9 @@
 //! 3 no acknowledgement within the timeout (no fsw on that instance?).
 
 use crate::core::error::{Error, FileOp, IoContext, Result};
-use interfaces::ipc::iceoryx2::port::update_connections::UpdateConnections;
-use interfaces::ipc::{self, open_pubsub, IpcService};
 use interfaces::{Channel, CommandAck, CommandKind, GroundCommand};
+use runtime::ipc::iceoryx2::port::update_connections::UpdateConnections;
+use runtime::ipc::{self, open_pubsub, IpcService};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -123,7 +123,7 @@ pub fn cmd_verb(args: &[String]) -> i32 {
         .map_or(0, |d| d.as_nanos() as u64);
     cmd.id = (u64::from(std::process::id()) << 32) ^ nanos;
     // The command-once rule: an fsw that starts after this instant never executes it.
-    cmd.sent_mono_ns = fsw_linux::runner::monotonic_ns();
+    cmd.sent_mono_ns = runtime::rt::monotonic_ns();
     match send_and_wait(instance, &cmd) {
         Ok(Some(a)) if a.is_accepted() => {
             println!("accepted: {}", a.reason());

@@ -128,7 +128,7 @@ pub enum Error {
         cause: Box<Error>,
     },
     /// A child could not be started.
-    Launch(crate::core::launch::LaunchError),
+    Launch(LaunchError),
     /// A step of a verb failed because of something below it (a run, a transport,
     /// a library): what the step was, and the cause in the lower layer's words.
     Failed {
@@ -368,8 +368,8 @@ impl From<interfaces::scenario::ScenarioError> for Error {
     }
 }
 
-impl From<crate::core::launch::LaunchError> for Error {
-    fn from(e: crate::core::launch::LaunchError) -> Self {
+impl From<LaunchError> for Error {
+    fn from(e: LaunchError) -> Self {
         Error::Launch(e)
     }
 }
@@ -385,6 +385,38 @@ impl<T> IoContext<T> for std::io::Result<T> {
         self.map_err(|e| Error::file(path, op, e))
     }
 }
+
+/// A child that could not be started.
+#[derive(Debug)]
+pub enum LaunchError {
+    /// A log file could not be created.
+    Log {
+        /// The log file.
+        path: PathBuf,
+        /// The OS error.
+        cause: std::io::Error,
+    },
+    /// The executable could not be started (or its scheduling was refused).
+    Spawn {
+        /// The executable.
+        exe: PathBuf,
+        /// The OS error.
+        cause: std::io::Error,
+    },
+}
+
+impl std::fmt::Display for LaunchError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LaunchError::Log { path, cause } => {
+                write!(f, "cannot create {}: {cause}", path.display())
+            }
+            LaunchError::Spawn { exe, cause } => write!(f, "{}: {cause}", exe.display()),
+        }
+    }
+}
+
+impl std::error::Error for LaunchError {}
 
 #[cfg(test)]
 mod tests {

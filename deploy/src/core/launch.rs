@@ -42,7 +42,6 @@ use crate::core::programs::Child as Which;
 use crate::core::progress::{self, Progress};
 use interfaces::ChildArgs;
 use std::ffi::OsString;
-use std::fmt;
 use std::fs::{File, OpenOptions};
 use std::io::{BufRead, BufReader, Write};
 use std::os::unix::process::{CommandExt, ExitStatusExt};
@@ -186,37 +185,7 @@ impl Program {
     }
 }
 
-/// A child that could not be started.
-#[derive(Debug)]
-pub enum LaunchError {
-    /// A log file could not be created.
-    Log {
-        /// The log file.
-        path: PathBuf,
-        /// The OS error.
-        cause: std::io::Error,
-    },
-    /// The executable could not be started (or its scheduling was refused).
-    Spawn {
-        /// The executable.
-        exe: PathBuf,
-        /// The OS error.
-        cause: std::io::Error,
-    },
-}
-
-impl fmt::Display for LaunchError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            LaunchError::Log { path, cause } => {
-                write!(f, "cannot create {}: {cause}", path.display())
-            }
-            LaunchError::Spawn { exe, cause } => write!(f, "{}: {cause}", exe.display()),
-        }
-    }
-}
-
-impl std::error::Error for LaunchError {}
+pub use crate::core::error::LaunchError;
 
 fn open_log(path: &Path) -> Result<File, LaunchError> {
     let err = |cause| LaunchError::Log {

@@ -6,5 +6,6 @@
 mod bench_smoke;
 mod campaign;
 mod campaign_slurm;
+mod layout;
 mod one_launcher;
 mod sil;

@@ -39,6 +39,10 @@ pub mod ports;
 pub mod ports_sim;
 pub mod scalar;
 
+/// The contract types the core speaks (messages, the parameter set), re-exported so that
+/// a firmware depends on this crate alone.
+pub use interfaces;
+
 /// Only under `--cfg fluxpin_std_probe`: names `std::`, which a `#![no_std]` crate
 /// does not have, so this build must fail (checked by `.ci/run`).
 #[cfg(fluxpin_std_probe)]

@@ -19,8 +19,8 @@
 use criterion::{criterion_group, Criterion};
 use fsw_core::control::{Controller, ControllerConfig};
 use fsw_core::design::TargetRoot;
-use interfaces::ipc::{self, FswLink, PlantLink, WaitMode};
 use interfaces::{FormationParams, PlantState};
+use runtime::ipc::{self, FswLink, PlantLink, WaitMode};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::hint::black_box;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering::Relaxed};

@@ -36,8 +36,8 @@ use fsw_core::control::{Controller, Scalar};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use interfaces::files::text::push_f64;
-use interfaces::ipc::{open_pubsub, IpcService};
 use interfaces::{Channel, CommandAck, CommandKind, FswMode, GroundCommand};
+use runtime::ipc::{open_pubsub, IpcService};
 use std::io::Write;
 use std::path::Path;
 
@@ -191,7 +191,7 @@ impl Ground {
     ) -> Result<Self, String> {
         // Before the subscriber exists: a command sent after this instant can reach this
         // fsw only as a new sample.
-        let started_mono_ns = crate::runner::monotonic_ns();
+        let started_mono_ns = runtime::rt::monotonic_ns();
         let (sub, ack) = match node {
             None => (None, None),
             Some((node, instance)) => {

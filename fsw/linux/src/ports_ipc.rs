@@ -13,7 +13,7 @@
 //! use fsw_core::control::{Controller, ControllerConfig};
 //! use fsw_core::ports::{run_cycle, NoHousekeeping, TickClock};
 //! use fsw_linux::ports_ipc::{LinkSink, LockstepSource};
-//! use interfaces::ipc::{self, FswLink, WaitMode};
+//! use runtime::ipc::{self, FswLink, WaitMode};
 //! # fn main() -> Result<(), Box<dyn core::error::Error>> {
 //! let cfg = ControllerConfig::paper(Default::default(), fsw_core::design::TargetRoot::Far);
 //! let mut ctl = Controller::new(&cfg)?;
@@ -33,8 +33,8 @@
 use fsw_core::ports::{Clock, DipoleSink, HousekeepingSink, StateSource};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::service::Service;
-use interfaces::ipc::{FswLink, IpcError};
 use interfaces::{DipoleCommand, Housekeeping, PlantState};
+use runtime::ipc::{FswLink, IpcError};
 use std::time::Duration;
 
 /// Lockstep: the next state in arrival order, waiting at most `timeout` (none: a stale cycle).
@@ -114,9 +114,9 @@ pub struct MonotonicClock;
 
 impl Clock for MonotonicClock {
     fn now_ns(&mut self, _: Option<&PlantState>) -> u64 {
-        crate::runner::monotonic_ns()
+        runtime::rt::monotonic_ns()
     }
     fn stopwatch_ns(&mut self) -> Option<u64> {
-        Some(crate::runner::monotonic_ns())
+        Some(runtime::rt::monotonic_ns())
     }
 }

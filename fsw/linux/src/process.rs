@@ -9,9 +9,9 @@
 use crate::runner::{LinkPolicy, Runner};
 use fsw_core::control::{Controller, Scalar};
 use iceoryx2::port::publisher::Publisher;
-use interfaces::ipc::IpcService;
 use interfaces::scenario::{RunMode, Scenario};
 use interfaces::Housekeeping;
+use runtime::ipc::IpcService;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
@@ -45,7 +45,7 @@ pub fn init_logging() {
         .with_writer(std::io::stderr)
         .with_target(false)
         .init();
-    interfaces::ipc::init_iceoryx2_logging();
+    runtime::ipc::init_iceoryx2_logging();
 }
 
 /// The exit code of `result`, with its message on stderr prefixed by `program`.

@@ -34,7 +34,7 @@
 //!   own (`tm.ccsds`, UDP), so a writer thread can carry it later without touching the cycle.
 //! - The runner never removes iceoryx2 resources itself: a restarted peer's
 //!   node creation reclaims the dead one through iceoryx2's dead-node cleanup
-//!   (`interfaces::ipc::cleanup_dead_nodes`).
+//!   (`runtime::ipc::cleanup_dead_nodes`).
 
 use crate::ports_ipc::HousekeepingPublisher;
 use fsw_core::control::{Controller, Scalar};
@@ -46,8 +46,8 @@ use iceoryx2::port::publisher::Publisher;
 use interfaces::files::estimate;
 use interfaces::files::housekeeping::HousekeepingFile;
 use interfaces::files::timing;
-use interfaces::ipc::IpcService;
 use interfaces::{DipoleCommand, FswMode, Housekeeping, PlantState, RejectReason};
+use runtime::ipc::IpcService;
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Duration;
@@ -690,18 +690,7 @@ pub fn next_deadline(k: u64, t0_ns: u64, period_ns: u64, done_ns: u64) -> u64 {
         .max(k + 1)
 }
 
-/// CLOCK_MONOTONIC in nanoseconds: the clock both processes stamp real-time states with.
-pub fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes into the timespec we own; CLOCK_MONOTONIC always exists on Linux.
-    unsafe {
-        libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts);
-    }
-    (ts.tv_sec as u64).saturating_mul(1_000_000_000) + ts.tv_nsec as u64
-}
+pub use runtime::rt::monotonic_ns;
 
 #[cfg(test)]
 mod tests {

@@ -156,17 +156,6 @@ impl<W: Write> TelemetryWriter<W> {
     }
 }
 
-/// The writer thread's end ([`crate::writer`]): rows are formatted and written off
-/// the loop thread, in the order pushed, so the file's bytes are those of a direct write.
-impl<W: Write + Send + 'static> crate::writer::RecordSink<Row> for TelemetryWriter<W> {
-    fn write(&mut self, r: &Row) -> io::Result<()> {
-        self.write_row(r)
-    }
-    fn flush(&mut self) -> io::Result<()> {
-        TelemetryWriter::flush(self)
-    }
-}
-
 /// The shape every data row of a table must have.
 #[derive(Debug, Clone, Copy)]
 struct Shape {

@@ -3,11 +3,11 @@
 
 use std::time::{Duration, Instant};
 
-use interfaces::ipc::{IpcError, IpcService, PlantLink};
 use interfaces::{DipoleCommand, PlantState};
+use runtime::ipc::{IpcError, IpcService, PlantLink};
 use tracing::{info, warn};
 
-use super::run::Stop;
+use super::stop::Stop;
 use super::{END_LINGER, GIVE_UP_TIMEOUTS, SIGNAL_POLL};
 
 /// How often a lingering plant looks whether the fsw has left: the fsw drops its

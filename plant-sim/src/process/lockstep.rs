@@ -3,14 +3,15 @@
 //! (shared with `sil bench` and the in-process tests), this file adds only the waiting.
 
 use super::report::push_row;
-use super::run::{End, Run, Stop};
+use super::run::Run;
+use super::stop::{End, Stop};
 use crate::cycle::CycleError;
 use crate::error::PlantError;
 use tracing::{info, warn};
 
 impl Run {
     pub(super) fn lockstep(&mut self) -> i32 {
-        match interfaces::rt::pin_lockstep_loop(interfaces::rt::LoopOf::Plant) {
+        match runtime::rt::pin_lockstep_loop(runtime::rt::LoopOf::Plant) {
             Ok(Some(cpu)) => {
                 info!("plant-sim lockstep loop pinned to CPU {cpu}, the fsw's to the other")
             }

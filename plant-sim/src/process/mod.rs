@@ -12,9 +12,9 @@
 //!
 //! Environment: `RUST_LOG` (log filter, default `info`; logs go to stderr),
 //! `FLUXPIN_WAIT=hybrid|busy|event` (how the link waits, default `hybrid`;
-//! parsed by `interfaces::ipc::WaitMode::from_env`, the fsw's parser too),
+//! parsed by `runtime::ipc::WaitMode::from_env`, the fsw's parser too),
 //! `FLUXPIN_PLANT_WAIT_FOREVER=1` (lockstep: never give up on a silent fsw),
-//! `FLUXPIN_ICEORYX2_CONFIG` (see `interfaces::ipc`).
+//! `FLUXPIN_ICEORYX2_CONFIG` (see `runtime::ipc`).
 //!
 //! Exit codes: [`EXIT_OK`] 0 the run completed (also when the truth model
 //! left its range: that is a result, logged as "run ended early at t = ..."),
@@ -74,18 +74,19 @@ use std::ffi::OsString;
 use std::io::{self, IsTerminal};
 use std::time::Duration;
 
-use interfaces::ipc::{self, IpcError, PlantLink, WaitMode};
 use interfaces::scenario::{RunMode, Scenario};
+use runtime::ipc::{self, IpcError, PlantLink, WaitMode};
 use tracing::info;
 
 use crate::cycle::PlantCycle;
-use interfaces::writer::{Overflow, RecordWriter};
+use runtime::writer::{Overflow, RecordWriter};
 
 mod link;
 mod lockstep;
 mod realtime;
 mod report;
 mod run;
+mod stop;
 mod telemetry;
 
 pub use realtime::monotonic_ns;

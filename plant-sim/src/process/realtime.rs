@@ -3,33 +3,22 @@
 
 use std::time::{Duration, Instant};
 
-use interfaces::ipc::IpcError;
 use interfaces::{DipoleCommand, PlantState};
+use runtime::ipc::IpcError;
 use tracing::{error, info, warn};
 
-use super::run::{End, Run, Stop};
+use super::run::Run;
+use super::stop::{End, Stop};
 use super::{EXIT_CONFIG, SIGNAL_POLL};
 use crate::error::PlantError;
 
-/// CLOCK_MONOTONIC, in nanoseconds (the clock the fsw compares real-time stamps with).
-pub fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes one timespec into the valid, exclusively
-    // borrowed `ts`; CLOCK_MONOTONIC always exists on Linux.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    (ts.tv_sec as u64)
-        .saturating_mul(1_000_000_000)
-        .saturating_add(ts.tv_nsec as u64)
-}
+pub use runtime::rt::monotonic_ns;
 
 impl Run {
     pub(super) fn realtime(&mut self) -> i32 {
         // After the telemetry writer thread started: it stays SCHED_OTHER and unpinned
         // (class and affinity are per thread), so a slow disk never holds a FIFO core.
-        match interfaces::rt::prepare(self.sc.run.realtime_policy, interfaces::rt::LoopOf::Plant) {
+        match runtime::rt::prepare(self.sc.run.realtime_policy, runtime::rt::LoopOf::Plant) {
             Ok(r) => {
                 info!("plant-sim {}", r.line());
                 for n in &r.notes {

@@ -7,7 +7,8 @@ use interfaces::files::telemetry::Row;
 use interfaces::PlantState;
 use tracing::{error, info, warn};
 
-use super::run::{End, Run, Stop};
+use super::run::Run;
+use super::stop::{End, Stop};
 use super::telemetry::{TelemetryOut, TELEMETRY_QUEUE_ROWS};
 use super::{
     EXIT_OK, EXIT_PARAM_MISMATCH, EXIT_PEER_TIMEOUT, EXIT_RUNTIME, GIVE_UP_TIMEOUTS,
@@ -18,7 +19,7 @@ use super::{
 /// run's other fields borrowed (lockstep writes a row while it waits).
 pub(super) fn push_row(tel: &mut Option<TelemetryOut>, row: Row) -> io::Result<()> {
     match tel.as_mut() {
-        Some(TelemetryOut::Inline(w)) => interfaces::writer::RecordSink::write(w, &row),
+        Some(TelemetryOut::Inline(w)) => runtime::writer::RecordSink::write(w, &row),
         Some(TelemetryOut::Thread(t)) => t.push(row).map(|_| ()).map_err(io::Error::other),
         None => Err(io::Error::other("telemetry already finished")),
     }

@@ -1,68 +1,20 @@
-//! One run's state and the reasons a loop stops, shared by both loops so that
-//! lockstep and real time differ only in how they pace the plant.
+//! One run's state, shared by both loops so that lockstep and real time differ only
+//! in how they pace the plant (why a loop stops is [`super::stop`]).
 
 use std::io::{self, Write};
 use std::path::Path;
-use std::time::Duration;
 
-use interfaces::ipc::{IpcError, IpcService, PlantLink, WaitMode};
 use interfaces::scenario::Scenario;
 use interfaces::{DipoleCommand, PlantState};
+use runtime::ipc::{IpcError, IpcService, PlantLink, WaitMode};
 use tracing::warn;
 
 use super::link::Peer;
+use super::stop::Stop;
 use super::telemetry::TelemetryOut;
 use super::{PROGRESS_LINES, WAIT_FOREVER_ENV};
 use crate::cycle::PlantCycle;
 use crate::error::PlantError;
-
-/// Why a run stopped before its end.
-pub(super) enum Stop {
-    /// SIGINT or SIGTERM (the signal number).
-    Signal(i32),
-    /// Lockstep: no command for state `seq` for `waited`.
-    PeerTimeout { seq: u64, waited: Duration },
-    /// The fsw flies another parameter set.
-    ParamMismatch { fsw: u64 },
-    /// The transport failed.
-    Ipc(IpcError),
-    /// Writing telemetry failed.
-    Io(io::Error),
-}
-
-impl From<IpcError> for Stop {
-    fn from(e: IpcError) -> Self {
-        Stop::Ipc(e)
-    }
-}
-
-impl From<io::Error> for Stop {
-    fn from(e: io::Error) -> Self {
-        Stop::Io(e)
-    }
-}
-
-/// How a run loop ended.
-pub(super) enum End {
-    /// All cycles done.
-    Complete,
-    /// The truth model refused to go on (a result, exit 0).
-    Early(PlantError),
-    /// Stopped (non-zero exit unless a signal, see [`Stop`]).
-    Stopped(Stop),
-}
-
-impl End {
-    /// How one cycle's result ends the run, `None` when the run goes on: both loops
-    /// judge a cycle by this one rule.
-    pub(super) fn after(step: Result<Option<PlantError>, Stop>) -> Option<Self> {
-        match step {
-            Ok(None) => None,
-            Ok(Some(e)) => Some(End::Early(e)),
-            Err(stop) => Some(End::Stopped(stop)),
-        }
-    }
-}
 
 pub(super) struct Run {
     pub(super) sc: Scenario,

@@ -11,7 +11,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use interfaces::files::telemetry::{Row, TelemetryWriter};
-use interfaces::writer::RecordWriter;
+use runtime::writer::RecordWriter;
 
 /// The telemetry rows' way off the loop thread: formatted and written by a writer thread.
 pub(super) type TelemetryQueue = RecordWriter<Row, SlowSink>;
@@ -44,7 +44,7 @@ pub(super) struct SlowSink {
     pub(super) delay: Duration,
 }
 
-impl interfaces::writer::RecordSink<Row> for SlowSink {
+impl runtime::writer::RecordSink<Row> for SlowSink {
     fn write(&mut self, r: &Row) -> io::Result<()> {
         if !self.delay.is_zero() {
             std::thread::sleep(self.delay);

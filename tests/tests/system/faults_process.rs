@@ -10,11 +10,11 @@ use std::time::{Duration, Instant};
 use fluxpin_tests::procs::{housekeeping, instance, panicked, Observer, Proc};
 use fluxpin_tests::{out_dir, write_scenario, Telemetry};
 use fsw_linux::runner::NO_STATE_SEQ;
-use interfaces::ipc::iceoryx2::node::{Node, NodeState, NodeView};
-use interfaces::ipc::iceoryx2::prelude::CallbackProgression;
-use interfaces::ipc::{self, IpcService, PlantLink, WaitMode};
 use interfaces::scenario::Scenario;
 use interfaces::{DipoleCommand, FswMode, PlantState, RejectReason};
+use runtime::ipc::iceoryx2::node::{Node, NodeState, NodeView};
+use runtime::ipc::iceoryx2::prelude::CallbackProgression;
+use runtime::ipc::{self, IpcService, PlantLink, WaitMode};
 
 const T: Duration = Duration::from_secs(20);
 

@@ -67,7 +67,7 @@ fn a_realtime_run_reports_the_class_it_got_and_lockstep_none() {
             .as_u64()
             .unwrap_or_else(|| panic!("{}", summary["deadlines_skipped"]));
         assert!(skipped < 100, "{skipped}");
-        if interfaces::rt::loop_cpu(interfaces::rt::LoopOf::Fsw).is_some() {
+        if runtime::rt::loop_cpu(runtime::rt::LoopOf::Fsw).is_some() {
             // The writer thread, started before the loop's set-up, leaves the fsw's CPU.
             assert!(log.contains("other thread(s) moved to CPUs"), "{log}");
         }

@@ -1,4 +1,4 @@
-//! plant-sim's telemetry rows go through a writer thread (`interfaces::writer`); a slow
+//! plant-sim's telemetry rows go through a writer thread (`runtime::writer`); a slow
 //! disk must never cost a row silently.
 //!
 //! The disk is slowed by plant-sim's test hooks (`FLUXPIN_TEST_WRITER_DELAY_US`, a sleep

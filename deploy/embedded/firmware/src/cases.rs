@@ -8,7 +8,7 @@ use fsw_core::control::{Controller, ControllerConfig};
 use fsw_core::design::TargetRoot;
 use fsw_core::ports::{run_cycle, NoHousekeeping, TickClock};
 use fsw_core::ports_sim::ModelPlant;
-use interfaces::FormationParams;
+use fsw_core::interfaces::FormationParams;
 
 /// Control cycles flown per case (30 s at 10 Hz).
 pub const CYCLES: usize = 300;

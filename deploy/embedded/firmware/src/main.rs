@@ -25,6 +25,7 @@
 #![no_std]
 #![no_main]
 
+use fsw_core::interfaces;
 use cortex_m_rt::{entry, exception};
 use fluxpin_board::{host_link, icount, stack, uart, FORMATION};
 use fsw_core::commands::{execute, CommandCounters};
@@ -39,7 +40,7 @@ use fsw_core::nav::{NavRecord, NavStage};
 use fsw_core::ports::{
     run_cycle, DipoleSink, FlightCore, LockstepClock, NoHousekeeping, StateSource, NO_STATE_SEQ,
 };
-use interfaces::{DipoleCommand, PlantState};
+use fsw_core::interfaces::{DipoleCommand, PlantState};
 use panic_semihosting as _;
 
 #[exception]

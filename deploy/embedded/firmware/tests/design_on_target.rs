@@ -14,7 +14,7 @@ use cortex_m_semihosting::{debug, hprintln};
 use fluxpin_board::icount;
 use fsw_core::control::{Controller, ControllerConfig};
 use fsw_core::design::TargetRoot;
-use interfaces::FormationParams;
+use fsw_core::interfaces::FormationParams;
 use panic_semihosting as _;
 
 /// One 10 Hz period at 168 MHz, rounded down (issue 12 item 5).

@@ -12,7 +12,7 @@ use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
 use fluxpin_board::icount;
 use fsw_core::frame::{decode, encode, get_state, put_state, Kind, MAX_FRAME, STATE_LEN};
-use interfaces::PlantState;
+use fsw_core::interfaces::PlantState;
 use panic_semihosting as _;
 
 fn check(ok: bool, what: &str, failed: &mut u32) {

@@ -13,8 +13,8 @@ use fsw_core::control::{Controller, Scalar};
 use fsw_linux::ports_ipc::{LatestSource, LinkSink, LockstepSource};
 use fsw_linux::runner::{monotonic_ns, next_deadline, CycleOutcome, Runner, RunnerFault};
 use interfaces::child_args::{ChildArgs, Parsed};
-use interfaces::ipc::{self, FswLink, IpcError, WaitMode};
 use interfaces::scenario::{LawScalar, RunMode, Scenario};
+use runtime::ipc::{self, FswLink, IpcError, WaitMode};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -142,7 +142,7 @@ fn lockstep<S: Scalar>(
     link: &FswLink<ipc::IpcService>,
     s: &Scenario,
 ) -> Result<(), Failure> {
-    match interfaces::rt::pin_lockstep_loop(interfaces::rt::LoopOf::Fsw) {
+    match runtime::rt::pin_lockstep_loop(runtime::rt::LoopOf::Fsw) {
         Ok(Some(cpu)) => {
             tracing::info!("fsw lockstep loop pinned to CPU {cpu}, the plant's to the other")
         }
@@ -168,10 +168,10 @@ fn realtime<S: Scalar>(
     runner: &mut Runner<S>,
     link: &FswLink<ipc::IpcService>,
     s: &Scenario,
-    node: &iceoryx2::node::Node<interfaces::ipc::IpcService>,
+    node: &iceoryx2::node::Node<runtime::ipc::IpcService>,
 ) -> Result<(), Failure> {
     // The calling thread is the loop: FIFO, slack, pinning and mlockall apply to it.
-    let rt = interfaces::rt::prepare(s.run.realtime_policy, interfaces::rt::LoopOf::Fsw)
+    let rt = runtime::rt::prepare(s.run.realtime_policy, runtime::rt::LoopOf::Fsw)
         .map_err(|e| Failure::Config(e.to_string()))?;
     tracing::info!("fsw {}", rt.line());
     for n in &rt.notes {

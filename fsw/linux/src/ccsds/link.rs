@@ -5,7 +5,7 @@
 //! 64 KiB buffer, flushed once per second of real time, at the end and on drop: a write
 //! that waits for a slow disk is the back-pressure a lockstep run wants (nothing is ever
 //! dropped, the run only slows), and a thread hop would cost more than the buffered copy.
-//! In real time the packets go to a writer thread ([`interfaces::writer`], a bounded
+//! In real time the packets go to a writer thread ([`runtime::writer`], a bounded
 //! queue of [`TM_QUEUE_PACKETS`] preallocated slots): the loop never waits for the disk,
 //! and a packet that finds the queue full is dropped and counted
 //! ([`GroundLink::file_dropped`], housekeeping.json's `tm_file_dropped`). In real time,
@@ -28,8 +28,8 @@ use fsw_core::ccsds::table::{
 };
 use fsw_core::ccsds::tc::{count_drop, decode_tc, peek_header, ReplayGuard, TcError, Telecommand};
 use fsw_core::ccsds::tm::{CycleOutput, Event, HkReport, TcCounters, TmBuilder, TmCounters};
-use interfaces::writer::{Overflow, RecordSink, RecordWriter};
 use interfaces::{CommandAck, FswMode, GroundCommand, Housekeeping};
+use runtime::writer::{Overflow, RecordSink, RecordWriter};
 use std::fs::File;
 use std::io::{BufWriter, ErrorKind, Write};
 use std::net::{SocketAddr, UdpSocket};

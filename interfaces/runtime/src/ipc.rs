@@ -17,7 +17,7 @@
 //!
 //! ```no_run
 //! use std::time::Duration;
-//! use interfaces::ipc::{self, FswLink, WaitMode};
+//! use runtime::ipc::{self, FswLink, WaitMode};
 //! use interfaces::{DipoleCommand, FswMode};
 //!
 //! # fn main() -> Result<(), Box<dyn core::error::Error>> {

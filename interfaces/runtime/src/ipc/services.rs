@@ -12,7 +12,7 @@ use iceoryx2::service::port_factory::{event, publish_subscribe};
 use iceoryx2::service::Service;
 
 use super::{cleanup_dead_nodes, IpcError, Role};
-use crate::messages::{Channel, DipoleCommand, Housekeeping, PlantState, ServiceNameBuf};
+use interfaces::messages::{Channel, DipoleCommand, Housekeeping, PlantState, ServiceNameBuf};
 
 /// A publish-subscribe service of `T` with no user header.
 pub type PubSubService<S, T> = publish_subscribe::PortFactory<S, T, ()>;
@@ -135,7 +135,7 @@ pub fn open_events<S: Service>(
     instance: &str,
     data: Channel,
 ) -> Result<EventService<S>, IpcError> {
-    let name = crate::messages::names::events_service(instance, data)
+    let name = interfaces::messages::names::events_service(instance, data)
         .map_err(|e| IpcError::instance(instance, e))?;
     node.service_builder(&iox_name(&name)?)
         .event()

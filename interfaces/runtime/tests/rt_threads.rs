@@ -2,10 +2,8 @@
 //! lockstep's loops go onto different CPUs on two. A test binary of its own: the move
 //! applies to every thread of the process (the tests here take turns: [`TURN`]).
 
-#![cfg(feature = "std")]
-
-use interfaces::rt::{allowed_cpus, loop_cpu, others_cpus, pin_lockstep_loop, prepare, LoopOf};
 use interfaces::scenario::RealtimePolicy;
+use runtime::rt::{allowed_cpus, loop_cpu, others_cpus, pin_lockstep_loop, prepare, LoopOf};
 use std::sync::mpsc::channel;
 use std::sync::Mutex;
 

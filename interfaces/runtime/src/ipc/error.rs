@@ -3,7 +3,7 @@
 use std::fmt;
 use std::path::PathBuf;
 
-use crate::messages::InstanceIdError;
+use interfaces::messages::InstanceIdError;
 
 /// Which process owns a publisher; named in refusals.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

@@ -19,7 +19,7 @@ use super::services::{
     EVENT_NEW_SAMPLE, EVENT_PEER_DIED, EVENT_PEER_JOINED, EVENT_PEER_LEFT,
 };
 use super::{IpcError, Role, WaitMode, HYBRID_MIN_SPIN};
-use crate::messages::{Channel, DipoleCommand, PlantState};
+use interfaces::messages::{Channel, DipoleCommand, PlantState};
 
 /// Longest single block on the listener. Between blocks the link calls
 /// `update_connections` on its publisher, which is what delivers the history

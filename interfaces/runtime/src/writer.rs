@@ -23,7 +23,7 @@
 //!   [`RecordWriter::finish`]; `push` reports it as [`PushError`] at once.
 //!
 //! ```
-//! use interfaces::writer::{Overflow, RecordSink, RecordWriter};
+//! use runtime::writer::{Overflow, RecordSink, RecordWriter};
 //! struct Sum(u64);
 //! impl RecordSink<u64> for Sum {
 //!     fn write(&mut self, v: &u64) -> std::io::Result<()> { self.0 += v; Ok(()) }
@@ -36,6 +36,7 @@
 //! # Ok::<(), std::io::Error>(())
 //! ```
 
+use interfaces::files::telemetry::{Row, TelemetryWriter};
 use std::io;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError, TrySendError};
@@ -307,6 +308,17 @@ fn drain<T, S: RecordSink<T>>(rx: Receiver<T>, mut sink: S, shared: &Shared) -> 
             }
         }
         std::thread::park_timeout(IDLE_WAKE);
+    }
+}
+
+/// The writer thread's end of `telemetry.csv`: rows are formatted and written off
+/// the loop thread, in the order pushed, so the file's bytes are those of a direct write.
+impl<W: std::io::Write + Send + 'static> RecordSink<Row> for TelemetryWriter<W> {
+    fn write(&mut self, r: &Row) -> std::io::Result<()> {
+        self.write_row(r)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        TelemetryWriter::flush(self)
     }
 }
 

@@ -5,7 +5,6 @@
 //! test-only iceoryx2 domain (prefix `fxtest_`), so parallel test threads and
 //! parallel `cargo test` runs never see each other's services. Everything a
 //! test creates is dropped at its end, which removes the services.
-#![cfg(feature = "ipc")]
 
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
@@ -14,18 +13,16 @@ use std::sync::atomic::{AtomicU32, Ordering};
 use std::thread;
 use std::time::{Duration, Instant};
 
-use interfaces::ipc::iceoryx2::config::Config;
-use interfaces::ipc::iceoryx2::node::{NodeState, NodeView};
-use interfaces::ipc::iceoryx2::prelude::{
-    CallbackProgression, MessagingPattern, Node, SemanticString, ServiceName, ZeroCopySend,
-};
-use interfaces::ipc::iceoryx2::service::Service as _;
-use interfaces::ipc::{
-    self, FswLink, IpcError, IpcService, LocalService, PlantLink, Role, WaitMode,
-};
 use interfaces::{
     Channel, DipoleCommand, FswMode, Housekeeping, InstanceIdError, PlantState, RejectCounts,
 };
+use runtime::ipc::iceoryx2::config::Config;
+use runtime::ipc::iceoryx2::node::{NodeState, NodeView};
+use runtime::ipc::iceoryx2::prelude::{
+    CallbackProgression, MessagingPattern, Node, SemanticString, ServiceName, ZeroCopySend,
+};
+use runtime::ipc::iceoryx2::service::Service as _;
+use runtime::ipc::{self, FswLink, IpcError, IpcService, LocalService, PlantLink, Role, WaitMode};
 
 /// A hard ceiling for every wait in these tests: a hung peer fails the test instead of hanging it.
 const WAIT: Duration = Duration::from_secs(5);
@@ -54,7 +51,7 @@ fn ipc_node(name: &str) -> Node<IpcService> {
 }
 
 fn deploy_config_path() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../deploy/iceoryx2.toml")
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../deploy/iceoryx2.toml")
 }
 
 fn state(k: u64) -> PlantState {

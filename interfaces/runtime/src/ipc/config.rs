@@ -86,7 +86,7 @@ pub fn find_config_file() -> Result<ConfigSource, IpcError> {
         }
     }
     let built = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("..")
+        .join("../..")
         .join(DEPLOY_CONFIG_RELATIVE);
     if built.is_file() {
         return Ok(ConfigSource::Deploy(built));

@@ -30,7 +30,7 @@
 //! one thing: on exactly two allowed CPUs its loop threads go onto different CPUs
 //! ([`pin_lockstep_loop`]).
 
-use crate::scenario::RealtimePolicy;
+use interfaces::scenario::RealtimePolicy;
 use std::fmt;
 
 /// Stack touched (and so locked) before the loop starts.
@@ -402,6 +402,21 @@ pub fn pin_lockstep_loop(who: LoopOf) -> Result<Option<usize>, std::io::Error> {
         Some(cpu) => pin(cpu).map(|()| Some(cpu)),
         None => Ok(None),
     }
+}
+
+/// CLOCK_MONOTONIC in nanoseconds: the clock both processes stamp real-time states
+/// with and compare them against.
+pub fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec into the valid, exclusively
+    // borrowed `ts`; CLOCK_MONOTONIC always exists on Linux.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    (ts.tv_sec as u64)
+        .saturating_mul(1_000_000_000)
+        .saturating_add(ts.tv_nsec as u64)
 }
 
 #[cfg(test)]

@@ -1,12 +1,11 @@
 //! iceoryx2's own log reaches `tracing`, and no "No config file was loaded"
 //! warning appears. One test per binary: it installs the global subscriber.
-#![cfg(feature = "ipc")]
 
 use std::io::Write;
 use std::sync::{Arc, Mutex};
 
-use interfaces::ipc::iceoryx2::config::Config;
-use interfaces::ipc::{self, FswLink, WaitMode};
+use runtime::ipc::iceoryx2::config::Config;
+use runtime::ipc::{self, FswLink, WaitMode};
 
 #[derive(Clone, Default)]
 struct Buf(Arc<Mutex<Vec<u8>>>);

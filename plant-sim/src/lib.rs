@@ -5,6 +5,8 @@
 //! - [`integrator`]: adaptive Dormand-Prince 8(5,3) on fixed-size arrays, landing
 //!   exactly on each control tick, no allocation;
 //! - [`inertial`]: an independent two-point-mass inertial model to cross-check Eqs. 5-7;
+//! - [`frozen_image`]: a richer truth, two rigid bodies flux-pinned by the frozen-image
+//!   model in 3-D, with attitude, J2, drag and eccentricity, each switchable;
 //! - [`coil`]: the coil driver and electromagnet (ideal or R-L, limits, noise,
 //!   quantization, watchdog);
 //! - [`disturbance`]: the truth's random relative acceleration, held over each control period;
@@ -24,6 +26,7 @@ pub mod cycle;
 pub mod disturbance;
 pub mod equilibria;
 pub mod error;
+pub mod frozen_image;
 pub mod inertial;
 pub mod integrator;
 pub mod plant;

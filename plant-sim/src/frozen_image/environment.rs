@@ -31,9 +31,12 @@
 //! let env = Environment::new(&EnvironmentConfig { j2: true, ..Default::default() }, &p)?;
 //! let orbit = env.initial_orbit();
 //! assert!((orbit.com_m[0] - p.r_cm_m()).abs() < 1e-6);
-//! // J2 pulls toward the equator plane and adds ~1e-3 of the central pull.
-//! let a = env.j2_accel_m_s2([0.0, 0.0, p.r_cm_m()]);
-//! assert!(a[2] < 0.0 && a[2].abs() < 2e-2);
+//! // The oblate Earth pulls harder over the equator and less over the pole, by ~1e-3.
+//! let r = p.r_cm_m();
+//! let (a_eq, a_pole) = (env.j2_accel_m_s2([r, 0.0, 0.0]), env.j2_accel_m_s2([0.0, 0.0, r]));
+//! let central = env.central_accel_m_s2([r, 0.0, 0.0])[0];
+//! assert!(a_eq[0] < 0.0 && a_pole[2] > 0.0);
+//! assert!((a_eq[0] / central - 1.35e-3).abs() < 0.01e-3);
 //! # Ok::<(), plant_sim::PlantError>(())
 //! ```
 
@@ -276,12 +279,18 @@ impl Environment {
     /// -3/2 J2 mu R^2 / r^5 [x (1 - 5 z^2/r^2), y (1 - 5 z^2/r^2), z (3 - 5 z^2/r^2)].
     #[inline]
     pub fn j2_accel_m_s2(&self, r_m: V3) -> V3 {
+        let r2 = dot(r_m, r_m);
+        self.j2_accel_known(r_m, r2, libm::sqrt(r2))
+    }
+
+    /// [`Self::j2_accel_m_s2`] with |r|^2 and |r| already formed (the right-hand side has them).
+    #[inline]
+    pub(crate) fn j2_accel_known(&self, r_m: V3, r2: f64, r_norm: f64) -> V3 {
         if !self.j2_on {
             return [0.0; 3];
         }
-        let r2 = dot(r_m, r_m);
         let inv_r2 = 1.0 / r2;
-        let inv_r5 = inv_r2 * inv_r2 / libm::sqrt(r2);
+        let inv_r5 = inv_r2 * inv_r2 / r_norm;
         let f = -1.5 * self.j2 * self.mu_m3_s2 * self.r_eq_m * self.r_eq_m * inv_r5;
         let zz = 5.0 * r_m[2] * r_m[2] * inv_r2;
         [
@@ -345,6 +354,39 @@ impl Environment {
         let rho = d.density_ref_kg_m3 * libm::exp(-(norm(r_m) - d.r_ref_m) / d.scale_height_m);
         let k = d.ballistic_m2_kg[craft & 1];
         scale(v_rel, -k * rho * norm(v_rel))
+    }
+}
+
+impl Environment {
+    /// The drag accelerations on both craft at `r_m` (norms `r_norm_m` already formed)
+    /// with inertial velocities `v_m_s`, as [`Self::drag_accel_m_s2`] gives them, with
+    /// one exponential: craft 2's density is craft 1's times exp(-(r2 - r1)/H), by its
+    /// series while |r2 - r1|/H < 1e-3 (to 4 terms: below 1e-13, relative).
+    #[inline]
+    pub(crate) fn drag_pair_m_s2(
+        &self,
+        r_m: [V3; 2],
+        r_norm_m: [f64; 2],
+        v_m_s: [V3; 2],
+    ) -> [V3; 2] {
+        let Some(d) = &self.drag else {
+            return [[0.0; 3]; 2];
+        };
+        let rho1 = d.density_ref_kg_m3 * libm::exp(-(r_norm_m[0] - d.r_ref_m) / d.scale_height_m);
+        let x = -(r_norm_m[1] - r_norm_m[0]) / d.scale_height_m;
+        let ratio = if libm::fabs(x) < 1e-3 {
+            1.0 + x * (1.0 + x * (0.5 + x * (1.0 / 6.0 + x / 24.0)))
+        } else {
+            libm::exp(x)
+        };
+        let w = EARTH_RATE_RAD_S;
+        let mut out = [[0.0; 3]; 2];
+        for (k, rho) in [rho1, rho1 * ratio].into_iter().enumerate() {
+            let (r, v) = (r_m[k], v_m_s[k]);
+            let v_rel = [v[0] + w * r[1], v[1] - w * r[0], v[2]];
+            out[k] = scale(v_rel, -d.ballistic_m2_kg[k] * rho * norm(v_rel));
+        }
+        out
     }
 }
 
@@ -433,6 +475,30 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.to_string().contains("environment.inclination_deg"), "{e}");
+    }
+
+    /// The one-exponential pair equals the per-craft drag.
+    #[test]
+    fn drag_pair_equals_per_craft() {
+        let e = env(EnvironmentConfig {
+            drag: Some(DragConfig {
+                cd2: 1.7,
+                ..DragConfig::with_density(3e-13)
+            }),
+            ..Default::default()
+        });
+        let r = [
+            [6.9e6, 1.0e5, 2.0e5],
+            [6.9e6 + 0.4, 1.0e5 - 0.3, 2.0e5 + 0.2],
+        ];
+        let v = [[10.0, 7500.0, 300.0], [10.001, 7500.0, 299.999]];
+        let pair = e.drag_pair_m_s2(r, [norm(r[0]), norm(r[1])], v);
+        for k in 0..2 {
+            let one = e.drag_accel_m_s2(k, r[k], v[k]);
+            for j in 0..3 {
+                assert!((pair[k][j] - one[j]).abs() <= 1e-14 * norm(one), "{k} {j}");
+            }
+        }
     }
 
     /// The atmosphere turns with the Earth: a craft at rest in the rotating frame feels none.

@@ -81,7 +81,8 @@ pub fn quat_conj(q: Quat) -> Quat {
 pub fn quat_normalized(q: Quat) -> Option<Quat> {
     let n = libm::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
     if n > 0.0 && n.is_finite() {
-        Some([q[0] / n, q[1] / n, q[2] / n, q[3] / n])
+        let k = 1.0 / n;
+        Some([k * q[0], k * q[1], k * q[2], k * q[3]])
     } else {
         None
     }

@@ -42,8 +42,8 @@
 //!
 //! Quaternions: the right-hand side builds each rotation from q / |q| (the norm
 //! never reaches the physics) and integrates q_dot = q (0, omega) / 2, whose exact
-//! flow keeps |q|; the integrator's error drifts |q| by ~1e-13 over 3000 s at
-//! rtol 1e-12 (measured in the tests). [`renormalize_quaternions`] resets it; a
+//! flow keeps |q|; the integrator's error drifts |q| by ~3e-15 over 600 s of
+//! tumbling at rtol 1e-12 (measured in the tests). [`renormalize_quaternions`] resets it; a
 //! caller may apply it at a control tick (between calls to `advance`), never
 //! inside a step.
 //!
@@ -73,7 +73,6 @@ use super::geom::{
 };
 use super::pin;
 use crate::error::PlantError;
-use crate::truth::diff_inv_cubes;
 use interfaces::ranges::Range;
 use interfaces::{FormationParams, ParamError};
 
@@ -177,7 +176,8 @@ pub struct Wrench {
     pub couple_n_m: V3,
     /// The magnet's height above the plane along n, in metres.
     pub gap_m: f64,
-    /// The magnet's offset along the plane, in metres.
+    /// The magnet's offset along the plane, in metres (NaN inside the right-hand side,
+    /// which has no use for it).
     pub lateral_m: f64,
 }
 
@@ -208,11 +208,15 @@ pub struct FrozenImageTruth {
     flux: bool,
     c_rot: f64,
     inertia: [V3; 2],
+    /// 1 / inertia, component by component, in 1/(kg m^2).
+    inv_inertia: [V3; 2],
     /// m1 / M (P2 sits at +m1/M rho from the centre of mass).
     frac1: f64,
     /// m2 / M (P1 sits at -m2/M rho).
     frac2: f64,
     mu_red_kg: f64,
+    /// 1 / mu_red, in 1/kg.
+    inv_mu_red: f64,
 }
 
 #[inline]
@@ -250,6 +254,18 @@ fn check_inertia(key: &'static str, i: V3) -> Result<V3, PlantError> {
         }
     }
     Ok(i)
+}
+
+/// 1/r1^3, 1/r2^3 and 1/r2^3 - 1/r1^3 without cancellation, from r1, r2 and
+/// `d12 = r1^2 - r2^2` formed from its terms: truth.rs's formula, with the norms
+/// given because the rest of the right-hand side needs them too.
+#[inline]
+fn inv_cubes(r1_sq: f64, r2_sq: f64, r1: f64, r2: f64, d12: f64) -> (f64, f64, f64) {
+    let inv_r1_3 = 1.0 / (r1_sq * r1);
+    let inv_r2_3 = 1.0 / (r2_sq * r2);
+    let r1_minus_r2 = d12 / (r1 + r2);
+    let diff = r1_minus_r2 * (r1_sq + r1 * r2 + r2_sq) * inv_r1_3 * inv_r2_3;
+    (inv_r1_3, inv_r2_3, diff)
 }
 
 /// The centre of mass's RSW axes from its position and velocity: r along the
@@ -304,6 +320,11 @@ fn angles_and_b(y: &[f64; STATE_LEN]) -> Result<(f64, f64, f64, Frame), PlantErr
 }
 
 fn check_finite(y: &[f64; STATE_LEN]) -> Result<(), PlantError> {
+    // One sum first: a NaN or an infinity makes it non-finite (the right-hand side runs
+    // ~12 times a period, so the search for the index waits until there is one).
+    if y.iter().sum::<f64>().is_finite() {
+        return Ok(());
+    }
     match y.iter().enumerate().find(|(_, v)| !v.is_finite()) {
         Some((index, &value)) => Err(PlantError::NonFiniteState {
             model: MODEL,
@@ -378,9 +399,14 @@ impl FrozenImageTruth {
             flux: cfg.flux_pinning,
             c_rot: cfg.damping_rot_n_m_s_rad,
             inertia: [i1, i2],
+            inv_inertia: [
+                [1.0 / i1[0], 1.0 / i1[1], 1.0 / i1[2]],
+                [1.0 / i2[0], 1.0 / i2[1], 1.0 / i2[2]],
+            ],
             frac1: params.m1_kg / m,
             frac2: params.m2_kg / m,
             mu_red_kg: params.m1_kg * params.m2_kg / m,
+            inv_mu_red: m / (params.m1_kg * params.m2_kg),
         })
     }
 
@@ -536,7 +562,7 @@ impl FrozenImageTruth {
         // The magnet relative to the plane point P2 - delta2 x2: -rho + delta1 x1 + delta2 x2.
         let r = axpy(sub(lever1, rel), p.delta2_m, x2);
         let n = scale(x2, -1.0);
-        let (gap, lateral) = pin::gap_and_lateral_m(r, n);
+        let gap = dot(r, n);
         if gap.is_nan() || gap <= 0.0 {
             return Err(PlantError::Contact {
                 rho_m: p.contact_rho_m() + gap,
@@ -565,7 +591,8 @@ impl FrozenImageTruth {
             force_n: axpy(im.force_n, -p.damping_n_s_m, v_rel),
             couple_n_m: axpy(im.couple_n_m, -self.c_rot, sub(w1_n, w2_n)),
             gap_m: gap,
-            lateral_m: lateral,
+            // Only telemetry needs it: formed by `wrench` and `outputs`, not in the right-hand side.
+            lateral_m: f64::NAN,
         })
     }
 
@@ -574,7 +601,9 @@ impl FrozenImageTruth {
     pub fn wrench(&self, y: &[f64; STATE_LEN], mu_am2: f64) -> Result<Wrench, PlantError> {
         check_finite(y)?;
         let (x1, x2, w1, w2) = self.pin_bodies(y)?;
-        self.wrench_of(v3(y, idx::REL), v3(y, idx::REL_V), x1, x2, w1, w2, mu_am2)
+        let mut w = self.wrench_of(v3(y, idx::REL), v3(y, idx::REL_V), x1, x2, w1, w2, mu_am2)?;
+        w.lateral_m = self.outputs(y)?.lateral_m;
+        Ok(w)
     }
 
     /// dy/dt at state `y` with the coil's dipole `mu_am2` (A m^2) held.
@@ -594,6 +623,9 @@ impl FrozenImageTruth {
         let com_v = v3(y, idx::COM_V);
         let r1 = axpy(com, -b, rel);
         let r2 = axpy(com, a, rel);
+        // |R1|, |R2| once: gravity, J2, the gravity gradient and the atmosphere all use them.
+        let r_sq = [dot(r1, r1), dot(r2, r2)];
+        let r_norm = [libm::sqrt(r_sq[0]), libm::sqrt(r_sq[1])];
         let mut out = [0.0; STATE_LEN];
         put3(&mut out, idx::REL, rel_v);
         put3(&mut out, idx::COM, com_v);
@@ -636,12 +668,12 @@ impl FrozenImageTruth {
                 .enumerate()
             {
                 let inertia = self.inertia[k];
+                let inv_i = self.inv_inertia[k];
                 let mut t_b = body.frame.to_frame(torque_n[k]);
                 if self.env.central_gravity() {
                     // Gravity gradient about the centre of mass: 3 mu / r^5 (r_B x I r_B).
                     let r_b = body.frame.to_frame(positions[k]);
-                    let r2n = dot(r_b, r_b);
-                    let k_gg = 3.0 * self.env.mu_m3_s2() / (r2n * r2n * libm::sqrt(r2n));
+                    let k_gg = 3.0 * self.env.mu_m3_s2() / (r_sq[k] * r_sq[k] * r_norm[k]);
                     let ir = [
                         inertia[0] * r_b[0],
                         inertia[1] * r_b[1],
@@ -653,7 +685,7 @@ impl FrozenImageTruth {
                 let iw = [inertia[0] * w[0], inertia[1] * w[1], inertia[2] * w[2]];
                 let gyro = cross(w, iw);
                 for j in 0..3 {
-                    out[wi + j] = (t_b[j] - gyro[j]) / inertia[j];
+                    out[wi + j] = (t_b[j] - gyro[j]) * inv_i[j];
                 }
                 let q = q4(y, qi);
                 let qd = quat_mul(q, [0.0, w[0], w[1], w[2]]);
@@ -665,13 +697,13 @@ impl FrozenImageTruth {
 
         // Translation: the internal force on the relative coordinate, then the
         // environment's difference and mass-weighted mean.
-        let mut acc_rel = scale(f1, -1.0 / self.mu_red_kg);
+        let mut acc_rel = scale(f1, -self.inv_mu_red);
         let mut acc_com = [0.0; 3];
         if self.env.central_gravity() {
             let mu = self.env.mu_m3_s2();
             let sum = axpy(scale(com, 2.0), a - b, rel);
             let d12 = -dot(rel, sum);
-            let (inv_r1_3, inv_r2_3, diff) = diff_inv_cubes(dot(r1, r1), dot(r2, r2), d12);
+            let (inv_r1_3, inv_r2_3, diff) = inv_cubes(r_sq[0], r_sq[1], r_norm[0], r_norm[1], d12);
             acc_rel = axpy(acc_rel, -mu, axpy(scale(rel, inv_r2_3), diff, r1));
             acc_com = axpy(
                 axpy(acc_com, -mu * a * inv_r1_3, r1),
@@ -680,14 +712,17 @@ impl FrozenImageTruth {
             );
         }
         if self.env.j2_on() {
-            let g1 = self.env.j2_accel_m_s2(r1);
-            let g2 = self.env.j2_accel_m_s2(r2);
+            let g1 = self.env.j2_accel_known(r1, r_sq[0], r_norm[0]);
+            let g2 = self.env.j2_accel_known(r2, r_sq[1], r_norm[1]);
             acc_rel = add(acc_rel, sub(g2, g1));
             acc_com = axpy(axpy(acc_com, a, g1), b, g2);
         }
         if self.env.drag_on() {
-            let d1 = self.env.drag_accel_m_s2(0, r1, axpy(com_v, -b, rel_v));
-            let d2 = self.env.drag_accel_m_s2(1, r2, axpy(com_v, a, rel_v));
+            let [d1, d2] = self.env.drag_pair_m_s2(
+                [r1, r2],
+                r_norm,
+                [axpy(com_v, -b, rel_v), axpy(com_v, a, rel_v)],
+            );
             acc_rel = add(acc_rel, sub(d2, d1));
             acc_com = axpy(axpy(acc_com, a, d1), b, d2);
         }
@@ -877,6 +912,53 @@ mod tests {
             assert!(norm(axpy(w.force_n, -f, b.axes[0])) < 1e-18);
             assert!((w.gap_m - (rho - 0.6)).abs() < 1e-15 && w.lateral_m < 1e-15);
         }
+    }
+
+    /// d f / d mu at the far root, fixed frozen dipole (mu_fc = mu_bar) against the
+    /// paper's reading (both terms ~ mu^2): 0.43 of the design authority, by central
+    /// differences of the model's own force, against the closed-form ratio
+    /// (mu_bar/(s+d0)^4 - 2 mu_bar/(16 s^4)) / (2 mu_bar/(s+d0)^4 - 2 mu_bar/(16 s^4)).
+    #[test]
+    fn fixed_frozen_dipole_keeps_043_of_the_authority_at_far() {
+        let p = FormationParams::default();
+        let (_near, far) = crate::truth::tests::table1_roots(&Truth::new(p).unwrap());
+        let mut slope = [0.0; 2];
+        for (k, frozen) in [
+            FrozenDipole::Commanded,
+            FrozenDipole::Fixed {
+                mu_fc_am2: p.mu_bar_am2,
+            },
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let m = model(
+                FrozenImageConfig {
+                    frozen_dipole: frozen,
+                    attitude: AttitudeMode::Locked,
+                    ..Default::default()
+                },
+                EnvironmentConfig::default(),
+            );
+            let y = m
+                .initial_state(
+                    &m.equilibrium_relative_state(far, &[0.0; 6]),
+                    &AttitudeOffsets::default(),
+                )
+                .unwrap();
+            let h = 1e-6;
+            let f = |mu: f64| norm(m.wrench(&y, mu).unwrap().force_n);
+            slope[k] = (f(p.mu_bar_am2 + h) - f(p.mu_bar_am2 - h)) / (2.0 * h);
+        }
+        let s = far - 0.6;
+        let (t1, t2) = (
+            1.0 / libm::pow(s + 0.02, 4.0),
+            2.0 / (16.0 * libm::pow(s, 4.0)),
+        );
+        let closed = (t1 - t2) / (2.0 * t1 - t2);
+        let ratio = slope[1] / slope[0];
+        println!("df/dmu at far: fixed / commanded = {ratio:.6} (closed form {closed:.6})");
+        assert!((ratio - closed).abs() < 1e-6 && (ratio - 0.43).abs() < 0.005);
     }
 
     #[test]

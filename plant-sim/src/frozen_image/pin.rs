@@ -80,27 +80,52 @@ pub struct Images {
     pub field_t: V3,
 }
 
+/// The field of source `src_am2` at the dipole `m_am2` and the force on `m_am2`, the
+/// source along the unit vector `u` at distance `dist_m` behind it (offset of `m_am2`
+/// from the source `dist_m u`): [`dipole_field_t`] and [`dipole_force_n`] with the
+/// distance known, so no square root and one division.
+#[inline]
+fn field_and_force(m_am2: V3, src_am2: V3, u: V3, dist_m: f64) -> (V3, V3) {
+    let inv_d = 1.0 / dist_m;
+    let inv_d3 = inv_d * inv_d * inv_d;
+    let mu_ = dot(m_am2, u);
+    let su = dot(src_am2, u);
+    let b = axpy(
+        scale(u, 3.0 * K_DIPOLE * su * inv_d3),
+        -K_DIPOLE * inv_d3,
+        src_am2,
+    );
+    let k = 3.0 * K_DIPOLE * inv_d3 * inv_d;
+    let mut f = scale(src_am2, k * mu_);
+    f = axpy(f, k * su, m_am2);
+    f = axpy(f, k * (dot(m_am2, src_am2) - 5.0 * mu_ * su), u);
+    (b, f)
+}
+
 /// The conservative frozen-image force and couple on magnet `m_am2` at `r_m` (plane
 /// through the origin, unit normal `n` toward the magnet), field-cooled at height
 /// `d0_m` with strength `mu_fc_am2`. The caller checks `r . n > 0`.
 #[inline]
 pub fn images(r_m: V3, n: V3, m_am2: V3, mu_fc_am2: f64, d0_m: f64) -> Images {
     let h = dot(r_m, n);
-    // Mobile image at r - 2 h n: the offset of the magnet from it is 2 h n exactly.
-    let d_mob = scale(n, 2.0 * h);
-    let m_mob = reflect(m_am2, n);
+    // Mobile image at r - 2 h n: the magnet sits 2 h along n from it, exactly.
+    let (b_mob, f_mob) = field_and_force(m_am2, reflect(m_am2, n), n, 2.0 * h);
     // Frozen image at -d0 n with moment -mu_fc n.
     let d_fro = axpy(r_m, d0_m, n);
-    let m_fro = scale(n, -mu_fc_am2);
-    let field = {
-        let a = dipole_field_t(m_mob, d_mob);
-        let b = dipole_field_t(m_fro, d_fro);
-        [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-    };
-    let fa = dipole_force_n(m_am2, m_mob, d_mob);
-    let fb = dipole_force_n(m_am2, m_fro, d_fro);
+    let dist = libm::sqrt(dot(d_fro, d_fro));
+    let (b_fro, f_fro) =
+        field_and_force(m_am2, scale(n, -mu_fc_am2), scale(d_fro, 1.0 / dist), dist);
+    let field = [
+        b_mob[0] + b_fro[0],
+        b_mob[1] + b_fro[1],
+        b_mob[2] + b_fro[2],
+    ];
     Images {
-        force_n: [fa[0] + fb[0], fa[1] + fb[1], fa[2] + fb[2]],
+        force_n: [
+            f_mob[0] + f_fro[0],
+            f_mob[1] + f_fro[1],
+            f_mob[2] + f_fro[2],
+        ],
         couple_n_m: cross(m_am2, field),
         field_t: field,
     }
@@ -179,6 +204,30 @@ mod tests {
                 f[i]
             );
         }
+    }
+
+    /// The fused image evaluation equals the general field and force functions.
+    #[test]
+    fn fused_images_equal_the_general_functions() {
+        let n = unit([0.2, 0.1, 1.0]);
+        let r = [0.01, -0.02, 0.05];
+        let m = scale(unit([0.1, 0.3, -1.0]), MU);
+        let im = images(r, n, m, 0.9 * MU, D0);
+        let d_mob = scale(n, 2.0 * dot(r, n));
+        let d_fro = axpy(r, D0, n);
+        let (m_mob, m_fro) = (reflect(m, n), scale(n, -0.9 * MU));
+        let f = axpy(
+            dipole_force_n(m, m_mob, d_mob),
+            1.0,
+            dipole_force_n(m, m_fro, d_fro),
+        );
+        let b = axpy(
+            dipole_field_t(m_mob, d_mob),
+            1.0,
+            dipole_field_t(m_fro, d_fro),
+        );
+        assert!(norm(sub(f, im.force_n)) < 1e-14 * norm(f));
+        assert!(norm(sub(b, im.field_t)) < 1e-14 * norm(b));
     }
 
     /// The conservative force equals -grad U with the mobile image following and the

@@ -1,1 +1,503 @@
-//! placeholder
+//! Whole-trajectory checks of the frozen-image truth (tests only): the reduction to
+//! the paper's model, conservation in free space, J2 against its secular theory
+//! and its potential, drag against its power, eccentricity against Kepler, and the
+//! cost of one right-hand side.
+
+use super::environment::{DragConfig, EnvironmentConfig};
+use super::geom::{cross, dot, norm, sub, V3};
+use super::model::{idx, AttitudeMode, AttitudeOffsets, FrozenDipole, FrozenImageConfig};
+use super::{relative_state, renormalize_quaternions, FrozenImageTruth, STATE_LEN};
+use crate::inertial::Inertial;
+use crate::integrator::Integrator;
+use crate::truth::tests::table1_roots;
+use crate::truth::Truth;
+use interfaces::FormationParams;
+
+const MU: f64 = 0.2212;
+const PERIOD_S: f64 = 0.1;
+/// The fsw's LQR gain at the far root (Eq. 14 as the fsw designs it).
+const K_FAR: [f64; 6] = [0.12771, 0.0, -35.4715, -1097.54, -97.386, 0.0];
+
+fn v3(y: &[f64], i: usize) -> V3 {
+    [y[i], y[i + 1], y[i + 2]]
+}
+
+fn locked_commanded() -> FrozenImageConfig {
+    FrozenImageConfig {
+        attitude: AttitudeMode::Locked,
+        ..Default::default()
+    }
+}
+
+/// Eq. 10: mu = mu_bar - K (x - x_bar), x_bar = [0, 0, rho0, 0, Omega rho0, 0].
+fn eq10(x: &[f64; 6], rho0: f64, omega: f64) -> f64 {
+    let xb = [0.0, 0.0, rho0, 0.0, omega * rho0, 0.0];
+    MU - (0..6).map(|i| K_FAR[i] * (x[i] - xb[i])).sum::<f64>()
+}
+
+/// The locked, commanded frozen-image truth with central gravity alone flies the
+/// paper's model: rho, theta1, theta2 against truth.rs (Eqs. 4-7) and against the
+/// inertial point-mass model over 3000 s, open loop from far - 5 mm (it falls to the
+/// near root) and under Eq. 10 from far + 5 mm (the far-controlled scenario).
+#[test]
+fn locked_commanded_reduces_to_the_paper_model() {
+    let p = FormationParams::default();
+    let truth = Truth::new(p).unwrap();
+    let inertial = Inertial::new(p).unwrap();
+    let fi = FrozenImageTruth::new(p, &locked_commanded(), &EnvironmentConfig::default()).unwrap();
+    let (_near, far) = table1_roots(&truth);
+    let omega = truth.omega_rad_s();
+    for (name, d_rho, closed) in [
+        ("open loop, far - 5 mm", -5e-3, false),
+        ("Eq. 10, far + 5 mm", 5e-3, true),
+    ] {
+        let mut x = truth.equilibrium_state(far);
+        x[2] += d_rho;
+        let mut y = fi
+            .initial_state(
+                &fi.equilibrium_relative_state(far, &[0.0, 0.0, d_rho, 0.0, 0.0, 0.0]),
+                &AttitudeOffsets::default(),
+            )
+            .unwrap();
+        assert_eq!(relative_state(&y).unwrap()[4], x[4]);
+        let mut z = inertial.from_rotating(&x, 0.0).unwrap();
+        let mut it = Integrator::<6>::new(1e-12, 1e-15).unwrap();
+        let mut iy = Integrator::<STATE_LEN>::new(1e-12, 1e-15).unwrap();
+        let mut iz = Integrator::<12>::new(1e-12, 1e-15).unwrap();
+        let (mut d_rho_max, mut d_th_max, mut d_inertial_max) = (0.0f64, 0.0f64, 0.0f64);
+        let mut evals = 0u64;
+        for k in 0..30_000u32 {
+            let (t0, t1) = (f64::from(k) * PERIOD_S, f64::from(k + 1) * PERIOD_S);
+            let xy = relative_state(&y).unwrap();
+            let (mu_x, mu_y, mu_z) = if closed {
+                let xz = inertial.to_rotating(&z, t0).unwrap();
+                (
+                    eq10(&x, far, omega),
+                    eq10(&xy, far, omega),
+                    eq10(&xz, far, omega),
+                )
+            } else {
+                (MU, MU, MU)
+            };
+            it.advance(&mut x, t0, t1, |_t, x| truth.deriv(x, mu_x))
+                .unwrap();
+            evals += u64::from(
+                iy.advance(&mut y, t0, t1, |_t, y| fi.deriv(y, mu_y))
+                    .unwrap()
+                    .evaluations,
+            );
+            iz.advance(&mut z, t0, t1, |_t, z| inertial.deriv(z, mu_z))
+                .unwrap();
+            let xy = relative_state(&y).unwrap();
+            let xz = inertial.to_rotating(&z, t1).unwrap();
+            d_rho_max = d_rho_max.max((xy[2] - x[2]).abs());
+            d_th_max = d_th_max.max((xy[0] - x[0]).abs()).max((xy[1] - x[1]).abs());
+            d_inertial_max = d_inertial_max.max((xy[2] - xz[2]).abs());
+        }
+        println!(
+            "reduction, {name}: rho(3000 s) = {:.9} m; max |d rho| vs truth.rs {d_rho_max:.3e} m, vs inertial.rs {d_inertial_max:.3e} m; max |d theta| {d_th_max:.3e} rad; {evals} evaluations",
+            x[2]
+        );
+        assert!(d_rho_max < 1e-8, "{name}: {d_rho_max:e}");
+        assert!(d_inertial_max < 1e-8, "{name}: {d_inertial_max:e}");
+        assert!(d_th_max < 1e-8, "{name}: {d_th_max:e}");
+    }
+}
+
+/// A general free-space case: unequal masses and inertias, fixed frozen dipole
+/// off the commanded one, attitude offsets and rates. With C = 0 the energy and the
+/// angular momentum about the centre of mass are conserved; with C and C_rot on,
+/// the angular momentum still is (internal forces and couples come in pairs).
+#[test]
+fn free_space_conserves_momentum_and_energy() {
+    let p = FormationParams {
+        m2_kg: 60.0,
+        delta2_m: 0.25,
+        damping_n_s_m: 0.0,
+        ..FormationParams::default()
+    };
+    let att = AttitudeOffsets {
+        d_att1_rad: [0.02, -0.03, 0.05],
+        d_att2_rad: [-0.04, 0.01, 0.02],
+        d_omega1_rad_s: [2e-3, -1e-3, 5e-4],
+        d_omega2_rad_s: [-1e-3, 2e-3, 1e-3],
+    };
+    let env = EnvironmentConfig {
+        central_gravity: false,
+        ..Default::default()
+    };
+    for (c, c_rot) in [(0.0, 0.0), (1.0, 0.05)] {
+        let cfg = FrozenImageConfig {
+            frozen_dipole: FrozenDipole::Fixed { mu_fc_am2: 0.25 },
+            damping_rot_n_m_s_rad: c_rot,
+            inertia1_kg_m2: Some([3.0, 4.0, 5.0]),
+            inertia2_kg_m2: Some([2.0, 2.5, 1.8]),
+            ..Default::default()
+        };
+        let p = FormationParams {
+            damping_n_s_m: c,
+            ..p
+        };
+        let fi = FrozenImageTruth::new(p, &cfg, &env).unwrap();
+        let x0 = [0.01, -0.02, 0.57, 1e-4, 2e-4, -1e-4];
+        let mut y = fi.initial_state(&x0, &att).unwrap();
+        let l0 = fi.angular_momentum_about_com(&y).unwrap();
+        let e0 = fi.energy_j(&y, MU).unwrap();
+        let v0 = v3(&y, idx::COM_V);
+        let mut integ = Integrator::<STATE_LEN>::new(1e-12, 1e-15).unwrap();
+        let (mut dl, mut de, mut dq, mut max_tilt, mut gap_min) =
+            (0.0f64, 0.0f64, 0.0f64, 0.0f64, f64::INFINITY);
+        for k in 0..6000u32 {
+            let (t0, t1) = (f64::from(k) * PERIOD_S, f64::from(k + 1) * PERIOD_S);
+            integ
+                .advance(&mut y, t0, t1, |_t, y| fi.deriv(y, MU))
+                .unwrap();
+            dl = dl.max(norm(sub(fi.angular_momentum_about_com(&y).unwrap(), l0)));
+            de = de.max((fi.energy_j(&y, MU).unwrap() - e0).abs());
+            for qi in [idx::Q1, idx::Q2] {
+                let n2: f64 = y[qi..qi + 4].iter().map(|v| v * v).sum();
+                dq = dq.max((libm::sqrt(n2) - 1.0).abs());
+            }
+            let out = fi.outputs(&y).unwrap();
+            max_tilt = max_tilt.max(norm(out.att1_rad)).max(norm(out.att2_rad));
+            gap_min = gap_min.min(out.gap_m);
+        }
+        // Linear momentum: the centre of mass moves uniformly, to the bit.
+        assert_eq!(v3(&y, idx::COM_V), v0);
+        println!(
+            "free space, C = {c}, C_rot = {c_rot}: |L0| = {:.6e}, max |L - L0| = {dl:.3e} kg m^2/s ({:.1e} rel); E0 = {e0:.6e} J, max |E - E0| = {de:.3e} J; max ||q| - 1| = {dq:.1e}; max attitude from b {max_tilt:.3} rad; min gap {gap_min:.4} m",
+            norm(l0),
+            dl / norm(l0)
+        );
+        assert!(dl < 1e-10 * norm(l0), "{dl:e}");
+        assert!(dq < 1e-11, "{dq:e}");
+        if c == 0.0 {
+            assert!(de < 1e-10 * e0.abs(), "{de:e}");
+        } else {
+            assert!(fi.energy_j(&y, MU).unwrap() < e0);
+        }
+    }
+}
+
+/// The secular RAAN drift under J2 over 10 orbits (least-squares slope of the
+/// osculating node) against -3/2 n J2 (R/p)^2 cos i; and with C = 0 and no drag,
+/// the total energy (orbit, J2, images, rotation) conserved.
+#[test]
+fn j2_node_drift_and_energy() {
+    let p = FormationParams {
+        damping_n_s_m: 0.0,
+        ..FormationParams::default()
+    };
+    let env = EnvironmentConfig {
+        j2: true,
+        ..Default::default()
+    };
+    let fi = FrozenImageTruth::new(p, &FrozenImageConfig::default(), &env).unwrap();
+    let truth = Truth::new(p).unwrap();
+    let (near, _far) = table1_roots(&truth);
+    let att = AttitudeOffsets {
+        d_att1_rad: [0.0, 0.01, -0.01],
+        ..Default::default()
+    };
+    let mut y = fi
+        .initial_state(
+            &fi.equilibrium_relative_state(near, &[0.0, 0.0, 1e-3, 0.0, 0.0, 0.0]),
+            &att,
+        )
+        .unwrap();
+    let e0 = fi.energy_j(&y, MU).unwrap() + fi.com_kinetic_j(&y);
+    let mu = p.mu_central_m3_s2;
+    let r = p.r_cm_m();
+    let n = libm::sqrt(mu / (r * r * r));
+    let t_orbit = 2.0 * core::f64::consts::PI / n;
+    let mut integ = Integrator::<STATE_LEN>::new(1e-12, 1e-15).unwrap();
+    let (mut st, mut so, mut stt, mut sto, mut cnt) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    let mut de = 0.0f64;
+    // Time averages of the osculating a, e, i: the mean elements to first order in J2
+    // (their short-period terms average out over whole orbits).
+    let (mut a_sum, mut e_sum, mut i_sum) = (0.0, 0.0, 0.0);
+    let step = 60.0;
+    let n_steps = (10.0 * t_orbit / step) as u32;
+    for k in 0..n_steps {
+        let (t0, t1) = (f64::from(k) * step, f64::from(k + 1) * step);
+        integ
+            .advance(&mut y, t0, t1, |_t, y| fi.deriv(y, MU))
+            .unwrap();
+        let (rv, vv) = (v3(&y, idx::COM), v3(&y, idx::COM_V));
+        let h = cross(rv, vv);
+        let node = libm::atan2(h[0], -h[1]);
+        let rn = norm(rv);
+        a_sum += 1.0 / (2.0 / rn - dot(vv, vv) / mu);
+        let ev = cross(vv, h);
+        let ev = [
+            ev[0] / mu - rv[0] / rn,
+            ev[1] / mu - rv[1] / rn,
+            ev[2] / mu - rv[2] / rn,
+        ];
+        e_sum += norm(ev);
+        i_sum += libm::acos(h[2] / norm(h));
+        st += t1;
+        so += node;
+        stt += t1 * t1;
+        sto += t1 * node;
+        cnt += 1.0;
+        de = de.max((fi.energy_j(&y, MU).unwrap() + fi.com_kinetic_j(&y) - e0).abs());
+    }
+    let slope = (cnt * sto - st * so) / (cnt * stt - st * st);
+    let inc = 51.6 * core::f64::consts::PI / 180.0;
+    let r_eq = fi.environment().r_eq_m();
+    let secular = -1.5 * n * (r_eq * r_eq) / (r * r) * 1.08262668e-3 * libm::cos(inc);
+    let rel = (slope - secular) / secular;
+    let (a_m, e_m, i_m) = (a_sum / cnt, e_sum / cnt, i_sum / cnt);
+    let p_m = a_m * (1.0 - e_m * e_m);
+    let n_m = libm::sqrt(mu / (a_m * a_m * a_m));
+    let secular_mean = -1.5 * n_m * (r_eq * r_eq) / (p_m * p_m) * 1.08262668e-3 * libm::cos(i_m);
+    let rel_mean = (slope - secular_mean) / secular_mean;
+    println!(
+        "J2 mean elements (time averages): a {a_m:.3} m (osculating start {r:.3}), e {e_m:.2e}, i {:.5} deg; theory on them {secular_mean:.6e} rad/s ({rel_mean:.2e} relative)",
+        i_m * 180.0 / core::f64::consts::PI
+    );
+    let x = relative_state(&y).unwrap();
+    println!(
+        "J2 over 10 orbits: RAAN rate {slope:.6e} rad/s ({:.4} deg/day), secular theory {secular:.6e} ({rel:.2e} relative); max |E - E0| = {de:.3e} J of {e0:.6e} ({:.1e}); rho at the end {:.6} m",
+        slope * 180.0 / core::f64::consts::PI * 86400.0,
+        de / e0.abs(),
+        x[2]
+    );
+    assert!(rel.abs() < 1e-2, "{rel:e}");
+    // First-order theory: what is left is O(J2) = 1e-3.
+    assert!(rel_mean.abs() < 3e-3, "{rel_mean:e}");
+    assert!(de < 1e-11 * e0.abs(), "{de:e}");
+}
+
+/// Drag: the energy lost equals the work of the drag forces, integrated alongside as
+/// a 27th state (P = sum m_i a_drag,i . v_i, inertial velocities), over one orbit.
+#[test]
+fn drag_energy_loss_matches_its_power() {
+    let p = FormationParams {
+        damping_n_s_m: 0.0,
+        ..FormationParams::default()
+    };
+    let drag = DragConfig {
+        cd2: 1.5,
+        area2_m2: Some(0.5),
+        ..DragConfig::with_density(1e-10)
+    };
+    let env = EnvironmentConfig {
+        j2: true,
+        drag: Some(drag),
+        ..Default::default()
+    };
+    let fi = FrozenImageTruth::new(p, &FrozenImageConfig::default(), &env).unwrap();
+    let truth = Truth::new(p).unwrap();
+    let (near, _far) = table1_roots(&truth);
+    let y0 = fi
+        .initial_state(
+            &fi.equilibrium_relative_state(near, &[0.0; 6]),
+            &AttitudeOffsets::default(),
+        )
+        .unwrap();
+    let e = |y: &[f64; STATE_LEN]| fi.energy_j(y, MU).unwrap() + fi.com_kinetic_j(y);
+    let e0 = e(&y0);
+    let mut w = [0.0; STATE_LEN + 1];
+    w[..STATE_LEN].copy_from_slice(&y0);
+    let (a, b) = (p.m1_kg / p.total_mass_kg(), p.m2_kg / p.total_mass_kg());
+    let env_r = *fi.environment();
+    let rhs = |_t: f64, w: &[f64; STATE_LEN + 1]| {
+        let mut y = [0.0; STATE_LEN];
+        y.copy_from_slice(&w[..STATE_LEN]);
+        let dy = fi.deriv(&y, MU)?;
+        let (rel, relv, com, comv) = (v3(&y, 0), v3(&y, 3), v3(&y, 6), v3(&y, 9));
+        let r1 = [
+            com[0] - b * rel[0],
+            com[1] - b * rel[1],
+            com[2] - b * rel[2],
+        ];
+        let r2 = [
+            com[0] + a * rel[0],
+            com[1] + a * rel[1],
+            com[2] + a * rel[2],
+        ];
+        let v1 = [
+            comv[0] - b * relv[0],
+            comv[1] - b * relv[1],
+            comv[2] - b * relv[2],
+        ];
+        let v2 = [
+            comv[0] + a * relv[0],
+            comv[1] + a * relv[1],
+            comv[2] + a * relv[2],
+        ];
+        let power = p.m1_kg * dot(env_r.drag_accel_m_s2(0, r1, v1), v1)
+            + p.m2_kg * dot(env_r.drag_accel_m_s2(1, r2, v2), v2);
+        let mut out = [0.0; STATE_LEN + 1];
+        out[..STATE_LEN].copy_from_slice(&dy);
+        out[STATE_LEN] = power;
+        Ok(out)
+    };
+    let mut integ = Integrator::<{ STATE_LEN + 1 }>::new(1e-12, 1e-15).unwrap();
+    integ.advance(&mut w, 0.0, 5800.0, rhs).unwrap();
+    let mut y = [0.0; STATE_LEN];
+    y.copy_from_slice(&w[..STATE_LEN]);
+    let de = e(&y) - e0;
+    let work = w[STATE_LEN];
+    let rel = (de - work) / work;
+    let x = relative_state(&y).unwrap();
+    println!(
+        "drag over 5800 s: Delta E = {de:.9e} J, work of drag = {work:.9e} J ({rel:.2e} relative); theta1 at the end {:.4e} rad (differential drag)",
+        x[0]
+    );
+    assert!(work < 0.0);
+    assert!(rel.abs() < 1e-7, "{rel:e}");
+}
+
+/// An eccentric start: the centre of mass (formation pinned, central gravity only)
+/// against the Kepler ellipse from the same perigee, over 1.5 orbits.
+#[test]
+fn eccentric_centre_of_mass_follows_kepler() {
+    let p = FormationParams::default();
+    let ecc = 0.02;
+    let env = EnvironmentConfig {
+        eccentricity: ecc,
+        ..Default::default()
+    };
+    let fi = FrozenImageTruth::new(p, &FrozenImageConfig::default(), &env).unwrap();
+    let truth = Truth::new(p).unwrap();
+    let (near, _far) = table1_roots(&truth);
+    let mut y = fi
+        .initial_state(
+            &fi.equilibrium_relative_state(near, &[0.0; 6]),
+            &AttitudeOffsets::default(),
+        )
+        .unwrap();
+    let orbit = fi.environment().initial_orbit();
+    let s0 = [0.0, orbit.com_m_s[1], orbit.com_m_s[2]];
+    let s0 = [s0[0] / norm(s0), s0[1] / norm(s0), s0[2] / norm(s0)];
+    let mu = p.mu_central_m3_s2;
+    let a_m = p.r_cm_m() / (1.0 - ecc);
+    let n = libm::sqrt(mu / (a_m * a_m * a_m));
+    let mut integ = Integrator::<STATE_LEN>::new(1e-12, 1e-15).unwrap();
+    let mut worst = 0.0f64;
+    let mut rho_span = (f64::INFINITY, 0.0f64);
+    let step = 100.0;
+    for k in 0..((1.5 * 2.0 * core::f64::consts::PI / n / step) as u32) {
+        let (t0, t1) = (f64::from(k) * step, f64::from(k + 1) * step);
+        integ
+            .advance(&mut y, t0, t1, |_t, y| fi.deriv(y, MU))
+            .unwrap();
+        let m_anom = n * t1;
+        let mut ea = m_anom;
+        for _ in 0..50 {
+            ea -= (ea - ecc * libm::sin(ea) - m_anom) / (1.0 - ecc * libm::cos(ea));
+        }
+        let (x_pf, y_pf) = (
+            a_m * (libm::cos(ea) - ecc),
+            a_m * libm::sqrt(1.0 - ecc * ecc) * libm::sin(ea),
+        );
+        let kepler = [x_pf + y_pf * s0[0], y_pf * s0[1], y_pf * s0[2]];
+        worst = worst.max(norm(sub(v3(&y, idx::COM), kepler)));
+        let rho = relative_state(&y).unwrap()[2];
+        rho_span = (rho_span.0.min(rho), rho_span.1.max(rho));
+    }
+    println!(
+        "eccentric e = {ecc}: max |R - Kepler| over 1.5 orbits = {worst:.3e} m; rho in [{:.6}, {:.6}] m (the near root {near:.6} m, driven by the varying tide)",
+        rho_span.0, rho_span.1
+    );
+    assert!(worst < 1e-3, "{worst:e}");
+}
+
+/// The cost of one right-hand side of the full model (free attitude, fixed frozen
+/// dipole, J2, drag) and of the locked reduction, and a whole far-controlled run of
+/// 3000 s at 10 Hz in process, as a multiple of real time. Prints; asserts nothing
+/// about time (`cargo test --release -- --ignored --nocapture rhs_cost`).
+#[test]
+#[ignore]
+fn rhs_cost() {
+    let p = FormationParams::default();
+    let full_env = EnvironmentConfig {
+        j2: true,
+        drag: Some(DragConfig::with_density(1e-13)),
+        ..Default::default()
+    };
+    let full = FrozenImageConfig {
+        frozen_dipole: FrozenDipole::Fixed { mu_fc_am2: MU },
+        damping_rot_n_m_s_rad: 1e-3,
+        ..Default::default()
+    };
+    let truth = Truth::new(p).unwrap();
+    let (_near, far) = table1_roots(&truth);
+    for (name, cfg, env) in [
+        ("full (free, fixed, J2, drag)", full, full_env),
+        (
+            "locked, commanded, central gravity",
+            locked_commanded(),
+            EnvironmentConfig::default(),
+        ),
+    ] {
+        let fi = FrozenImageTruth::new(p, &cfg, &env).unwrap();
+        let att = if cfg.attitude == AttitudeMode::Free {
+            AttitudeOffsets {
+                d_att1_rad: [0.0, 0.01, 0.0],
+                ..Default::default()
+            }
+        } else {
+            AttitudeOffsets::default()
+        };
+        let y0 = fi
+            .initial_state(
+                &fi.equilibrium_relative_state(far, &[0.0, 0.0, 5e-3, 0.0, 0.0, 0.0]),
+                &att,
+            )
+            .unwrap();
+        let n = 2_000_000u32;
+        let mut acc = 0.0;
+        let mut y = y0;
+        let t = std::time::Instant::now();
+        for i in 0..n {
+            y[0] = y0[0] + f64::from(i & 7) * 1e-12;
+            let dy = fi.deriv(std::hint::black_box(&y), MU).unwrap();
+            acc += dy[3];
+        }
+        let ns = t.elapsed().as_secs_f64() * 1e9 / f64::from(n);
+        std::hint::black_box(acc);
+        // The whole run: 30 000 ticks, the controller's Eq. 10 on the sensors' state.
+        let mut y = y0;
+        let mut integ = Integrator::<STATE_LEN>::new(1e-12, 1e-15).unwrap();
+        let mut evals = 0u64;
+        let t = std::time::Instant::now();
+        for k in 0..30_000u32 {
+            let (t0, t1) = (f64::from(k) * PERIOD_S, f64::from(k + 1) * PERIOD_S);
+            let mu = eq10(&relative_state(&y).unwrap(), far, truth.omega_rad_s());
+            evals += u64::from(
+                integ
+                    .advance(&mut y, t0, t1, |_t, y| fi.deriv(y, mu))
+                    .unwrap()
+                    .evaluations,
+            );
+            renormalize_quaternions(&mut y);
+        }
+        let run_s = t.elapsed().as_secs_f64();
+        let x = relative_state(&y).unwrap();
+        println!(
+            "rhs cost, {name}: {ns:.0} ns/evaluation; 3000 s far + 5 mm under Eq. 10: {run_s:.3} s ({:.0}x real time, physics and controller only), {evals} evaluations ({:.1}/tick), rho(3000 s) - far = {:.3e} m",
+            3000.0 / run_s,
+            evals as f64 / 30_000.0,
+            x[2] - far
+        );
+    }
+    // The paper model's right-hand side, for scale.
+    let x0 = truth.equilibrium_state(far + 5e-3);
+    let n = 2_000_000u32;
+    let mut acc = 0.0;
+    let t = std::time::Instant::now();
+    for i in 0..n {
+        let mut x = x0;
+        x[2] += f64::from(i & 7) * 1e-12;
+        acc += truth.deriv(std::hint::black_box(&x), MU).unwrap()[3];
+    }
+    std::hint::black_box(acc);
+    println!(
+        "rhs cost, truth.rs (Eqs. 4-7): {:.0} ns/evaluation",
+        t.elapsed().as_secs_f64() * 1e9 / f64::from(n)
+    );
+}

@@ -961,6 +961,67 @@ mod tests {
         assert!((ratio - closed).abs() < 1e-6 && (ratio - 0.43).abs() < 0.005);
     }
 
+    /// At the field-cooled pose (gap d0 on the axis, commanded), craft 1 turned by a
+    /// small angle about b2 or b3 is turned back (the couple and the lateral force's
+    /// lever arm both restore), and craft 2 takes the opposite torque about P2 plus
+    /// rho x F, so the pair's angular momentum rate is zero.
+    #[test]
+    fn turned_craft_at_the_field_cooled_pose_is_turned_back() {
+        let m = model(
+            FrozenImageConfig {
+                damping_rot_n_m_s_rad: 0.0,
+                ..Default::default()
+            },
+            EnvironmentConfig {
+                central_gravity: false,
+                ..Default::default()
+            },
+        );
+        let rho_fc = 0.6 + 0.02;
+        for (j, th) in [(1usize, 0.01), (2, -0.02)] {
+            let mut d_att = [0.0; 3];
+            d_att[j] = th;
+            let y = m
+                .initial_state(
+                    &[0.0, 0.0, rho_fc, 0.0, 0.0, 0.0],
+                    &AttitudeOffsets {
+                        d_att1_rad: d_att,
+                        ..Default::default()
+                    },
+                )
+                .unwrap();
+            // Zero rates so the derivative is the torque alone.
+            let mut y0 = y;
+            put3(&mut y0, idx::W1, [0.0; 3]);
+            put3(&mut y0, idx::W2, [0.0; 3]);
+            let dy = m.deriv(&y0, 0.2212).unwrap();
+            let i1 = m.inertia_kg_m2()[0];
+            // Body axis j of craft 1 is b_j turned by th about b_j itself: the same axis.
+            let tau_j = dy[idx::W1 + j] * i1[j];
+            println!(
+                "craft 1 turned {th} rad about b{}: torque {tau_j:e} N m",
+                j + 1
+            );
+            assert!(tau_j * th < 0.0, "not restoring: {tau_j:e}");
+            // Total angular momentum rate about the CoM: mu_red rho x rho_ddot + both torques.
+            let b1 = m.body(&y0, idx::Q1, idx::W1).unwrap();
+            let b2 = m.body(&y0, idx::Q2, idx::W2).unwrap();
+            let i2 = m.inertia_kg_m2()[1];
+            let t1 = b1
+                .frame
+                .to_inertial(core::array::from_fn(|k| dy[idx::W1 + k] * i1[k]));
+            let t2 = b2
+                .frame
+                .to_inertial(core::array::from_fn(|k| dy[idx::W2 + k] * i2[k]));
+            let orb = scale(
+                cross(v3(&y0, idx::REL), v3(&dy, idx::REL_V)),
+                m.reduced_mass_kg(),
+            );
+            let ldot = add(add(orb, t1), t2);
+            assert!(norm(ldot) < 1e-14 * tau_j.abs(), "dL/dt {ldot:?}");
+        }
+    }
+
     #[test]
     fn bad_configuration_is_refused_by_key() {
         let p = FormationParams::default();
@@ -1089,6 +1150,48 @@ mod tests {
                 "{j}: -dV/dth {g:e} vs {:e}",
                 tau_b[j]
             );
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(400))]
+        /// Any state and dipole, finite or not: the right-hand side, the sensors and the
+        /// outputs return a value or an error, never a panic; a returned value is finite.
+        #[test]
+        fn never_panics(
+            y in proptest::array::uniform26(proptest::prelude::prop_oneof![
+                8 => -2.0f64..2.0,
+                1 => proptest::prelude::Just(0.0),
+                1 => proptest::prelude::Just(f64::NAN),
+            ]),
+            mu in proptest::prelude::prop_oneof![-20.0f64..20.0, proptest::prelude::Just(f64::INFINITY)],
+            locked in proptest::bool::ANY,
+        ) {
+            let m = model(
+                FrozenImageConfig {
+                    attitude: if locked { AttitudeMode::Locked } else { AttitudeMode::Free },
+                    ..Default::default()
+                },
+                EnvironmentConfig {
+                    j2: true,
+                    drag: Some(super::super::environment::DragConfig::with_density(1e-12)),
+                    ..Default::default()
+                },
+            );
+            let mut y = y;
+            // Put the centre of mass in orbit half the time, so the gravity paths run too.
+            if y[7] > 0.0 {
+                y[idx::COM] += 7e6;
+                y[idx::COM_V + 1] += 7.5e3;
+            }
+            if let Ok(dy) = m.deriv(&y, mu) {
+                proptest::prop_assert!(dy.iter().all(|v| v.is_finite()));
+            }
+            if let Ok(x) = relative_state(&y) {
+                proptest::prop_assert!(x.iter().all(|v| v.is_finite()));
+            }
+            let _ = m.outputs(&y);
+            let _ = m.energy_j(&y, mu);
         }
     }
 }

@@ -501,3 +501,109 @@ fn rhs_cost() {
         t.elapsed().as_secs_f64() * 1e9 / f64::from(n)
     );
 }
+
+/// The ladder of the issue, measured (prints; asserts only that each rung runs):
+/// far + 5 mm under Eq. 10 with the fsw's gain, 3000 s at 10 Hz, C = 1, on each rung
+/// locked/commanded -> free/commanded -> free/fixed (mu_fc = mu_bar) -> + J2 -> + drag
+/// (1e-13 kg/m^3 at 600 km) -> + e = 0.001. Settling: the last time |rho - rho0| was
+/// above 0.1 mm (`cargo test --release -- --ignored --nocapture ladder`).
+#[test]
+#[ignore]
+fn ladder_under_eq10() {
+    let p = FormationParams::default();
+    let truth = Truth::new(p).unwrap();
+    let (_near, far) = table1_roots(&truth);
+    let fixed = FrozenDipole::Fixed { mu_fc_am2: MU };
+    let free = |frozen| FrozenImageConfig {
+        frozen_dipole: frozen,
+        ..Default::default()
+    };
+    let j2 = EnvironmentConfig {
+        j2: true,
+        ..Default::default()
+    };
+    let drag = EnvironmentConfig {
+        drag: Some(DragConfig::with_density(1e-13)),
+        ..j2
+    };
+    let ecc = EnvironmentConfig {
+        eccentricity: 1e-3,
+        ..drag
+    };
+    let rungs = [
+        (
+            "locked/commanded",
+            locked_commanded(),
+            EnvironmentConfig::default(),
+        ),
+        (
+            "free/commanded",
+            free(FrozenDipole::Commanded),
+            EnvironmentConfig::default(),
+        ),
+        ("free/fixed", free(fixed), EnvironmentConfig::default()),
+        ("free/fixed + J2", free(fixed), j2),
+        ("free/fixed + J2 + drag", free(fixed), drag),
+        ("free/fixed + J2 + drag + e 0.001", free(fixed), ecc),
+    ];
+    // The paper model itself, for reference.
+    let mut x = truth.equilibrium_state(far);
+    x[2] += 5e-3;
+    let mut it = Integrator::<6>::new(1e-12, 1e-15).unwrap();
+    let mut settle_paper = 0.0;
+    for k in 0..30_000u32 {
+        let (t0, t1) = (f64::from(k) * PERIOD_S, f64::from(k + 1) * PERIOD_S);
+        let mu = eq10(&x, far, truth.omega_rad_s());
+        it.advance(&mut x, t0, t1, |_t, x| truth.deriv(x, mu))
+            .unwrap();
+        if (x[2] - far).abs() > 1e-4 {
+            settle_paper = t1;
+        }
+    }
+    println!("ladder: paper model (truth.rs): settles to 0.1 mm at {settle_paper:.1} s");
+    for (name, cfg, env) in rungs {
+        let fi = FrozenImageTruth::new(p, &cfg, &env).unwrap();
+        let mut y = fi
+            .initial_state(
+                &fi.equilibrium_relative_state(far, &[0.0, 0.0, 5e-3, 0.0, 0.0, 0.0]),
+                &AttitudeOffsets::default(),
+            )
+            .unwrap();
+        let mut integ = Integrator::<STATE_LEN>::new(1e-12, 1e-15).unwrap();
+        let (mut settle, mut att_max, mut th_max) = (0.0, 0.0f64, 0.0f64);
+        let (mut mu_lo, mut mu_hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        let (mut late_sum, mut late_n, mut late_dev) = (0.0, 0.0, 0.0f64);
+        let mut failed = None;
+        for k in 0..30_000u32 {
+            let (t0, t1) = (f64::from(k) * PERIOD_S, f64::from(k + 1) * PERIOD_S);
+            // The fsw's x_bar uses the paper's Omega (the circular mean motion).
+            let mu = eq10(&relative_state(&y).unwrap(), far, truth.omega_rad_s());
+            mu_lo = mu_lo.min(mu);
+            mu_hi = mu_hi.max(mu);
+            if let Err(e) = integ.advance(&mut y, t0, t1, |_t, y| fi.deriv(y, mu)) {
+                failed = Some((t0, e));
+                break;
+            }
+            renormalize_quaternions(&mut y);
+            let x = relative_state(&y).unwrap();
+            let out = fi.outputs(&y).unwrap();
+            att_max = att_max.max(norm(out.att1_rad)).max(norm(out.att2_rad));
+            th_max = th_max.max(x[0].abs()).max(x[1].abs());
+            if (x[2] - far).abs() > 1e-4 {
+                settle = t1;
+            }
+            if t1 > 2500.0 {
+                late_sum += x[2] - far;
+                late_n += 1.0;
+                late_dev = late_dev.max((x[2] - far).abs());
+            }
+        }
+        match failed {
+            Some((t, e)) => println!("ladder: {name}: LEFT THE MODEL at t = {t:.1} s: {e}"),
+            None => println!(
+                "ladder: {name}: settles to 0.1 mm at {settle:.1} s; rho - rho0 over the last 500 s: mean {:.3e} m, max {late_dev:.3e} m; max attitude from b {att_max:.3e} rad; max |theta| {th_max:.3e} rad; mu in [{mu_lo:.4}, {mu_hi:.4}] A m^2",
+                late_sum / late_n
+            ),
+        }
+    }
+}

@@ -234,6 +234,35 @@ fn put3(y: &mut [f64; STATE_LEN], i: usize, v: V3) {
     y[i..i + 3].copy_from_slice(&v);
 }
 
+/// A degenerate state (zero orbit-plane normal, zero rho, zero quaternion): the value
+/// must be positive. Reported through the range-check error (key, value, relation),
+/// so that the message names what was wrong; [`PlantError`] has no variant of its own
+/// for a degenerate state.
+fn degenerate(key: &'static str, value: f64, why: &'static str) -> PlantError {
+    ParamError::Relation {
+        key,
+        value,
+        op: ">",
+        other_key: "zero",
+        other_value: 0.0,
+        why,
+    }
+    .into()
+}
+
+fn zero_quaternion(qi: usize) -> PlantError {
+    let key = if qi == idx::Q1 {
+        "frozen-image |q1| (state 12..16)"
+    } else {
+        "frozen-image |q2| (state 19..23)"
+    };
+    degenerate(
+        key,
+        0.0,
+        "an attitude quaternion cannot be normalized from zero",
+    )
+}
+
 fn check_inertia(key: &'static str, i: V3) -> Result<V3, PlantError> {
     let r = Range::above(key, 0.0, 1e12);
     for v in i {
@@ -275,12 +304,11 @@ fn rsw(com_m: V3, com_m_s: V3) -> Result<[V3; 3], PlantError> {
     let h = cross(com_m, com_m_s);
     let hn = norm(h);
     if !(r > 0.0 && hn > 0.0) {
-        // A radial or zero trajectory has no orbit plane.
-        return Err(PlantError::NonFiniteState {
-            model: MODEL,
-            index: idx::COM_V,
-            value: hn,
-        });
+        return Err(degenerate(
+            "frozen-image |R x V| (state 6..12)",
+            hn,
+            "a radial or zero centre-of-mass motion has no orbit plane for RSW",
+        ));
     }
     let e_r = scale(com_m, 1.0 / r);
     let e_w = scale(h, 1.0 / hn);
@@ -307,11 +335,11 @@ fn angles_and_b(y: &[f64; STATE_LEN]) -> Result<(f64, f64, f64, Frame), PlantErr
     let e = rsw(v3(y, idx::COM), v3(y, idx::COM_V))?;
     let rho = norm(rel);
     if rho.is_nan() || rho <= 0.0 {
-        return Err(PlantError::NonFiniteState {
-            model: MODEL,
-            index: idx::REL,
-            value: rho,
-        });
+        return Err(degenerate(
+            "frozen-image |rho| (state 0..3)",
+            rho,
+            "the b frame is along rho",
+        ));
     }
     let (pr, ps, pw) = (dot(rel, e[0]), dot(rel, e[1]), dot(rel, e[2]));
     let theta2 = libm::asin((pw / rho).clamp(-1.0, 1.0));
@@ -506,11 +534,7 @@ impl FrozenImageTruth {
     }
 
     fn body(&self, y: &[f64; STATE_LEN], qi: usize, wi: usize) -> Result<Body, PlantError> {
-        let q = quat_normalized(q4(y, qi)).ok_or(PlantError::NonFiniteState {
-            model: MODEL,
-            index: qi,
-            value: 0.0,
-        })?;
+        let q = quat_normalized(q4(y, qi)).ok_or_else(|| zero_quaternion(qi))?;
         let frame = Frame::from_quat(q);
         let w_b = v3(y, wi);
         Ok(Body {
@@ -526,11 +550,11 @@ impl FrozenImageTruth {
         if self.locked {
             let rho = norm(rel);
             if rho.is_nan() || rho <= 0.0 {
-                return Err(PlantError::NonFiniteState {
-                    model: MODEL,
-                    index: idx::REL,
-                    value: rho,
-                });
+                return Err(degenerate(
+                    "frozen-image |rho| (state 0..3)",
+                    rho,
+                    "a locked attitude is along rho",
+                ));
             }
             let x = scale(rel, 1.0 / rho);
             let w = scale(cross(x, v3(y, idx::REL_V)), 1.0 / rho);
@@ -745,11 +769,7 @@ impl FrozenImageTruth {
             let (_, _, _, b) = angles_and_b(y)?;
             let qb_conj = quat_conj(b.to_quat());
             let rel_att = |qi: usize| -> Result<V3, PlantError> {
-                let q = quat_normalized(q4(y, qi)).ok_or(PlantError::NonFiniteState {
-                    model: MODEL,
-                    index: qi,
-                    value: 0.0,
-                })?;
+                let q = quat_normalized(q4(y, qi)).ok_or_else(|| zero_quaternion(qi))?;
                 Ok(rotvec_from_quat(quat_mul(qb_conj, q)))
             };
             (rel_att(idx::Q1)?, rel_att(idx::Q2)?)
@@ -1096,7 +1116,9 @@ mod tests {
         let e = free.deriv(&y, 0.2212).unwrap_err();
         assert!(e.to_string().contains("x[24]"), "{e}");
         let e = free.deriv(&[0.0; STATE_LEN], 0.2212).unwrap_err();
-        assert!(e.to_string().contains("frozen-image"), "{e}");
+        assert!(e.to_string().contains("frozen-image |q1|"), "{e}");
+        let e = relative_state(&[0.0; STATE_LEN]).unwrap_err();
+        assert!(e.to_string().contains("orbit plane"), "{e}");
     }
 
     /// The gravity-gradient torque against -dV/dtheta of MacCullagh's potential

@@ -4,7 +4,7 @@
 //! Hand-rolled on purpose: a handful of verbs and options do not need a parser
 //! crate, and every error is one line with exit code 2.
 
-use crate::core::error::{Error, Result};
+use crate::launcher::error::{Error, Result};
 use crate::EXIT_USAGE;
 use std::path::PathBuf;
 
@@ -118,7 +118,7 @@ pub enum Command {
         /// `--out`, if given.
         out: Option<PathBuf>,
         /// `--fsw-target host|qemu` (default host).
-        fsw_target: crate::run::board::FswTarget,
+        fsw_target: crate::launcher::board::FswTarget,
     },
     /// `sil overlay RUN_DIR... --out DIR`.
     Overlay {
@@ -178,7 +178,7 @@ pub fn parse(args: &[String]) -> Result<Command> {
         "campaign-merge" => crate::campaign::parse_merge_args(rest)
             .map(|(dirs, out)| Command::CampaignMerge { dirs, out }),
         "run" => {
-            let (rest, fsw_target) = crate::run::board::take_fsw_target(rest)?;
+            let (rest, fsw_target) = crate::launcher::board::take_fsw_target(rest)?;
             let (pos, out, help) = positional_and_out(&rest, "run")?;
             if help {
                 return Ok(Command::Help);
@@ -299,7 +299,7 @@ mod tests {
             Ok(Command::Run {
                 scenarios: vec!["a.toml".into()],
                 out: None,
-                fsw_target: crate::run::board::FswTarget::Host,
+                fsw_target: crate::launcher::board::FswTarget::Host,
             })
         );
         assert_eq!(
@@ -307,7 +307,7 @@ mod tests {
             Ok(Command::Run {
                 scenarios: vec!["a.toml".into(), "b.toml".into()],
                 out: Some("d".into()),
-                fsw_target: crate::run::board::FswTarget::Host,
+                fsw_target: crate::launcher::board::FswTarget::Host,
             })
         );
         assert_eq!(
@@ -315,7 +315,7 @@ mod tests {
             Ok(Command::Run {
                 scenarios: vec!["a.toml".into()],
                 out: Some("d".into()),
-                fsw_target: crate::run::board::FswTarget::Host,
+                fsw_target: crate::launcher::board::FswTarget::Host,
             })
         );
     }

@@ -20,9 +20,10 @@ pub mod bench;
 pub mod campaign;
 pub mod cli;
 pub mod cmd;
-pub mod core;
 pub mod ground;
+pub mod launcher;
 pub mod overlay;
+pub mod report;
 pub mod run;
 
 /// Schema version of `summary.json` and of the telemetry column contract it describes.

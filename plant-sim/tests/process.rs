@@ -8,7 +8,7 @@ use std::process::ExitStatus;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use deploy::core::launch::{self, GroupChild, Output, Program};
+use deploy::launcher::launch::{self, GroupChild, Output, Program};
 use interfaces::files::telemetry::{COLUMNS, HEADER};
 use interfaces::scenario::Scenario;
 use interfaces::{ChildArgs, DipoleCommand, FswMode, PlantState};

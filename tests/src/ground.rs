@@ -110,7 +110,9 @@ pub fn required() -> bool {
 pub fn have(what: &str, ok: bool) -> bool {
     if !ok {
         assert!(!required(), "{what} is missing (FLUXPIN_GROUND_REQUIRED=1)");
-        eprintln!("SKIP: {what} is missing; set FLUXPIN_GROUND_REQUIRED=1 to fail instead");
+        crate::skipped(&format!(
+            "{what} is missing; set FLUXPIN_GROUND_REQUIRED=1 to fail instead"
+        ));
     }
     ok
 }

@@ -16,6 +16,14 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::atomic::{AtomicU32, Ordering};
 
+/// Says on the terminal that a test skips and why: `SKIPPED: <reason>`, written to
+/// stderr directly (not through `eprintln!`, which the test harness captures and shows
+/// only for a failed test), so a `cargo test` user sees it among the results.
+pub fn skipped(reason: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "SKIPPED: {reason}");
+}
+
 /// The directory holding `sil`, `plant-sim` and `fsw`.
 pub fn bin_dir() -> PathBuf {
     if let Ok(d) = std::env::var("FLUXPIN_BIN_DIR") {

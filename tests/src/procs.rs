@@ -1,5 +1,5 @@
 //! Real child processes for fault tests: `fsw` and `plant-sim` started through
-//! the one launcher (`deploy::core::launch`: own process group, PDEATHSIG, the
+//! the one launcher (`deploy::launcher::launch`: own process group, PDEATHSIG, the
 //! child command line written by `interfaces::ChildArgs`), their stderr
 //! collected live, a hard timeout on every wait, and a guard that kills what is
 //! still running when dropped. Plus an observer that listens to an instance's
@@ -14,7 +14,7 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use deploy::core::launch::{self, GroupChild, Output, Program};
+use deploy::launcher::launch::{self, GroupChild, Output, Program};
 use interfaces::{ChildArgs, DipoleCommand, Housekeeping};
 use runtime::ipc::iceoryx2::node::Node;
 use runtime::ipc::iceoryx2::port::subscriber::Subscriber;

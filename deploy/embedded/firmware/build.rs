@@ -16,7 +16,7 @@ use std::path::PathBuf;
 #[allow(dead_code)]
 mod cases;
 
-/// Precedes the formation hash in the ELF (deploy/src/run/board.rs looks for it).
+/// Precedes the formation hash in the ELF (deploy/src/launcher/board.rs looks for it).
 const MARK_MAGIC: &[u8; 24] = b"FLUXPIN-FORMATION-HASH::";
 
 fn formation() -> fsw_core::interfaces::FormationParams {
@@ -90,7 +90,7 @@ fn main() {
     writeln!(
         s,
         "/// The formation's hash after a magic, so that the host can read it from the ELF\n\
-         /// before it starts anything (`sil`, deploy/src/run/board.rs).\n\
+         /// before it starts anything (`sil`, deploy/src/launcher/board.rs).\n\
          #[used]\n#[no_mangle]\npub static FLUXPIN_FORMATION_MARK: [u8; 32] = {mark:?};"
     )
     .unwrap();

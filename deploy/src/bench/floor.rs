@@ -11,8 +11,8 @@
 //!
 //! This module owns how each floor is measured and parsed; the report is `sil bench`'s.
 
-use crate::core::error::{Error, Result};
-use crate::core::instance::instance_id_with;
+use crate::launcher::error::{Error, Result};
+use crate::launcher::instance::instance_id_with;
 use interfaces::messages::Channel;
 use interfaces::{DipoleCommand, PlantState};
 use runtime::ipc::{self, open_pubsub};

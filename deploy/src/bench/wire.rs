@@ -14,7 +14,7 @@
 //! a copy, like iceoryx2's `send_copy`); iceoryx2 carries them through
 //! [`PlantLink`] / [`FswLink`], exactly as plant-sim and fsw do.
 
-use crate::core::error::{Error, Result};
+use crate::launcher::error::{Error, Result};
 use fsw_core::control::Controller;
 use interfaces::scenario::Scenario;
 use interfaces::{DipoleCommand, FswMode, PlantState};
@@ -303,7 +303,7 @@ pub enum PlantBinding {
 pub fn bind_plant(kind: TransportKind, dir: &Path) -> Result<(PlantBinding, Rendezvous)> {
     match kind {
         TransportKind::IoxBusy | TransportKind::IoxEvent | TransportKind::IoxHybrid => {
-            let instance = crate::core::instance::instance_id_with("bench");
+            let instance = crate::launcher::instance::instance_id_with("bench");
             let node = ipc::node(&format!("fluxpin-bench-plant-{instance}"))
                 .map_err(|e| Error::failed("", e))?;
             let mode = wait_mode(kind);
@@ -315,7 +315,7 @@ pub fn bind_plant(kind: TransportKind, dir: &Path) -> Result<(PlantBinding, Rend
             ))
         }
         TransportKind::UdsBlocking | TransportKind::UdsSpin => {
-            let path = dir.join(format!("{}.sock", crate::core::instance::instance_id()));
+            let path = dir.join(format!("{}.sock", crate::launcher::instance::instance_id()));
             let _ = std::fs::remove_file(&path);
             let s = UnixDatagram::bind(&path)
                 .map_err(|e| Error::failed(path.display().to_string(), e))?;

@@ -2,7 +2,7 @@
 
 use super::exec::FlightLoop;
 use super::shard::Shard;
-use crate::core::error::{Error, Result};
+use crate::launcher::error::{Error, Result};
 use std::path::PathBuf;
 
 /// `sil campaign` options.

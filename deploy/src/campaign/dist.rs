@@ -3,7 +3,7 @@
 //! their validation, their draws and their JSON form.
 
 use super::rng::SplitMix64;
-use crate::core::error::{Error, Result};
+use crate::launcher::error::{Error, Result};
 use toml::{Table, Value};
 
 /// A distribution of one dispersed key, in the key's own units.

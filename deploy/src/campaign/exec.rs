@@ -5,7 +5,7 @@
 //!
 //! This module owns the preparation of one run's directory, the worker pool
 //! and its progress line (runs done, failures, ETA). Each pair is run by the
-//! one launcher ([`crate::core::launch::run_pair`]) without a per-run progress
+//! one launcher ([`crate::launcher::launch::run_pair`]) without a per-run progress
 //! line (parallel runs cannot share one), under the campaign's wall timeout.
 //!
 //! Both children of a pair are started with `FLUXPIN_WAIT=event` unless the user exported
@@ -23,12 +23,12 @@ use super::inproc;
 use super::judge::{died, ended_early, judge, judge_flight};
 use super::rng::{key_stream_seed, run_seed, SplitMix64};
 use super::rows::RunRow;
-use crate::core::error::{Error, FileOp, IoContext, Result};
-use crate::core::instance::instance_id;
-use crate::core::launch::{self, pending_signal, Outcome, Pair, Program};
-use crate::core::nav;
-use crate::core::programs::{self, Child};
-use crate::core::telemetry::Telemetry;
+use crate::launcher::error::{Error, FileOp, IoContext, Result};
+use crate::launcher::instance::instance_id;
+use crate::launcher::launch::{self, pending_signal, Outcome, Pair, Program};
+use crate::launcher::programs::{self, Child};
+use crate::report::nav;
+use crate::report::telemetry::Telemetry;
 use interfaces::ChildArgs;
 use runtime::ipc;
 use std::io::{IsTerminal, Write};
@@ -52,7 +52,7 @@ pub struct Exes {
 }
 
 impl Exes {
-    /// Finds both (see [`crate::core::programs`]).
+    /// Finds both (see [`crate::launcher::programs`]).
     pub fn find() -> Result<Self> {
         Ok(Self {
             plant: programs::find(Child::PlantSim)?,

@@ -5,7 +5,7 @@
 use super::dist::Dist;
 use super::keys::{target_of, Dispersion};
 use super::rng::{fnv1a64, key_stream_seed, run_seed, SplitMix64};
-use crate::core::error::{Error, FileOp, IoContext, Result};
+use crate::launcher::error::{Error, FileOp, IoContext, Result};
 use interfaces::scenario::{Scenario, Target};
 use std::path::{Path, PathBuf};
 use toml::{Table, Value};

@@ -19,8 +19,8 @@
 
 use super::file::{Campaign, DrawnRun};
 use super::rows::RunRow;
-use crate::core::nav::NavFigures;
-use crate::core::telemetry::Telemetry;
+use crate::report::nav::NavFigures;
+use crate::report::telemetry::Telemetry;
 use interfaces::scenario::Target;
 use interfaces::FormationParams;
 use std::path::Path;
@@ -53,7 +53,7 @@ pub fn judge(c: &Campaign, run: &DrawnRun, dir: &Path, early: Option<String>) ->
     match Telemetry::read(&dir.join("telemetry.csv")) {
         Ok(tel) => {
             // The filter's figures, when the run flew one (its estimate.csv against the truth).
-            let nav = crate::core::nav::read(dir, &tel).ok().flatten();
+            let nav = crate::report::nav::read(dir, &tel).ok().flatten();
             judge_flight(c, run, &tel, nav.as_ref(), early)
         }
         Err(e) => died(c, run, format!("no telemetry: {e}")),

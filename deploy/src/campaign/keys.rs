@@ -3,7 +3,7 @@
 //! only; the fsw keeps the nominal design).
 
 use super::dist::Dist;
-use crate::core::error::{Error, Result};
+use crate::launcher::error::{Error, Result};
 
 /// One dispersed key.
 #[derive(Debug, Clone, PartialEq)]

@@ -92,7 +92,7 @@
 //! assert!((0.018..=0.022).contains(&run.values[0]));
 //! assert_eq!(run.scenario.truth.d0_m, Some(run.values[0]));
 //! assert_eq!(run.scenario.formation.d0_m, 0.02); // the fsw keeps the nominal design
-//! # Ok::<(), fluxpin_deploy::core::error::Error>(())
+//! # Ok::<(), fluxpin_deploy::launcher::error::Error>(())
 //! ```
 
 pub mod args;
@@ -115,7 +115,7 @@ pub use keys::{target_of, Dispersion, TRUTH_KEYS};
 pub use rng::{fnv1a64, key_stream_seed, mix, run_seed, SplitMix64, GAMMA};
 pub use shard::Shard;
 
-use crate::core::error::Error;
+use crate::launcher::error::Error;
 use std::path::{Path, PathBuf};
 
 /// Result files of a campaign directory that a new campaign replaces.

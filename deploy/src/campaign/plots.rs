@@ -8,7 +8,7 @@
 //!   runs as red crosses at the top edge when they have no final offset.
 
 use super::rows::RunRow;
-use crate::core::error::{Error, Result};
+use crate::launcher::error::{Error, Result};
 use plotters::prelude::*;
 use serde_json::Value;
 use std::path::Path;

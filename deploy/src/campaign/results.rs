@@ -25,7 +25,7 @@
 //! and the smallest separation.
 
 use super::rows::{header, json_num, RunRow};
-use crate::core::error::{Error, FileOp, IoContext, Result};
+use crate::launcher::error::{Error, FileOp, IoContext, Result};
 use serde_json::{json, Map, Value};
 use std::path::Path;
 

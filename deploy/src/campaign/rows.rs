@@ -2,7 +2,7 @@
 //! is written (shortest round trip, empty when not finite) and read back.
 //! Format described in [`super::results`].
 
-use crate::core::error::{Error, Result};
+use crate::launcher::error::{Error, Result};
 use serde_json::Value;
 
 /// One run's row.

@@ -1,6 +1,6 @@
 //! `--shard K/N`: which run indices one shard of a campaign runs (round robin).
 
-use crate::core::error::{Error, Result};
+use crate::launcher::error::{Error, Result};
 
 /// `--shard K/N`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

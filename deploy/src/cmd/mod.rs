@@ -6,7 +6,7 @@
 //! Exit codes: 0 accepted, 1 rejected (the reason is printed), 2 bad command line,
 //! 3 no acknowledgement within the timeout (no fsw on that instance?).
 
-use crate::core::error::{Error, FileOp, IoContext, Result};
+use crate::launcher::error::{Error, FileOp, IoContext, Result};
 use interfaces::{Channel, CommandAck, CommandKind, GroundCommand};
 use runtime::ipc::iceoryx2::port::update_connections::UpdateConnections;
 use runtime::ipc::{self, open_pubsub, IpcService};

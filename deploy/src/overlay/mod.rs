@@ -2,11 +2,11 @@
 //! curve per run labelled by the scenario name in its `summary.json`.
 //!
 //! This module owns reading a finished run back (its summary and telemetry)
-//! for an overlay; the plots themselves are [`crate::core::plots`].
+//! for an overlay; the plots themselves are [`crate::report::plots`].
 
-use crate::core::plots::{self, RunCurves};
-use crate::core::stem;
-use crate::core::telemetry::Telemetry;
+use crate::launcher::stem;
+use crate::report::plots::{self, RunCurves};
+use crate::report::telemetry::Telemetry;
 use crate::{EXIT_FAILED, EXIT_USAGE};
 use std::path::{Path, PathBuf};
 

@@ -5,24 +5,23 @@
 //! This module owns the run plan (every scenario checked before anything is
 //! spawned), the run directory and what `sil run` prints and exits with;
 //! [`report`] owns `summary.json`, `timing.csv` and the stdout summary;
-//! [`crate::core::nav`] the navigation figures and plots of a run with a filter
-//! (shared with the campaign's judge); [`board`] the
-//! processor-in-the-loop run (`--fsw-target qemu`): its checks, the firmware, and the
+//! [`crate::report::nav`] the navigation figures and plots of a run with a filter
+//! (shared with the campaign's judge); [`crate::launcher::board`] the
+//! processor-in-the-loop pieces (`--fsw-target qemu`): its checks, the firmware, and the
 //! bridge and QEMU in the fsw's place.
 
-pub mod board;
 pub mod report;
 
-use crate::core::error::{Error, FileOp, IoContext, Result};
-use crate::core::instance::instance_id;
-use crate::core::launch::{self, Outcome, Pair, Program, Record, Who};
-use crate::core::nav;
-use crate::core::plots::{self, RunCurves};
-use crate::core::programs::{self, Child};
-use crate::core::stem;
-use crate::core::telemetry::Telemetry;
+use crate::launcher::board::{self, FswTarget};
+use crate::launcher::error::{Error, FileOp, IoContext, Result};
+use crate::launcher::instance::instance_id;
+use crate::launcher::launch::{self, Outcome, Pair, Program, Record, Who};
+use crate::launcher::programs::{self, Child};
+use crate::launcher::stem;
+use crate::report::nav;
+use crate::report::plots::{self, RunCurves};
+use crate::report::telemetry::Telemetry;
 use crate::{EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE};
-use board::FswTarget;
 use interfaces::files::estimate;
 use interfaces::scenario::{NavFilterKind, Scenario};
 use interfaces::ChildArgs;
@@ -238,6 +237,10 @@ fn run_one(p: &Planned, plant_exe: &Path, fsw_exe: &Path) -> Result<RunCurves, i
     pair.helpers = helpers;
     pair.grace = grace();
     pair.progress = Some(p.name.clone());
+    pair.up_line = Some(format!(
+        "sil: {} is up on instance {instance}; command it with: sil cmd {instance} ping",
+        p.name
+    ));
     // The telemetry is read as soon as plant-sim has finished, while the fsw still
     // writes its reports: the two take the cores at the same time, not one by one.
     let (tx, plant_done) = std::sync::mpsc::channel();

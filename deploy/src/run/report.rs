@@ -9,7 +9,7 @@
 //! `launcher` (sil's own wall-clock figures), `fsw_target` (`"host"`, or
 //! `"qemu-mps2-an386"` in a board run, with its `board` figures and `board_link`
 //! counters; `null` on the host), and the navigation keys of
-//! [`crate::core::nav`] (`nav_rho_err_rms_m`, `nav_u1_err_rms_m_s`, `nav_mean_nis`,
+//! [`crate::report::nav`] (`nav_rho_err_rms_m`, `nav_u1_err_rms_m_s`, `nav_mean_nis`,
 //! `nav_rejected`, `nav_rows`; `null` without a filter). `max_abs_mu_minus_mu_bar_am2`
 //! is about the applied dipole mu_FP (`mu_applied_am2`). Figures that are
 //! not known are `null` (for example `overruns` without a housekeeping file).
@@ -21,9 +21,9 @@
 //! figures (`startup_to_first_progress_s`, `wall_total_s`, `progress_lines`, also in
 //! `summary.json` under `launcher`) to it, or writes them alone when fsw left none.
 
-use crate::core::error::Result;
-use crate::core::launch::{Outcome, Record};
-use crate::core::telemetry::{unit_of, Stats, Telemetry};
+use crate::launcher::error::Result;
+use crate::launcher::launch::{Outcome, Record};
+use crate::report::telemetry::{unit_of, Stats, Telemetry};
 use fsw_core::design::target_equilibrium;
 use interfaces::files::housekeeping::HousekeepingFile;
 use interfaces::files::timing::{self, Figure};

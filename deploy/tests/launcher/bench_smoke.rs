@@ -6,7 +6,7 @@ use std::process::Command;
 
 const SIL: &str = env!("CARGO_BIN_EXE_sil");
 
-/// The keys issue 6 promises on the last line of `sil bench`.
+/// The keys `sil bench` promises on its last line (a contract tools read).
 const KEYS: [&str; 7] = [
     "cycle_ns_median",
     "floor_ns_median",

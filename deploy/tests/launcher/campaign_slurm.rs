@@ -83,14 +83,14 @@ fn slurm_job_array_and_merge_equal_the_local_campaign() {
             Some(o) if o.status.success() => {}
             Some(o) => {
                 let why = text(&o.stdout);
-                eprintln!(
-                    "SKIPPED: no Slurm cluster: {}",
+                skipped(&format!(
+                    "no Slurm cluster: {}",
                     why.lines().last().unwrap_or("local-cluster.sh up failed")
-                );
+                ));
                 return;
             }
             None => {
-                eprintln!("SKIPPED: no Slurm cluster: local-cluster.sh up timed out");
+                skipped("no Slurm cluster: local-cluster.sh up timed out");
                 return;
             }
         }
@@ -181,4 +181,11 @@ formation.d0_m = {{ dist = "uniform", min = 0.018, max = 0.022 }}
         assert!(out.join(format!("shard-{k}/runs.csv")).is_file());
     }
     drop(cluster);
+}
+
+/// `SKIPPED: <reason>` on stderr directly, past the test harness's capture, so that a
+/// `cargo test` user sees it.
+fn skipped(reason: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "SKIPPED: {reason}");
 }

@@ -1,5 +1,5 @@
 //! The shape of the house, read from the sources: no plant-sim, fsw or firmware
-//! child is spawned outside the one launcher (`deploy/src/core/launch.rs`), tests
+//! child is spawned outside the one launcher (`deploy/src/launcher/launch/program.rs`), tests
 //! included; and no verb of `sil` imports a sibling verb (below).
 //!
 //! Scans every Rust source of the workspace (and the firmware workspace under
@@ -13,8 +13,8 @@
 
 use std::path::{Path, PathBuf};
 
-/// The launcher: the one file that starts children.
-const LAUNCHER: &str = "deploy/src/core/launch.rs";
+/// The launcher: the one file that starts children (`launch::spawn`).
+const LAUNCHER: &str = "deploy/src/launcher/launch/program.rs";
 
 /// Spawns outside the launcher: (file, the text inside `Command::new(..)`, why it is allowed).
 const ALLOWED: &[(&str, &str, &str)] = &[
@@ -24,12 +24,12 @@ const ALLOWED: &[(&str, &str, &str)] = &[
         "ChildArgs::to_command writes the child command line; only the launcher calls it",
     ),
     (
-        "deploy/src/core/programs.rs",
+        "deploy/src/launcher/programs.rs",
         "cargo",
         "cargo builds plant-sim and fsw on a first `cargo run` of sil",
     ),
     (
-        "deploy/src/bench/mod.rs",
+        "deploy/src/bench/python.rs",
         "\"python3\"",
         "the scipy baseline script",
     ),
@@ -90,7 +90,7 @@ const ALLOWED: &[(&str, &str, &str)] = &[
         "the test binary itself as a second iceoryx2 process",
     ),
     (
-        "deploy/src/run/board.rs",
+        "deploy/src/launcher/board.rs",
         "\"/usr/bin/cargo\"",
         "Debian's cargo builds the firmware for the scenario's formation (a build run to \
          completion before the pair starts; QEMU itself is the pair's helper)",
@@ -188,7 +188,7 @@ fn violations(rel: &str, src: &str, used: &mut Vec<usize>) -> Vec<String> {
             Some(i) => used.push(i),
             None => bad.push(format!(
                 "{rel}:{line}: starts a process (`{arg}`) outside {LAUNCHER}; go through \
-                 fluxpin_deploy::core::launch, or add it to ALLOWED with the reason it is no \
+                 fluxpin_deploy::launcher::launch, or add it to ALLOWED with the reason it is no \
                  plant-sim, fsw or firmware child"
             )),
         }
@@ -233,7 +233,7 @@ fn the_scanner_catches_planted_spawns() {
     assert!(violations(LAUNCHER, "Command::new(&p.exe)", &mut used).is_empty());
     // An allowed spawn is allowed where it is listed, and nowhere else.
     assert!(violations(
-        "deploy/src/bench/mod.rs",
+        "deploy/src/bench/python.rs",
         "Command::new(\"python3\")",
         &mut used
     )
@@ -305,9 +305,9 @@ fn no_child_is_spawned_outside_the_launcher() {
 
 // ---- No verb of `sil` imports a sibling verb ----
 //
-// Each folder of `deploy/src` other than `core` is one verb (run, campaign, bench,
-// cmd, ground, overlay) and may use `crate::core` and itself, never
-// `crate::<another verb>`: what two verbs share belongs in `core`. The dispatch in
+// Each folder of `deploy/src` other than `launcher` and `report` is one verb (run,
+// campaign, bench, cmd, ground, overlay) and may use those two and itself, never
+// `crate::<another verb>`: what two verbs share belongs in `launcher` (or `report`). The dispatch in
 // `cli.rs`, `main.rs` and `lib.rs` sits above the verbs and is not scanned. The
 // scanner is tried on planted violations first, so this check can fail too.
 
@@ -315,14 +315,14 @@ fn src_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("src")
 }
 
-/// The verb folders of `deploy/src` (every folder but `core`), sorted.
+/// The verb folders of `deploy/src` (every folder but `launcher` and `report`), sorted.
 fn verbs() -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(src_dir())
         .expect("deploy/src")
         .filter_map(|e| e.ok())
         .filter(|e| e.path().is_dir())
         .map(|e| e.file_name().to_string_lossy().into_owned())
-        .filter(|n| n != "core")
+        .filter(|n| n != "launcher" && n != "report")
         .collect();
     v.sort();
     v
@@ -362,7 +362,7 @@ fn the_scanner_catches_planted_sibling_imports() {
     );
     assert!(sibling_uses(
         "run",
-        "use crate::run::report;\nuse crate::core::nav;",
+        "use crate::run::report;\nuse crate::report::nav;",
         &verbs
     )
     .is_empty());

@@ -1,6 +1,6 @@
-//! The equilibrium solve alone and the whole gain design it feeds (issue 12 item 5:
-//! at most 50 us on the host), with the 20 000-point scan it replaced timed in the same
-//! run as the baseline.
+//! The equilibrium solve alone and the whole gain design it feeds, with the 20 000-point
+//! scan it replaced timed in the same run as the baseline (the target and the figures:
+//! BENCHMARKS.md).
 //!
 //! `cargo bench -p fluxpin-fsw-core --bench equilibria` (BENCHMARKS.md has the figures and the
 //! machine). Nothing here asserts a time.

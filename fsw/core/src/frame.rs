@@ -23,7 +23,7 @@
 use core::fmt;
 use interfaces::{CommandAck, DipoleCommand, GroundCommand, Housekeeping, PlantState};
 
-/// Where the launcher (`sil run --fsw-target qemu`, deploy/src/run/board.rs) and the
+/// Where the launcher (`sil run --fsw-target qemu`, deploy/src/launcher/board.rs) and the
 /// bridge (`fsw-board`) meet the board link: the one place both take these names from.
 pub mod transport {
     /// The semihosting link: two FIFOs the firmware opens (the default).

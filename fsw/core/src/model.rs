@@ -751,7 +751,7 @@ mod tests {
             let mu = mu_bar_am2(&p, e.rho_m).unwrap();
             assert!((mu - p.mu_bar_am2).abs() < 1e-9 * p.mu_bar_am2, "{mu}");
         }
-        // Issue 9's numbers: mu_bar(0.6201) = 0.2178, minimum about 0.046 near 0.627 m.
+        // The manoeuvre's reference numbers: mu_bar(0.6201) = 0.2178, minimum about 0.046 near 0.627 m.
         let mu = mu_bar_am2(&p, 0.6201).unwrap();
         assert!((mu - 0.2178).abs() < 5e-5, "{mu}");
         let mut min = (f64::MAX, 0.0);

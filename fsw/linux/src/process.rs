@@ -44,6 +44,8 @@ pub fn init_logging() {
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
         .with_target(false)
+        // Colour only on a terminal: under `sil` stderr is fsw.log, read by people and tools.
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .init();
     runtime::ipc::init_iceoryx2_logging();
 }

@@ -100,7 +100,7 @@ fn lockstep_cycle_allocates_nothing() {
         n as usize + 16,
     );
     // With the ground link flying: tm.ccsds, UDP telemetry to a listener, a TC socket
-    // polled every cycle (issue 14: the link allocates nothing per cycle either).
+    // polled every cycle (the ground link allocates nothing per cycle either).
     let tm_dir = std::env::temp_dir().join(format!("fluxpin-alloc-{}", std::process::id()));
     std::fs::create_dir_all(&tm_dir).unwrap();
     let rx = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
@@ -197,7 +197,7 @@ fn controller_step_allocates_nothing() {
 
 #[test]
 fn the_navigation_stage_allocates_nothing_per_cycle() {
-    // The filter between the sample and Eq. 10 (issue 15): prediction (RK4 of Eqs. 4-7,
+    // The filter between the sample and Eq. 10 (navigation): prediction (RK4 of Eqs. 4-7,
     // exp(A T), Qd), gated update, the controller on the estimate; relative samples,
     // a stale cycle and a rejected outlier included.
     use fsw_core::nav::{NavConfig, NavStage};

@@ -391,7 +391,7 @@ pub fn timer_slack_ns() -> u64 {
 /// processes of a lockstep run drift onto one CPU. Alone that costs little, but with
 /// two runs on two cores each run's pair ends up sharing a CPU, where the hybrid wait's
 /// spin only keeps the peer from answering: two runs at once took 1.1-1.3 s against
-/// 0.4-0.55 s with each pair split (BENCHMARKS.md, session 11). On two CPUs the split is
+/// 0.4-0.55 s with each pair split (BENCHMARKS.md). On two CPUs the split is
 /// balanced however many runs share them (every plant on one, every fsw on the other);
 /// with more CPUs fixed CPUs would crowd two of them, so the kernel keeps the choice.
 pub fn pin_lockstep_loop(who: LoopOf) -> Result<Option<usize>, std::io::Error> {

@@ -38,7 +38,7 @@ const fn col(name: &'static str, unit: &'static str) -> Column {
     Column { name, unit }
 }
 
-/// Every column, in file order (the issue 15 contract: kept exactly).
+/// Every column, in file order (a contract tools outside read: kept exactly).
 pub const COLUMNS: [Column; 12] = [
     col("t_s", "s"),
     col("seq", "1"),

@@ -9,10 +9,10 @@
 //!
 //! Why not `write!`: std finds the shortest digits with Grisu and falls back to
 //! Dragon4 when Grisu cannot decide, which the 16-17 digit values of a trajectory
-//! often need. On this project's machines `{}` took ~260 ns a value, 2.6 us a
-//! telemetry row, and the plant formats its row inside the lockstep cycle. The
-//! `zmij` crate (dtolnay's port of Zverovich's Żmij, in the lock file already through
-//! serde_json) finds the same shortest digits in ~40 ns; it writes an integral value
+//! often need, and the plant formats its row inside the lockstep cycle. The `zmij`
+//! crate (dtolnay's port of Zverovich's Żmij, in the lock file already through
+//! serde_json) finds the same shortest digits several times faster (BENCHMARKS.md has
+//! the figures); it writes an integral value
 //! as `1.0` and far magnitudes as `1.5e-8`, which [`push_f64`] lays out as `{}` does.
 //! The two agree on the digits but for one choice: when the value lies exactly halfway
 //! between two shortest candidates, zmij rounds to the even one and std up. Only a

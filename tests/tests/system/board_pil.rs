@@ -49,7 +49,7 @@ fn board_available() -> bool {
             std::env::var("FLUXPIN_REQUIRE_BOARD").as_deref() != Ok("1"),
             "FLUXPIN_REQUIRE_BOARD=1 but {m}"
         );
-        eprintln!("skipped: {m}");
+        fluxpin_tests::skipped(m);
     }
     missing.is_none()
 }

@@ -1,4 +1,4 @@
-//! Issue 5, item 5: bad files are refused at start with the file, the key, the
+//! Bad files are refused at start with the file, the key, the
 //! value and the allowed range; non-zero exit, no panic, no backtrace. Every
 //! scenario key is mistyped, pushed out of range and misspelt; every gain-file
 //! key is removed, mistyped and pushed out of range; truncated files; a gain

@@ -1,4 +1,4 @@
-//! Issue 5, items 1-4, with the real processes: `fsw` and `plant-sim` started
+//! Faults with the real processes: `fsw` and `plant-sim` started
 //! directly on their own instance id, killed with SIGKILL mid-run and restarted;
 //! a test publisher that lies to the real `fsw`. Every child is killed by a Drop
 //! guard if a test fails, and every wait has a hard timeout. Wall-clock figures

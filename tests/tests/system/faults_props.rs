@@ -1,4 +1,4 @@
-//! Issue 5, item 6: property tests on every validator and on the controller step.
+//! Property tests on every validator and on the controller step.
 //! For any input: no panic; whatever is accepted is finite and in range; every
 //! command is finite and within [mu_min, mu_max].
 

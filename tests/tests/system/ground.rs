@@ -1,4 +1,4 @@
-//! Issue 14 without a Yamcs: `tm.ccsds` in every run directory against telemetry.csv and
+//! The ground segment without a Yamcs: `tm.ccsds` in every run directory against telemetry.csv and
 //! against an independent decoder driven by the XTCE file (Python ccsdspy, CRC by
 //! binascii); telecommands over UDP, bad ones dropped, counted and reported while the
 //! fsw flies on; the command-once rule for `sil cmd` and telecommands.

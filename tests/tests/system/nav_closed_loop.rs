@@ -1,4 +1,4 @@
-//! Closed loop on the estimate (issue 15): the fsw core's Controller behind fsw_core::nav's
+//! Closed loop on the estimate: the fsw core's Controller behind fsw_core::nav's
 //! NavStage, against plant-sim's truth (its own model and DOP853 integrator) with the
 //! relative sensor suite and the held random acceleration, in process (the lockstep SIL
 //! flies the same cycle, see inprocess.rs).

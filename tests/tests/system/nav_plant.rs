@@ -1,4 +1,4 @@
-//! The relative sensor suite and the truth's held acceleration in plant-sim (issue 15),
+//! The relative sensor suite and the truth's held acceleration in plant-sim,
 //! and the scenario keys that select them.
 
 use interfaces::scenario::{CoilConfig, PlantConfig, Scenario, SensorConfig, SensorMode};

@@ -1,4 +1,4 @@
-//! Navigation through the real processes (issue 15): `sil run` of plant-sim with the
+//! Navigation through the real processes: `sil run` of plant-sim with the
 //! relative sensor suite and the held random acceleration, and fsw flying Eq. 10 on its
 //! Kalman filter's estimate, checked against a prediction made apart from both.
 //!

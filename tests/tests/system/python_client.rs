@@ -128,7 +128,9 @@ fn a_python_iceoryx2_client_reads_plant_state_and_pings_the_fsw() {
         Ok(p) => p,
         Err(why) => {
             assert!(!required(), "{why} (FLUXPIN_PYCLIENT_REQUIRED=1)");
-            eprintln!("SKIPPED: {why}; set FLUXPIN_PYCLIENT_REQUIRED=1 to fail instead");
+            fluxpin_tests::skipped(&format!(
+                "{why}; set FLUXPIN_PYCLIENT_REQUIRED=1 to fail instead"
+            ));
             return;
         }
     };

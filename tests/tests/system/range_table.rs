@@ -1,4 +1,4 @@
-//! Issue 16, one range table: every numeric scenario key has exactly one range
+//! One range table: every numeric scenario key has exactly one range
 //! (`interfaces::ranges`), and `fsw`, `plant-sim` and `sil` accept and refuse the
 //! same values with the same message.
 //!

@@ -83,3 +83,37 @@ fn two_lockstep_runs_write_byte_identical_telemetry() {
         "telemetry differs between two runs of one scenario"
     );
 }
+
+#[test]
+fn sil_run_names_its_instance_when_up_and_writes_logs_without_colour() {
+    let dir = out_dir("up-line");
+    let sc = write_scenario(&dir, "up", &paper_scenario("far", true, 0.005, 20.0));
+    let out = dir.join("out");
+    let o = sil_run(&sc, &out);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let inst = summary["instance"]
+        .as_str()
+        .expect("summary.json names the instance");
+    let want = format!("is up on instance {inst}; command it with: sil cmd {inst} ping");
+    assert!(
+        stderr.lines().filter(|l| l.contains(&want)).count() == 1,
+        "stderr does not say once `{want}`:\n{stderr}"
+    );
+    for log in ["fsw.log", "plant-sim.log"] {
+        let text = std::fs::read_to_string(out.join(log)).unwrap();
+        assert!(text.contains("INFO"), "{log} has no log lines:\n{text}");
+        assert!(
+            !text.contains('\u{1b}'),
+            "{log} carries terminal escape codes:\n{text}"
+        );
+    }
+    let first = std::fs::read_to_string(out.join("fsw.log")).unwrap();
+    assert!(
+        first
+            .lines()
+            .any(|l| l.contains(&format!("fsw on instance {inst}:"))),
+        "fsw.log does not name instance {inst}"
+    );
+}

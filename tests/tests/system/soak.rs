@@ -1,4 +1,4 @@
-//! Issue 5, item 7: a soak of the real fsw runner ([`Runner::lockstep_cycle`] and the
+//! A soak of the real fsw runner ([`Runner::lockstep_cycle`] and the
 //! controller it drives) in lockstep against a plant, through a transport that
 //! injects faults from a seeded generator: dropped, duplicated and delayed
 //! samples, plant restarts (a new epoch, the sequence from 0) and fsw restarts (a

@@ -1,4 +1,4 @@
-//! Issue 14 against a real Yamcs (5.12.8 from PyPI, started by this test, stopped on
+//! The ground segment against a real Yamcs (5.12.8 from PyPI, started by this test, stopped on
 //! drop), checked through its REST API with yamcs-client:
 //!
 //! 1. a real-time run over UDP: every `fsw_state` packet the fsw sent is in Yamcs's

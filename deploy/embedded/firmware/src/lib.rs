@@ -8,8 +8,8 @@
 //!   launcher names them; else [`uart`].
 //! - [`uart`]: CMSDK APB UART0 at 0x4000_4000 (a QEMU chardev), the link a real board
 //!   has. The receive interrupt (IRQ 0) fills a ring buffer; the main loop sleeps in
-//!   `wfi`. QEMU 7.2 moves one byte per main-loop iteration through it (about 30 us each
-//!   here, 10 ms per lockstep cycle), hence the semihosting link for PIL runs.
+//!   `wfi`. QEMU 7.2 moves one byte per main-loop iteration through it (milliseconds per
+//!   lockstep cycle; BENCHMARKS.md), hence the semihosting link for PIL runs.
 //! - [`icount`]: CMSDK APB timer 0 at 0x4000_0000 as an instruction counter. QEMU 7.2 has
 //!   no DWT cycle counter; with `-icount shift=0` one guest instruction is 1 ns of virtual
 //!   time and the 25 MHz timer ticks once per 40 **instructions** (not M4 cycles).

@@ -1,4 +1,4 @@
-//! On-target test: the whole gain design fits the budget of issue 12 item 5.
+//! On-target test: the whole gain design fits its budget: one 10 Hz control period of a 168 MHz M4F.
 //!
 //! `Controller::new` (equilibria, linearization, CARE, closed-loop check) for the paper's
 //! far and near targets, and one re-design about a separation 1 mm off the far target
@@ -17,7 +17,7 @@ use fsw_core::design::TargetRoot;
 use fsw_core::interfaces::FormationParams;
 use panic_semihosting as _;
 
-/// One 10 Hz period at 168 MHz, rounded down (issue 12 item 5).
+/// One 10 Hz period at 168 MHz, rounded down (the design's budget).
 const BUDGET_INSTRUCTIONS: u64 = 16_000_000;
 
 #[entry]

@@ -12,7 +12,7 @@ use fsw_core::model::{equilibria, mu_bar_am2, u1_dot_at_rest_m_s2, Equilibrium, 
 use interfaces::FormationParams;
 use scan_oracle::scan_equilibria;
 
-/// The acceptance bound of issue 12 item 5, in metres.
+/// The acceptance bound of the closed-form equilibrium solve, in metres.
 const TOL_M: f64 = 1e-12;
 
 /// SplitMix64: a seeded, dependency-free stream for the dispersion.

@@ -4,8 +4,8 @@
 //! This module owns how a listener sleeps and how a notifier wakes it. iceoryx2's
 //! event (`iceoryx2_cal::event::common::EventImpl`) keeps the event ids and the
 //! notified state in a shared-memory segment and hands the sleeping to a trigger;
-//! its own triggers are a Unix datagram socket (`ipc::Service`'s, ~20 us a hop in
-//! this VM) and a POSIX semaphore whose timed wait, on the monotonic clock, is not
+//! its own triggers are a Unix datagram socket (`ipc::Service`'s, a system call and a
+//! scheduler hop per wake-up; BENCHMARKS.md has the cost) and a POSIX semaphore whose timed wait, on the monotonic clock, is not
 //! a futex wait but a loop of 10 000 `sched_yield`s and then 100 us sleeps: a
 //! waiting process burns its core, the opposite of what a blocking wait is for.
 //!

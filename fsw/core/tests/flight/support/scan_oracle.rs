@@ -1,4 +1,4 @@
-//! The equilibrium scan the flight code used until issue 12 item 5, kept verbatim as the
+//! The equilibrium scan the flight code used until the closed-form solve replaced it, kept verbatim as the
 //! oracle the new solver is tested against (fsw/core/tests/flight/equilibria.rs) and the baseline it
 //! is timed against (fsw/core/benches/equilibria.rs). Not flight code: it costs 20 000
 //! residuals and 20 000 `pow` calls (386 M instructions on a Cortex-M4F).

@@ -5,7 +5,7 @@
 //! side), then `$CARGO_TARGET_DIR/release` and `$CARGO_TARGET_DIR/debug`.
 //! Never a hard-coded `./target`.
 
-use crate::core::error::{Error, Result};
+use crate::launcher::error::{Error, Result};
 use std::path::{Path, PathBuf};
 
 /// One of the two child programs.

@@ -2,7 +2,7 @@
 //! (`interfaces::files::telemetry::Table`), column units, the figures the summary needs,
 //! and decimation for plotting.
 
-use crate::core::error::{Error, FileOp, IoContext, Result};
+use crate::launcher::error::{Error, FileOp, IoContext, Result};
 use interfaces::files::telemetry::Table;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -301,8 +301,8 @@ seq,t_s,theta1_rad,theta2_rad,rho_m,u1_m_s,u2_m_s,u3_m_s,mu_cmd_am2,mu_applied_a
         assert_eq!((&all.header, &all.mode), (&part.header, &part.mode));
         assert_eq!(all.stats(0.2), part.stats(0.2));
         let (a, b) = (
-            crate::core::plots::RunCurves::new("x", &all, 0.7, 0.2),
-            crate::core::plots::RunCurves::new("x", &part, 0.7, 0.2),
+            crate::report::plots::RunCurves::new("x", &all, 0.7, 0.2),
+            crate::report::plots::RunCurves::new("x", &part, 0.7, 0.2),
         );
         assert_eq!(
             (a.rho, a.mu_cmd, a.mu_applied),

@@ -16,8 +16,8 @@
 //! `fluxpin-board-<formation hash>.elf` there. `FLUXPIN_BOARD_ELF` set by the user is
 //! flown as it is (the board then refuses a scenario of another formation at boot).
 
-use crate::core::error::{Error, FileOp, IoContext, Result};
-use crate::core::launch::{Output, Program};
+use crate::launcher::error::{Error, FileOp, IoContext, Result};
+use crate::launcher::launch::{Output, Program};
 use fsw_core::frame::transport;
 use interfaces::scenario::{RunMode, Scenario};
 use std::path::{Path, PathBuf};

@@ -7,7 +7,7 @@
 //! code with [`Error::exit_code`] (2 for what the user wrote, 1 for the rest).
 //!
 //! ```
-//! use fluxpin_deploy::core::error::Error;
+//! use fluxpin_deploy::launcher::error::Error;
 //! let e = Error::value("campaign", "--jobs", "0", ">= 1");
 //! assert_eq!(e.to_string(), "campaign: --jobs = 0: allowed >= 1");
 //! assert_eq!(e.exit_code(), fluxpin_deploy::EXIT_USAGE);

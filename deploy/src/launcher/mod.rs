@@ -1,4 +1,4 @@
-//! The core every verb builds on; it depends on no verb.
+//! The launcher every verb builds on; it depends on no verb.
 //!
 //! - [`error`]: the typed errors of `sil` and their one-line wording;
 //! - [`instance`]: fresh instance ids;
@@ -8,20 +8,19 @@
 //!   plant-sim/fsw pair is run by its rules (process group, PDEATHSIG, grace,
 //!   timeout, progress);
 //! - [`progress`]: the one-line progress display on stderr;
-//! - [`telemetry`]: reading `telemetry.csv` by header name, column units,
-//!   plot decimation;
-//! - [`plots`]: `separation.svg` and `dipole.svg` of a run and of an overlay;
-//! - [`nav`]: a run's navigation figures (`estimate.csv` against the truth), its
-//!   summary keys and plots, for `sil run` and the campaign's judge alike.
+//! - [`board`]: the processor-in-the-loop pieces: the firmware for a scenario, the
+//!   board link, QEMU and the `fsw-board` bridge in the fsw's place (`sil run
+//!   --fsw-target qemu`, and any verb that flies the board).
+//!
+//! What a finished run's files say (telemetry, plots, navigation figures) is
+//! [`crate::report`]'s.
 
+pub mod board;
 pub mod error;
 pub mod instance;
 pub mod launch;
-pub mod nav;
-pub mod plots;
 pub mod programs;
 pub mod progress;
-pub mod telemetry;
 
 use std::path::Path;
 

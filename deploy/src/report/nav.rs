@@ -13,9 +13,9 @@
 //! start included: the filter starts from the first measurement, so its start error
 //! is the sensor's); the mean NIS is over the rows that had an update.
 
-use crate::core::error::{Error, Result};
-use crate::core::plots::MAX_POINTS_PER_CURVE;
-use crate::core::telemetry::{decimate, Telemetry};
+use crate::launcher::error::{Error, Result};
+use crate::report::plots::MAX_POINTS_PER_CURVE;
+use crate::report::telemetry::{decimate, Telemetry};
 use fsw_linux::plot::{draw_svg, LinePlot, Series};
 use interfaces::files::estimate;
 use interfaces::files::telemetry::Table;
@@ -225,8 +225,8 @@ mod tests {
             Table::parse_with(&text, &estimate::HEADER.split(',').collect::<Vec<_>>()).unwrap();
         let f = join(&est, &tel);
         // The partial read of `sil run` joins the same.
-        let text = crate::core::telemetry::tests::full_file(30);
-        let summary = crate::core::telemetry::NAV_COLUMNS;
+        let text = crate::report::telemetry::tests::full_file(30);
+        let summary = crate::report::telemetry::NAV_COLUMNS;
         let (all, part) = (
             Telemetry::parse(&text).unwrap(),
             Telemetry::parse_columns(&text, Some(&summary)).unwrap(),

@@ -3,8 +3,8 @@
 //! `fsw_linux::plot` (pure-Rust SVG). Long runs are decimated to
 //! [`MAX_POINTS_PER_CURVE`] points per curve, keeping min and max per bucket.
 
-use crate::core::error::{Error, Result};
-use crate::core::telemetry::{decimate, Telemetry};
+use crate::launcher::error::{Error, Result};
+use crate::report::telemetry::{decimate, Telemetry};
 use fsw_linux::plot::{draw_svg, LinePlot, Series};
 use std::path::Path;
 

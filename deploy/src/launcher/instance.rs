@@ -3,9 +3,9 @@
 //! meet.
 //!
 //! ```
-//! let a = fluxpin_deploy::core::instance::instance_id();
+//! let a = fluxpin_deploy::launcher::instance::instance_id();
 //! assert!(interfaces::validate_instance_id(&a).is_ok());
-//! assert_ne!(a, fluxpin_deploy::core::instance::instance_id());
+//! assert_ne!(a, fluxpin_deploy::launcher::instance::instance_id());
 //! ```
 
 use std::sync::atomic::{AtomicU32, Ordering};

@@ -5,7 +5,7 @@
 //! toolchain present: one line naming the packages), the firmware built for the
 //! scenario's formation (`deploy/embedded/firmware`, cargo's own freshness check: a
 //! fresh firmware costs one no-op `cargo build`), and the programs of the run: the usual
-//! pair with `fsw-board` (the UART bridge, `fsw/linux/src/bin/fsw-board.rs`) in the fsw's
+//! pair with `fsw-board` (the UART bridge, `fsw/linux/src/board/`) in the fsw's
 //! place, and QEMU with the firmware as the pair's helper, both started by the one
 //! launcher. QEMU listens on the UART's Unix socket and holds the guest until the
 //! bridge connects (`server=on,wait=on`), so the board's first byte is never lost

@@ -9,12 +9,15 @@
 //! - [`process`]: the `fsw` process (CLI, set-up, exit codes) shared by the binaries;
 //! - [`ccsds`]: the links that move the core's packets (`tm.ccsds`, UDP) and the XTCE
 //!   mission database rendered from the core's packet table;
+//! - [`board`]: the processor-in-the-loop bridge (`fsw-board`): the firmware under QEMU
+//!   behind its link, bridged to the plant's and ground's iceoryx2 services;
 //! - [`gainfile`]: gain tables on disk (`fsw-design` writes them, `fsw --gains` reads them);
 //! - [`plot`]: the ground tool's figures.
 //!
 //! The binaries `fsw`, `fsw-board` (the board bridge), `fsw-design` and `fsw-xtce` live here.
 #![deny(missing_docs)]
 
+pub mod board;
 pub mod ccsds;
 pub mod config;
 pub mod gainfile;

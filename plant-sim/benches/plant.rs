@@ -2,7 +2,7 @@
 //! ideal coil, from the far scenario's initial state (the far root + 5 mm), with
 //! the heap allocations of a period counted first (0 expected).
 //!
-//! `CARGO_TARGET_DIR=/work/tgt-bench cargo bench -p fluxpin-plant-sim --bench plant`
+//! `CARGO_TARGET_DIR=/work/tgt-bench cargo bench -p fluxpin-plant-sim --features bench --bench plant`
 
 use criterion::{criterion_group, BatchSize, Criterion};
 use interfaces::scenario::Scenario;

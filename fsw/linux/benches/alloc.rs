@@ -14,7 +14,7 @@
 //! 168-byte report to a connected subscriber, no event), the one iceoryx2 call the
 //! runner makes on its loop thread after the command has gone out.
 //!
-//! `CARGO_TARGET_DIR=/work/tgt-bench cargo bench -p fluxpin-fsw-linux --bench alloc`
+//! `CARGO_TARGET_DIR=/work/tgt-bench cargo bench -p fluxpin-fsw-linux --features bench --bench alloc`
 
 use criterion::{criterion_group, Criterion};
 use fsw_core::control::{Controller, ControllerConfig};

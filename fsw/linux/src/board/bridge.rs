@@ -558,8 +558,8 @@ impl<P: Plant> Bridge<P> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::board::faults::Qemu;
     use crate::board::link::tests::{board_frame, command_frame, NO_PID};
-    use crate::board::link::Qemu;
     use std::cell::RefCell;
     use std::collections::VecDeque;
     use std::io::{Read, Write};

@@ -3,8 +3,8 @@
 //! to the QEMU process. The bridge only asks the plan which fault is due; the damage
 //! done is decided here, so that a fault means the same on every transport.
 
-use super::link::Qemu;
 use fsw_core::frame::{self, Kind};
+use std::time::Duration;
 
 /// The environment variable holding the comma list of faults.
 pub(crate) const FAULTS_ENV: &str = "FLUXPIN_BOARD_FAULTS";
@@ -158,6 +158,44 @@ pub(crate) fn apply_to_qemu(fault: Fault, qemu: &Qemu, k: u64) {
             qemu.continue_after(std::time::Duration::from_millis(ms));
         }
         Fault::Flip | Fault::Truncate | Fault::Drop | Fault::FlipReply => {}
+    }
+}
+
+/// The board: QEMU, found at the other end of the link (the launcher started it as the
+/// pair's helper; its pid is what the fault injection signals).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Qemu {
+    pid: libc::pid_t,
+}
+
+impl Qemu {
+    /// QEMU as process `pid`.
+    pub(crate) fn new(pid: libc::pid_t) -> Self {
+        Self { pid }
+    }
+
+    /// Its pid, as the log names it.
+    pub(crate) fn pid(&self) -> u32 {
+        self.pid as u32
+    }
+
+    /// Sends it signal `sig`.
+    pub(crate) fn signal(&self, sig: i32) {
+        // SAFETY: kill(2) has no memory-safety preconditions; the pid is the link
+        // peer's, a process of ours in the same run.
+        unsafe {
+            libc::kill(self.pid, sig);
+        }
+    }
+
+    /// Continues it (SIGCONT) `after` from now, from a thread of its own so that the
+    /// bridge keeps running while QEMU is stopped.
+    pub(crate) fn continue_after(&self, after: Duration) {
+        let qemu = *self;
+        std::thread::spawn(move || {
+            std::thread::sleep(after);
+            qemu.signal(libc::SIGCONT);
+        });
     }
 }
 

@@ -4,7 +4,7 @@
 //! and the [`Link`] that numbers, encodes (and, for tests, damages) what the host sends.
 //! Nothing here knows the lockstep protocol; the bridge and the handshake do.
 
-use super::faults::{self, Fault};
+use super::faults::{self, Fault, Qemu};
 use super::Res;
 use crate::process::Failure;
 use fsw_core::frame::{
@@ -21,44 +21,6 @@ use std::time::{Duration, Instant};
 
 /// How long the board may take to boot and say hello (and the transport to appear).
 pub(crate) const HELLO_TIMEOUT: Duration = Duration::from_secs(30);
-
-/// The board: QEMU, found at the other end of the link (the launcher started it as the
-/// pair's helper; its pid is what the fault injection signals).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) struct Qemu {
-    pid: libc::pid_t,
-}
-
-impl Qemu {
-    /// QEMU as process `pid`.
-    pub(crate) fn new(pid: libc::pid_t) -> Self {
-        Self { pid }
-    }
-
-    /// Its pid, as the log names it.
-    pub(crate) fn pid(&self) -> u32 {
-        self.pid as u32
-    }
-
-    /// Sends it signal `sig`.
-    pub(crate) fn signal(&self, sig: i32) {
-        // SAFETY: kill(2) has no memory-safety preconditions; the pid is the link
-        // peer's, a process of ours in the same run.
-        unsafe {
-            libc::kill(self.pid, sig);
-        }
-    }
-
-    /// Continues it (SIGCONT) `after` from now, from a thread of its own so that the
-    /// bridge keeps running while QEMU is stopped.
-    pub(crate) fn continue_after(&self, after: Duration) {
-        let qemu = *self;
-        std::thread::spawn(move || {
-            std::thread::sleep(after);
-            qemu.signal(libc::SIGCONT);
-        });
-    }
-}
 
 /// What the reader thread hands the bridge: one message per frame, or why none came.
 #[derive(Debug)]

@@ -240,8 +240,8 @@ pub(crate) fn handshake(board: &mut Board, s: &Setup, scenario_path: &Path) -> R
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::board::faults::Qemu;
     use crate::board::link::tests::{board_frame, NO_PID};
-    use crate::board::link::Qemu;
     use std::io::{Read, Write};
     use std::os::unix::net::UnixStream;
 

@@ -2,12 +2,12 @@
 //! scan it replaced timed in the same run as the baseline (the target and the figures:
 //! BENCHMARKS.md).
 //!
-//! `cargo bench -p fluxpin-fsw-core --bench equilibria` (BENCHMARKS.md has the figures and the
+//! `cargo bench -p fluxpin-fsw-linux --features bench --bench equilibria` (BENCHMARKS.md has the figures and the
 //! machine). Nothing here asserts a time.
 // Test code: a failed expectation is the test failing (the core's no-panic lints are for flight code).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-#[path = "../tests/flight/support/scan_oracle.rs"]
+#[path = "../../core/tests/flight/support/scan_oracle.rs"]
 mod scan_oracle;
 
 use criterion::{criterion_group, criterion_main, Criterion};

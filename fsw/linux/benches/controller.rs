@@ -2,7 +2,7 @@
 //! checks, modes and housekeeping) and the gain design (equilibrium + linearization +
 //! CARE), in pieces and whole.
 //!
-//! `CARGO_TARGET_DIR=/work/tgt-bench cargo bench -p fluxpin-fsw-core --bench controller`
+//! `CARGO_TARGET_DIR=/work/tgt-bench cargo bench -p fluxpin-fsw-linux --features bench --bench controller`
 //! (see BENCHMARKS.md for the figures and the machine). Nothing here asserts a time.
 // Test code: a failed expectation is the test failing (the core's no-panic lints are for flight code).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]

@@ -155,8 +155,8 @@ pub fn sent_before_start(
         .then(|| CommandAck::new(cmd.id, cycle, false, SENT_BEFORE_START))
 }
 
-/// One row of the reference log (reference.csv).
-#[derive(Debug, Clone, Copy)]
+/// One row of the reference log (reference.csv), the Linux fsw's and the board bridge's.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RefRow {
     /// The cycle's time, in ns.
     pub t_ns: u64,

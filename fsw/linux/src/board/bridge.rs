@@ -7,9 +7,10 @@
 
 use super::faults::{self, FaultPlan};
 use super::link::{Board, FromBoard};
-use super::outputs::{BoardRow, Record, ReferenceRow};
+use super::outputs::{BoardRow, Record};
 use super::Res;
 use crate::ccsds::link::GroundLink;
+use crate::ground::RefRow;
 use crate::ground::TimedCommand;
 use crate::process::Failure;
 use crate::runner::TimingRow;
@@ -521,7 +522,7 @@ impl<P: Plant> Bridge<P> {
                 redesigned: r.redesigned,
             });
             self.record.hk.cycles += 1;
-            self.record.reference.push(ReferenceRow {
+            self.record.reference.push(RefRow {
                 t_ns: now_ns,
                 rho_ref_m: r.rho_ref_m,
                 mu_ref_am2: r.mu_ref_am2,
@@ -757,7 +758,7 @@ mod tests {
         assert_eq!(
             rec.reference,
             (0..4)
-                .map(|k| ReferenceRow {
+                .map(|k| RefRow {
                     t_ns: k * 100_000_000,
                     rho_ref_m: 1.0 + k as f64 * 0.25,
                     mu_ref_am2: 2.0

@@ -5,6 +5,7 @@
 //! tests read: every byte counts.
 
 use super::Res;
+use crate::ground::{write_reference, RefRow};
 use crate::process::Failure;
 use crate::runner::{mean_nis, reject_map, TimingRow};
 use fsw_core::frame::{Ready, Report};
@@ -28,17 +29,6 @@ pub(crate) struct BoardRow {
     pub(crate) instructions: u64,
     /// The cycle included a gain re-design.
     pub(crate) redesigned: bool,
-}
-
-/// One answered cycle of reference.csv.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct ReferenceRow {
-    /// Fsw time of the state answered, in ns.
-    pub(crate) t_ns: u64,
-    /// rho_ref flown, in m.
-    pub(crate) rho_ref_m: f64,
-    /// mu_bar(rho_ref) flown, in A m^2.
-    pub(crate) mu_ref_am2: f64,
 }
 
 /// Counters of the host side (housekeeping.json's `link.host`).
@@ -67,8 +57,8 @@ pub(crate) struct HostCounters {
 pub(crate) struct Record {
     /// Per answered state (board.csv).
     pub(crate) board_rows: Vec<BoardRow>,
-    /// Per answered state (reference.csv).
-    pub(crate) reference: Vec<ReferenceRow>,
+    /// Per answered state (reference.csv, written by the Linux fsw's own writer).
+    pub(crate) reference: Vec<RefRow>,
     /// Per published command, timing.csv's row (step_ns = cycle_ns = the round trip).
     pub(crate) timing: Vec<TimingRow>,
     /// The estimate of every board cycle with one (estimate.csv).
@@ -222,20 +212,6 @@ fn board_csv(rows: &[BoardRow]) -> String {
     s
 }
 
-/// reference.csv: per answered cycle, the reference flown.
-fn reference_csv(rows: &[ReferenceRow]) -> String {
-    let mut s = String::from("t_s,rho_ref_m,mu_ref_am2\n");
-    for r in rows {
-        s += &format!(
-            "{},{},{}\n",
-            r.t_ns as f64 * 1e-9,
-            r.rho_ref_m,
-            r.mu_ref_am2
-        );
-    }
-    s
-}
-
 /// Writes the outputs of `rec` in `dir`: estimate.csv (with a filter), housekeeping.json,
 /// timing.csv, board.csv and reference.csv, in that order. `text_bytes` is the
 /// firmware's `.text`, `wall_s` the run's wall time. The error names the file.
@@ -261,8 +237,7 @@ pub(crate) fn write(
         .map_err(|e| Failure::Other(e.to_string()))?;
     let p = dir.join("board.csv");
     std::fs::write(&p, board_csv(&rec.board_rows)).map_err(|e| io(&p, e))?;
-    let p = dir.join("reference.csv");
-    std::fs::write(&p, reference_csv(&rec.reference)).map_err(|e| io(&p, e))?;
+    write_reference(dir, &rec.reference).map_err(Failure::Other)?;
     Ok(())
 }
 
@@ -294,21 +269,25 @@ mod tests {
         );
         assert_eq!(board_csv(&[]), "cycle,seq,instructions,redesigned\n");
         let rows = [
-            ReferenceRow {
+            RefRow {
                 t_ns: 0,
                 rho_ref_m: 1.0,
                 mu_ref_am2: 0.5,
             },
-            ReferenceRow {
+            RefRow {
                 t_ns: 1_500_000_000,
                 rho_ref_m: 0.123456789,
                 mu_ref_am2: -2.25,
             },
         ];
+        let dir = std::env::temp_dir().join(format!("fsw-board-reference-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        write_reference(&dir, &rows).unwrap();
         assert_eq!(
-            reference_csv(&rows),
+            std::fs::read_to_string(dir.join("reference.csv")).unwrap(),
             "t_s,rho_ref_m,mu_ref_am2\n0,1,0.5\n1.5,0.123456789,-2.25\n"
         );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     fn record() -> Record {

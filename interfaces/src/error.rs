@@ -64,6 +64,13 @@ pub enum ParamError {
         /// Why (one clause).
         why: &'static str,
     },
+    /// A key that the other keys make necessary is absent.
+    Required {
+        /// The absent key, e.g. `events.rho_m`.
+        key: &'static str,
+        /// What needs it (one clause), e.g. `with command = "set-target"`.
+        why: &'static str,
+    },
 }
 
 impl ParamError {
@@ -74,11 +81,13 @@ impl ParamError {
             | ParamError::OutOfRange { key, .. }
             | ParamError::NotAboveMin { key, .. }
             | ParamError::Relation { key, .. }
-            | ParamError::Choice { key, .. } => key,
+            | ParamError::Choice { key, .. }
+            | ParamError::Required { key, .. } => key,
         }
     }
 
-    /// The value that was refused (NaN for a [`ParamError::Choice`], whose value is a word).
+    /// The value that was refused (NaN for a [`ParamError::Choice`], whose value is a word,
+    /// and for a [`ParamError::Required`], which has none).
     pub fn value(&self) -> f64 {
         match *self {
             ParamError::NotFinite { value, .. }
@@ -86,7 +95,7 @@ impl ParamError {
             | ParamError::NotAboveMin { value, .. }
             | ParamError::Relation { value, .. } => value,
             // A word has no number: NaN compares unequal to every value.
-            ParamError::Choice { .. } => f64::NAN,
+            ParamError::Choice { .. } | ParamError::Required { .. } => f64::NAN,
         }
     }
 }
@@ -135,6 +144,7 @@ impl fmt::Display for ParamError {
                 f,
                 "{key} = \"{value}\" is refused: allowed {allowed} ({why})"
             ),
+            ParamError::Required { key, why } => write!(f, "{key} is required {why}"),
         }
     }
 }

@@ -271,6 +271,17 @@ table! {
         /// Lockstep peer timeout, in s.
         LOCKSTEP_TIMEOUT_S = Range::closed("run.lockstep_timeout_s", 1e-3, 3600.0);
     }
+    /// `[[events]]`: each entry's numbers (ground commands at a time of the run).
+    events {
+        /// When the command is executed, in s of run time.
+        T_S = Range::closed("events.t_s", 0.0, 1e7);
+        /// The `set-target` separation, in m (centre to centre: > 0). Whether it is an
+        /// equilibrium the formation can reach is the command's check, at execution.
+        RHO_M = Range::above("events.rho_m", 0.0, 1e3);
+        /// The `set-target` reference rate, in m/s (0: the default rate). The limit
+        /// that follows from the formation is the command's check, at execution.
+        RATE_M_S = Range::closed("events.rate_m_s", 0.0, 1.0);
+    }
     /// `[ground]`: the CCSDS link.
     ground {
         /// `fsw_state` decimation: one packet every N control cycles.

@@ -466,9 +466,122 @@ pub struct Scenario {
     pub run: RunConfig,
     /// `[ground]`.
     pub ground: GroundConfig,
-    /// `[[events]]`: timed ground commands (reserved for the command timeline).
-    pub events: Vec<toml::Table>,
+    /// `[[events]]`: ground commands at times of the run, in file order.
+    pub events: Vec<TimedEvent>,
 }
+
+/// The command of one `[[events]]` entry, as written in the file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EventCommand {
+    /// `ping`: acknowledged, changes nothing.
+    Ping,
+    /// `set-target`: fly to `rho_m` at `rate_m_s`.
+    SetTarget,
+    /// `set-mode`: change to `mode`.
+    SetMode,
+    /// `activate-gains`: switch to the gain table loaded at start.
+    ActivateGains,
+}
+
+/// The mode a `set-mode` entry asks for (the names of
+/// [`FswMode::as_str`](crate::FswMode::as_str)).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EventMode {
+    /// `standby`.
+    Standby,
+    /// `regulate`.
+    Regulate,
+    /// `safehold`.
+    Safehold,
+}
+
+impl EventMode {
+    /// The fsw mode of this name.
+    pub fn fsw_mode(self) -> crate::FswMode {
+        match self {
+            EventMode::Standby => crate::FswMode::Standby,
+            EventMode::Regulate => crate::FswMode::Regulate,
+            EventMode::Safehold => crate::FswMode::SafeHold,
+        }
+    }
+}
+
+/// One `[[events]]` entry: a ground command the fsw executes at the first cycle at or
+/// after `t_s`. Its numbers are in [`ranges::events`](crate::ranges::events); keys a
+/// command does not use are accepted and ignored, as they always were.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimedEvent {
+    /// When, in s of run time (required).
+    pub t_s: f64,
+    /// What (required).
+    pub command: EventCommand,
+    /// The `set-target` separation, in m (required by `set-target`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rho_m: Option<f64>,
+    /// The `set-target` reference rate, in m/s (absent or 0: the default rate).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate_m_s: Option<f64>,
+    /// The `set-mode` mode (required by `set-mode`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mode: Option<EventMode>,
+}
+
+impl TimedEvent {
+    /// Checks one entry against [`ranges::events`](crate::ranges::events) and the keys
+    /// its command needs.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        use crate::ranges::events as r;
+        r::T_S.check(self.t_s)?;
+        if let Some(v) = self.rho_m {
+            r::RHO_M.check(v)?;
+        }
+        if let Some(v) = self.rate_m_s {
+            r::RATE_M_S.check(v)?;
+        }
+        match self.command {
+            EventCommand::SetTarget if self.rho_m.is_none() => Err(ParamError::Required {
+                key: "events.rho_m",
+                why: "with command = \"set-target\"",
+            }),
+            EventCommand::SetMode if self.mode.is_none() => Err(ParamError::Required {
+                key: "events.mode",
+                why: "with command = \"set-mode\" (standby, regulate or safehold)",
+            }),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// Checks every `[[events]]` entry; the refusal carries the entry's index in the file.
+pub fn validate_events(events: &[TimedEvent]) -> Result<(), EventError> {
+    for (index, e) in events.iter().enumerate() {
+        e.validate().map_err(|error| EventError { index, error })?;
+    }
+    Ok(())
+}
+
+/// A refused `[[events]]` entry: its index in the file (from 0) and what was wrong.
+/// Displays as `events[I].key = value is out of range: ...`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EventError {
+    /// The entry's index in the file, from 0.
+    pub index: usize,
+    /// What was wrong, with the key as `events.KEY`.
+    pub error: ParamError,
+}
+
+impl fmt::Display for EventError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let text = self.error.to_string();
+        let rest = text.strip_prefix("events").unwrap_or(&text);
+        write!(f, "events[{}]{rest}", self.index)
+    }
+}
+
+impl std::error::Error for EventError {}
 
 /// What was wrong with a scenario file.
 #[derive(Debug, Clone, PartialEq)]
@@ -482,6 +595,8 @@ pub enum ScenarioErrorKind {
     /// A value outside its range in [`ranges`](crate::ranges), or breaking a rule
     /// between keys: names the key, the value and the allowed range.
     Invalid(ParamError),
+    /// An `[[events]]` entry refused by its range or its command's rule.
+    Event(EventError),
 }
 
 impl fmt::Display for ScenarioErrorKind {
@@ -490,6 +605,7 @@ impl fmt::Display for ScenarioErrorKind {
             ScenarioErrorKind::Read(e) => write!(f, "cannot read the file: {e}"),
             ScenarioErrorKind::Parse(m) => f.write_str(m),
             ScenarioErrorKind::Invalid(e) => write!(f, "{e}"),
+            ScenarioErrorKind::Event(e) => write!(f, "{e}"),
         }
     }
 }
@@ -677,10 +793,13 @@ impl Scenario {
             file: file.to_string(),
             kind: ScenarioErrorKind::Parse(describe_toml_error(text, &e)),
         })?;
-        s.validate().map_err(|e| ScenarioError {
+        let refused = |kind| ScenarioError {
             file: file.to_string(),
-            kind: ScenarioErrorKind::Invalid(e),
-        })?;
+            kind,
+        };
+        s.validate_sections()
+            .map_err(|e| refused(ScenarioErrorKind::Invalid(e)))?;
+        validate_events(&s.events).map_err(|e| refused(ScenarioErrorKind::Event(e)))?;
         Ok(s)
     }
 
@@ -689,9 +808,16 @@ impl Scenario {
         self.truth.apply(&self.formation)
     }
 
-    /// Checks every section (each section's `validate`, in file order) and then the
-    /// rules between sections; the first refusal names the key, value and range.
+    /// Checks every section (each section's `validate`, in file order), the rules
+    /// between sections and every `[[events]]` entry; the first refusal names the key,
+    /// value and range ([`Scenario::from_toml_str`] also names an entry's index).
     pub fn validate(&self) -> Result<(), ParamError> {
+        self.validate_sections()?;
+        validate_events(&self.events).map_err(|e| e.error)
+    }
+
+    /// [`Scenario::validate`] without the `[[events]]`.
+    fn validate_sections(&self) -> Result<(), ParamError> {
         self.formation.validate()?;
         self.truth.validate()?;
         self.control.validate()?;

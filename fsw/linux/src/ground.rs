@@ -2,9 +2,10 @@
 //!
 //! This module owns how commands reach [`fsw_core::commands::execute`]:
 //!
-//! - a scenario's `[[events]]` timeline, each entry `{ t_s = .., command = "set-target",
-//!   rho_m = .., rate_m_s = .. }`, `{ command = "set-mode", mode = "safehold" }`,
-//!   `{ command = "ping" }` or `{ command = "activate-gains" }`. The fsw executes each
+//! - a scenario's `[[events]]` timeline ([`interfaces::scenario::TimedEvent`], parsed and
+//!   checked with the scenario: `{ t_s = .., command = "set-target", rho_m = .., rate_m_s = .. }`,
+//!   `{ command = "set-mode", mode = "safehold" }`, `{ command = "ping" }` or
+//!   `{ command = "activate-gains" }`). The fsw executes each
 //!   at the first cycle whose time is at or after `t_s`, before that cycle's step: in
 //!   lockstep that is a fixed cycle boundary of simulated time, so a timeline replays
 //!   bit for bit. (The fsw, not the launcher, delivers it: only the lockstep pair knows
@@ -36,6 +37,7 @@ use fsw_core::control::{Controller, Scalar};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use interfaces::files::text::push_f64;
+use interfaces::scenario::{validate_events, EventCommand, TimedEvent};
 use interfaces::{Channel, CommandAck, CommandKind, FswMode, GroundCommand};
 use runtime::ipc::{open_pubsub, IpcService};
 use std::io::Write;
@@ -50,85 +52,36 @@ pub struct TimedCommand {
     pub cmd: GroundCommand,
 }
 
-/// Parses a scenario's `[[events]]` into commands sorted by time; the error names the entry
-/// and the key.
-pub fn parse_timeline(events: &[toml::Table]) -> Result<Vec<TimedCommand>, String> {
-    let mut out = Vec::with_capacity(events.len());
-    for (i, e) in events.iter().enumerate() {
-        let at = |key: &str| format!("events[{i}].{key}");
-        let num = |key: &str, required: bool| -> Result<Option<f64>, String> {
-            match e.get(key) {
-                None if required => Err(format!("{} is required", at(key))),
-                None => Ok(None),
-                Some(toml::Value::Float(v)) => Ok(Some(*v)),
-                Some(toml::Value::Integer(v)) => Ok(Some(*v as f64)),
-                Some(v) => Err(format!("{} = {v} must be a number", at(key))),
+/// The scenario's `[[events]]` as commands sorted by time (a stable sort: entries of one
+/// time keep their file order), each with its id (the entry's place in the file, from 1).
+/// The entries are checked again here ([`validate_events`]: the same check as the
+/// scenario file's), since a caller may build them in code.
+pub fn parse_timeline(events: &[TimedEvent]) -> Result<Vec<TimedCommand>, String> {
+    validate_events(events).map_err(|e| e.to_string())?;
+    let mut out: Vec<TimedCommand> = events
+        .iter()
+        .enumerate()
+        .map(|(i, e)| {
+            let mut cmd = GroundCommand {
+                id: i as u64 + 1,
+                ..GroundCommand::default()
+            };
+            match e.command {
+                EventCommand::Ping => cmd.kind = CommandKind::Ping as u32,
+                EventCommand::ActivateGains => cmd.kind = CommandKind::ActivateGains as u32,
+                EventCommand::SetTarget => {
+                    cmd.kind = CommandKind::SetTarget as u32;
+                    cmd.target_rho_m = e.rho_m.unwrap_or(f64::NAN);
+                    cmd.rate_m_s = e.rate_m_s.unwrap_or(0.0);
+                }
+                EventCommand::SetMode => {
+                    cmd.kind = CommandKind::SetMode as u32;
+                    cmd.mode = e.mode.map_or(u32::MAX, |m| m.fsw_mode().as_u32());
+                }
             }
-        };
-        for k in e.keys() {
-            if !matches!(
-                k.as_str(),
-                "t_s" | "command" | "rho_m" | "rate_m_s" | "mode"
-            ) {
-                return Err(format!(
-                    "{}: unknown key (allowed t_s, command, rho_m, rate_m_s, mode)",
-                    at(k)
-                ));
-            }
-        }
-        let t_s = num("t_s", true)?.unwrap_or(0.0);
-        if !(t_s.is_finite() && (0.0..=1e7).contains(&t_s)) {
-            return Err(format!(
-                "{} = {t_s} is out of range: allowed 0 ..= 1e7",
-                at("t_s")
-            ));
-        }
-        let name = match e.get("command") {
-            Some(toml::Value::String(s)) => s.as_str(),
-            Some(v) => return Err(format!("{} = {v} must be a string", at("command"))),
-            None => return Err(format!("{} is required", at("command"))),
-        };
-        let mut cmd = GroundCommand {
-            id: i as u64 + 1,
-            ..GroundCommand::default()
-        };
-        match name {
-            "ping" => cmd.kind = CommandKind::Ping as u32,
-            "activate-gains" => cmd.kind = CommandKind::ActivateGains as u32,
-            "set-target" => {
-                cmd.kind = CommandKind::SetTarget as u32;
-                cmd.target_rho_m = num("rho_m", true)?.unwrap_or(f64::NAN);
-                cmd.rate_m_s = num("rate_m_s", false)?.unwrap_or(0.0);
-            }
-            "set-mode" => {
-                cmd.kind = CommandKind::SetMode as u32;
-                let m = match e.get("mode") {
-                    Some(toml::Value::String(s)) => s.as_str(),
-                    _ => {
-                        return Err(format!(
-                            "{} is required: standby, regulate or safehold",
-                            at("mode")
-                        ))
-                    }
-                };
-                cmd.mode = mode_from_str(m)
-                    .ok_or_else(|| {
-                        format!(
-                            "{} = {m:?}: allowed standby, regulate, safehold",
-                            at("mode")
-                        )
-                    })?
-                    .as_u32();
-            }
-            other => {
-                return Err(format!(
-                    "{} = {other:?}: allowed ping, set-target, set-mode, activate-gains",
-                    at("command")
-                ))
-            }
-        }
-        out.push(TimedCommand { t_s, cmd });
-    }
+            TimedCommand { t_s: e.t_s, cmd }
+        })
+        .collect();
     out.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
     Ok(out)
 }
@@ -451,56 +404,63 @@ mod tests {
         assert_eq!(got, want);
     }
 
-    fn events(text: &str) -> Vec<toml::Table> {
-        let t: toml::Table = toml::from_str(text).unwrap();
-        t["events"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_table().unwrap().clone())
-            .collect()
+    fn events(text: &str) -> Result<Vec<TimedCommand>, String> {
+        let sc = interfaces::scenario::Scenario::from_toml_str(text, "case.toml")
+            .map_err(|e| e.to_string())?;
+        parse_timeline(&sc.events)
     }
 
     #[test]
     fn timelines_parse_and_bad_entries_name_the_key() {
-        let tl = parse_timeline(&events(
+        let tl = events(
             "[[events]]\nt_s = 100\ncommand = \"set-target\"\nrho_m = 0.7\n[[events]]\nt_s = 5\ncommand = \"ping\"\n",
-        ))
+        )
         .unwrap();
         assert_eq!(tl.len(), 2);
         assert_eq!(tl[0].t_s, 5.0);
         assert_eq!(tl[1].cmd.target_rho_m, 0.7);
+        // Type and key errors come from the typed section (the line, the section and
+        // the key); ranges and the keys a command needs from its check (the entry's index).
         for (bad, want) in [
-            (
-                "[[events]]\ncommand = \"ping\"\n",
-                "events[0].t_s is required",
-            ),
+            ("[[events]]\ncommand = \"ping\"\n", "missing field `t_s`"),
             (
                 "[[events]]\nt_s = 1\ncommand = \"jump\"\n",
-                "events[0].command",
+                "line 3: in [[events]], `command = \"jump\"`: unknown variant `jump`",
             ),
             (
                 "[[events]]\nt_s = 1\ncommand = \"set-mode\"\nmode = \"dance\"\n",
-                "events[0].mode",
+                "`mode = \"dance\"`: unknown variant `dance`",
             ),
             (
                 "[[events]]\nt_s = -1\ncommand = \"ping\"\n",
-                "events[0].t_s = -1",
+                "events[0].t_s = -1 is out of range: allowed 0e0 ..= 1e7",
             ),
             (
                 "[[events]]\nt_s = 1\ncommand = \"ping\"\ncolour = 3\n",
-                "events[0].colour",
+                "unknown field `colour`",
             ),
             (
                 "[[events]]\nt_s = 1\ncommand = \"set-target\"\n",
-                "events[0].rho_m is required",
+                "events[0].rho_m is required with command = \"set-target\"",
+            ),
+            (
+                "[[events]]\nt_s = 1\ncommand = \"set-mode\"\n",
+                "events[0].mode is required",
             ),
             (
                 "[[events]]\nt_s = 1\ncommand = \"set-target\"\nrho_m = \"far\"\n",
-                "must be a number",
+                "`rho_m = \"far\"`: invalid type",
+            ),
+            (
+                "[[events]]\nt_s = 1\ncommand = \"ping\"\n[[events]]\nt_s = 2\ncommand = \"set-target\"\nrho_m = nan\n",
+                "events[1].rho_m = NaN is not a finite number",
+            ),
+            (
+                "[[events]]\nt_s = 1\ncommand = \"set-target\"\nrho_m = 0.7\nrate_m_s = -1e-5\n",
+                "events[0].rate_m_s = -0.00001 is out of range",
             ),
         ] {
-            let e = parse_timeline(&events(bad)).unwrap_err();
+            let e = events(bad).unwrap_err();
             assert!(e.contains(want), "{bad}: {e}");
         }
     }

@@ -17,7 +17,7 @@ use std::ffi::OsStr;
 use fluxpin_tests::out_dir;
 use fluxpin_tests::procs::{panicked, run_to_end};
 use interfaces::ranges::{self, Range};
-use interfaces::scenario::{Scenario, ScenarioErrorKind};
+use interfaces::scenario::{EventCommand, EventMode, Scenario, ScenarioErrorKind, TimedEvent};
 use interfaces::ParamError;
 
 /// Numeric keys that take every value of their type on purpose.
@@ -41,15 +41,30 @@ fn full_scenario() -> toml::Table {
     s.nav.rho_noise_m = Some(1e-5);
     s.nav.accel_noise_m_s2 = Some(1e-6);
     s.nav.gate_nis = Some(25.0);
+    s.events = vec![TimedEvent {
+        t_s: 1.0,
+        command: EventCommand::SetMode,
+        rho_m: Some(0.7),
+        rate_m_s: Some(3e-5),
+        mode: Some(EventMode::Regulate),
+    }];
     let text = toml::to_string(&s).expect("a scenario serializes");
     toml::from_str(&text).expect("and parses back")
+}
+
+/// The first table of a section: the section itself, or the first entry of an array of
+/// tables (`[[events]]`).
+fn section_table(v: &toml::Value) -> Option<&toml::Table> {
+    v.as_table().or_else(|| v.as_array()?.first()?.as_table())
 }
 
 /// Every (section.key, TOML value) of `t` that holds a number or an array of numbers.
 fn numeric_keys(t: &toml::Table) -> Vec<(String, toml::Value)> {
     let mut out = Vec::new();
     for (section, v) in t {
-        let Some(tab) = v.as_table() else { continue };
+        let Some(tab) = section_table(v) else {
+            continue;
+        };
         for (key, v) in tab {
             let numeric = |v: &toml::Value| v.is_float() || v.is_integer();
             let is_num = numeric(v) || v.as_array().is_some_and(|a| a.iter().all(numeric));
@@ -123,10 +138,29 @@ fn toml_float(x: f64) -> String {
     }
 }
 
+/// A valid `[[events]]` entry with every numeric key, one of them replaced by `name = value`.
+fn event_doc(name: &str, value: &str) -> String {
+    let mut keys = vec![
+        ("t_s", "1.0".to_string()),
+        ("command", "\"set-target\"".into()),
+        ("rho_m", "0.7".into()),
+        ("rate_m_s", "3e-5".into()),
+    ];
+    match keys.iter_mut().find(|(k, _)| *k == name) {
+        Some(kv) => kv.1 = value.to_string(),
+        None => keys.push((name, value.to_string())),
+    }
+    let body: String = keys.iter().map(|(k, v)| format!("{k} = {v}\n")).collect();
+    format!("[[events]]\n{body}")
+}
+
 /// The scenario text with `key` set to `value` (TOML text), every other key at its
 /// default. (A refused file never starts a run, so the default 3000 s costs nothing.)
 fn doc(key: &str, shape: Shape, value: &str) -> String {
     let (section, name) = key.split_once('.').expect("section.key");
+    if section == "events" {
+        return event_doc(name, value);
+    }
     match shape {
         Shape::FloatArray => format!("[{section}]\n{name} = [0.0, 0.0, {value}, 0.0, 0.0, 0.0]\n"),
         _ => format!("[{section}]\n{name} = {value}\n"),
@@ -250,8 +284,10 @@ fn every_range_is_refused_and_accepted_alike_by_fsw_plant_sim_and_sil() {
             let out = dir.join(format!("out-{i}-{j}"));
             match Scenario::from_file(&sc) {
                 Err(e) => {
-                    let ScenarioErrorKind::Invalid(pe) = &e.kind else {
-                        panic!("{what}: refused as {:?}, not by a range", e.kind);
+                    let pe = match &e.kind {
+                        ScenarioErrorKind::Invalid(pe) => pe,
+                        ScenarioErrorKind::Event(ev) => &ev.error,
+                        other => panic!("{what}: refused as {other:?}, not by a range"),
                     };
                     if outside {
                         assert!(
@@ -307,7 +343,28 @@ fn every_range_is_refused_and_accepted_alike_by_fsw_plant_sim_and_sil() {
 const NAMED: &[(&str, &[&str])] = &[
     ("run.realtime_policy", &["auto", "fifo", "other"]),
     ("run.mode", &["lockstep", "realtime"]),
+    (
+        "events.command",
+        &["ping", "set-target", "set-mode", "activate-gains"],
+    ),
+    ("events.mode", &["standby", "regulate", "safehold"]),
 ];
+
+/// The scenario text with the named-value `key` set to the word `value`.
+fn named_doc(key: &str, value: &str) -> String {
+    let (section, name) = key.split_once('.').expect("section.key");
+    if section == "events" {
+        // A `set-mode` entry, so that every command and every mode is a whole entry.
+        let mut e = event_doc(name, &format!("\"{value}\""));
+        if name == "command" {
+            e += "mode = \"safehold\"\n";
+        } else {
+            e = e.replace("\"set-target\"", "\"set-mode\"");
+        }
+        return e;
+    }
+    format!("[{section}]\n{name} = \"{value}\"\n")
+}
 
 #[test]
 fn every_named_value_key_refuses_an_unknown_name_alike_and_accepts_its_names() {
@@ -319,18 +376,19 @@ fn every_named_value_key_refuses_an_unknown_name_alike_and_accepts_its_names() {
         assert!(
             defaults
                 .get(section)
+                .and_then(section_table)
                 .and_then(|s| s.get(name))
                 .is_some_and(toml::Value::is_str),
             "{key} is no named-value key of the scenario"
         );
         for ok in *names {
-            let text = format!("[{section}]\n{name} = \"{ok}\"\n");
+            let text = named_doc(key, ok);
             Scenario::from_toml_str(&text, "case")
                 .unwrap_or_else(|e| panic!("{key} = {ok:?} refused: {e}"));
         }
         let what = format!("{key} = \"fast\"");
         let sc = dir.join(format!("named-{i}.toml"));
-        std::fs::write(&sc, format!("[{section}]\n{name} = \"fast\"\n")).unwrap();
+        std::fs::write(&sc, named_doc(key, "fast")).unwrap();
         let e = Scenario::from_file(&sc).expect_err("an unknown name is refused");
         let line = e.to_string();
         assert!(

@@ -3,6 +3,6 @@
 #![deny(missing_docs)]
 
 fn main() {
-    let code = plant_sim::process::main_with_args(std::env::args_os().skip(1));
+    let code = plant_sim::process::main_with_args(std::env::args_os().skip(1).collect());
     std::process::exit(code);
 }

@@ -144,7 +144,10 @@ pub fn parse_args(args: impl IntoIterator<Item = OsString>) -> Result<Option<Arg
 }
 
 /// The whole process: parses `args`, runs, and returns the exit code.
-pub fn main_with_args(args: impl IntoIterator<Item = OsString>) -> i32 {
+///
+/// Takes a `Vec`, not `impl IntoIterator`: a generic entry point would be compiled again,
+/// with everything it reaches (iceoryx2's generics), in every crate that calls it.
+pub fn main_with_args(args: Vec<OsString>) -> i32 {
     let args = match parse_args(args) {
         Ok(Some(a)) => a,
         Ok(None) => {

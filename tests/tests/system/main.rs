@@ -17,6 +17,7 @@ mod manoeuvre;
 mod nav_closed_loop;
 mod nav_plant;
 mod nav_sil;
+mod plant_process;
 mod python_client;
 mod range_table;
 mod realtime_policy;

@@ -1,4 +1,4 @@
-//! End-to-end tests of the real `plant-sim` binary: the test process plays the fsw
+//! End-to-end tests of the real `plant-sim` binary alone: the test process plays the fsw
 //! over iceoryx2 (`FswLink`), each test on its own instance id, with a hard timeout
 //! and a guard that stops the child if the test fails.
 
@@ -79,7 +79,7 @@ fn reader(mut r: impl Read + Send + 'static) -> JoinHandle<String> {
 
 impl PlantChild {
     fn spawn(scenario: &Path, instance: &str, out: &Path) -> Self {
-        let mut p = Program::new("plant-sim", env!("CARGO_BIN_EXE_plant-sim"))
+        let mut p = Program::new("plant-sim", fluxpin_tests::bin("plant-sim"))
             .env("RUST_LOG", "info")
             .stdout(Output::Piped)
             .stderr(Output::Piped);

@@ -529,3 +529,28 @@ fn no_crate_has_an_import_circle() {
     }
     assert!(bad.is_empty(), "import circles:\n{}", bad.join("\n"));
 }
+
+/// The modules of `crate_src` that module `module` names (crate::, super::, self::
+/// paths; its unit tests excluded).
+fn imports_of(crate_src: &str, module: &str) -> Vec<Vec<String>> {
+    let mods = modules(&repo_root().join(crate_src));
+    let file = mods
+        .get(&m(module))
+        .unwrap_or_else(|| panic!("{crate_src}: no module {module}"));
+    let code = code_of(&std::fs::read_to_string(file).unwrap());
+    references(&code, &m(module))
+        .into_iter()
+        .filter_map(|p| resolve(&p, &mods))
+        .collect()
+}
+
+#[test]
+fn the_board_frame_codec_does_not_import_the_filter() {
+    let used = imports_of("fsw/core/src", "frame");
+    // The check sees the codec's imports: it carries the filter's configuration and record.
+    assert!(used.contains(&m("nav_config")), "{used:?}");
+    assert!(
+        !used.contains(&m("nav")),
+        "fsw_core::frame imports the navigation filter (fsw_core::nav): {used:?}"
+    );
+}

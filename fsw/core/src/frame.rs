@@ -549,7 +549,7 @@ pub struct BoardConfig {
 }
 
 /// The navigation filter's configuration as the host sends it: every field of
-/// [`crate::nav::NavConfig`] but the formation, which the firmware is built for.
+/// [`crate::nav_config::NavConfig`] but the formation, which the firmware is built for.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BoardNav {
     /// Control period the filter predicts over, in s (sent as the host computed it, so
@@ -571,7 +571,7 @@ pub struct BoardNav {
 
 impl BoardNav {
     /// From the host's filter configuration.
-    pub fn from_config(c: &crate::nav::NavConfig) -> Self {
+    pub fn from_config(c: &crate::nav_config::NavConfig) -> Self {
         Self {
             period_s: c.period_s,
             angle_noise_rad: c.angle_noise_rad,
@@ -584,8 +584,8 @@ impl BoardNav {
     }
 
     /// The filter's configuration on the board's formation `params`.
-    pub fn config(&self, params: interfaces::FormationParams) -> crate::nav::NavConfig {
-        let mut c = crate::nav::NavConfig::new(
+    pub fn config(&self, params: interfaces::FormationParams) -> crate::nav_config::NavConfig {
+        let mut c = crate::nav_config::NavConfig::new(
             params,
             self.period_s,
             self.angle_noise_rad,
@@ -830,7 +830,7 @@ pub struct CommandReply {
     pub mu_ref_am2: f64,
     /// The navigation filter's record of this cycle (`valid` false without a filter or
     /// before its first measurement): a row of estimate.csv.
-    pub nav: crate::nav::NavRecord,
+    pub nav: crate::nav_config::NavRecord,
 }
 
 impl CommandReply {
@@ -889,7 +889,7 @@ impl CommandReply {
                 let rho_sd_m = r.f64();
                 let u1_sd_m_s = r.f64();
                 let nis = r.f64();
-                crate::nav::NavRecord {
+                crate::nav_config::NavRecord {
                     t_ns,
                     seq,
                     x,
@@ -1218,7 +1218,8 @@ mod tests {
         let mut b = [0u8; BoardConfig::LEN];
         cfg.put(&mut b);
         assert_eq!(BoardConfig::get(&b), cfg);
-        let nav = crate::nav::NavConfig::new(FormationParams::default(), 0.1, 1e-5, 2e-6, 3e-7);
+        let nav =
+            crate::nav_config::NavConfig::new(FormationParams::default(), 0.1, 1e-5, 2e-6, 3e-7);
         let cfg = BoardConfig {
             nav: Some(BoardNav::from_config(&nav)),
             ..cfg
@@ -1244,14 +1245,14 @@ mod tests {
             redesigned: true,
             rho_ref_m: 0.7,
             mu_ref_am2: 0.3,
-            nav: crate::nav::NavRecord::default(),
+            nav: crate::nav_config::NavRecord::default(),
         };
         let mut b = [0u8; CommandReply::LEN];
         r.put(&mut b);
         assert_eq!(CommandReply::get(&b), r);
         for nis in [None, Some(2.5)] {
             let r = CommandReply {
-                nav: crate::nav::NavRecord {
+                nav: crate::nav_config::NavRecord {
                     t_ns: 7,
                     seq: 8,
                     x: [1e-9, -2e-9, 0.70001, 1e-7, 7.6e-4, -3e-8],

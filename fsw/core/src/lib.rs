@@ -35,6 +35,7 @@ pub mod lqr;
 pub mod manoeuvre;
 pub mod model;
 pub mod nav;
+pub mod nav_config;
 pub mod ports;
 pub mod ports_sim;
 pub mod scalar;

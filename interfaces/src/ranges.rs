@@ -172,6 +172,15 @@ table! {
         /// Standard deviation of the held random relative acceleration per axis, in
         /// m/s^2 (0: none; 1e-3 is 500 times the tide of Table 1).
         ACCEL_NOISE_M_S2 = Range::closed("truth.accel_noise_m_s2", 0.0, 1e-3);
+        /// The field-cooled dipole of `frozen_dipole = "fixed"` (frozen-image), in A m^2:
+        /// the range of the dipole it stands for.
+        MU_FC_AM2 = super::formation::MU_BAR_AM2.renamed("truth.mu_fc_am2");
+        /// Each principal moment of craft 1 (frozen-image), in kg m^2: a body has mass.
+        INERTIA1_KG_M2 = Range::above("truth.inertia1_kg_m2", 0.0, 1e12);
+        /// Each principal moment of craft 2 (frozen-image), in kg m^2.
+        INERTIA2_KG_M2 = Range::above("truth.inertia2_kg_m2", 0.0, 1e12);
+        /// Rotational damping on the relative angular velocity (frozen-image), in N m s/rad.
+        DAMPING_ROT_N_M_S_RAD = Range::closed("truth.damping_rot_n_m_s_rad", 0.0, 1e4);
     }
     /// `[control]`.
     control {
@@ -202,6 +211,38 @@ table! {
         D_U2_M_S = Range::closed("initial.d_u2_m_s", -1.0, 1.0);
         /// u3 offset, in m/s.
         D_U3_M_S = Range::closed("initial.d_u3_m_s", -1.0, 1.0);
+        /// Each component of craft 1's attitude offset from the b frame (frozen-image), a
+        /// rotation vector, in rad: up to half a turn about any axis.
+        D_ATT1_RAD = Range::closed("initial.d_att1_rad", -core::f64::consts::PI, core::f64::consts::PI);
+        /// Each component of craft 2's attitude offset, in rad.
+        D_ATT2_RAD = Range::closed("initial.d_att2_rad", -core::f64::consts::PI, core::f64::consts::PI);
+        /// Each component of craft 1's body-rate offset from Omega w (frozen-image), in
+        /// rad/s: 10 rad/s is a tumble far past anything a pin holds.
+        D_OMEGA1_RAD_S = Range::closed("initial.d_omega1_rad_s", -10.0, 10.0);
+        /// Each component of craft 2's body-rate offset, in rad/s.
+        D_OMEGA2_RAD_S = Range::closed("initial.d_omega2_rad_s", -10.0, 10.0);
+    }
+    /// `[environment]`: the orbit's own perturbations (frozen-image truth only).
+    environment {
+        /// Inclination of the orbit to the Earth's spin axis, in degrees.
+        INCLINATION_DEG = Range::closed("environment.inclination_deg", 0.0, 180.0);
+        /// Eccentricity of the initial osculating orbit: below 1 an ellipse; 0.99 keeps the
+        /// apogee finite enough to integrate.
+        ECCENTRICITY = Range::closed("environment.eccentricity", 0.0, 0.99);
+        /// Atmospheric density at the reference altitude, in kg/m^3 (sea level is 1.2).
+        DENSITY_KG_M3 = Range::above("environment.density_kg_m3", 0.0, 10.0);
+        /// Reference altitude of the density, in m.
+        REF_ALTITUDE_M = Range::closed("environment.ref_altitude_m", 0.0, 1e9);
+        /// Density scale height, in m.
+        SCALE_HEIGHT_M = Range::above("environment.scale_height_m", 0.0, 1e9);
+        /// Drag coefficient of craft 1.
+        CD1 = Range::closed("environment.cd1", 0.0, 100.0);
+        /// Drag coefficient of craft 2.
+        CD2 = Range::closed("environment.cd2", 0.0, 100.0);
+        /// Drag area of craft 1, in m^2.
+        AREA1_M2 = Range::closed("environment.area1_m2", 0.0, 1e6);
+        /// Drag area of craft 2, in m^2.
+        AREA2_M2 = Range::closed("environment.area2_m2", 0.0, 1e6);
     }
     /// `[coil]`: the electromagnet and its driver.
     coil {

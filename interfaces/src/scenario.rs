@@ -127,6 +127,75 @@ impl LawScalar {
     }
 }
 
+/// `[truth] model`: which truth the plant flies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TruthModel {
+    /// The paper's Eqs. 4-7 with Eq. 1, the design model itself (the default; today's bytes).
+    #[default]
+    Paper,
+    /// Two rigid bodies in 3-D with attitude, Kordyuk's frozen-image force and torque,
+    /// and the `[environment]` perturbations.
+    FrozenImage,
+}
+
+impl TruthModel {
+    /// The name used in scenario files: "paper" or "frozen-image".
+    pub fn as_str(self) -> &'static str {
+        match self {
+            TruthModel::Paper => "paper",
+            TruthModel::FrozenImage => "frozen-image",
+        }
+    }
+
+    fn is_paper(&self) -> bool {
+        *self == TruthModel::Paper
+    }
+}
+
+/// `[truth] frozen_dipole` (frozen-image): the dipole the superconductor was field-cooled with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FrozenDipoleKind {
+    /// The paper's reading: the frozen image has the present dipole's strength (the default).
+    #[default]
+    Commanded,
+    /// Kordyuk's: the frozen image is the magnet at cooling, `truth.mu_fc_am2`
+    /// (default the formation's mu_bar).
+    Fixed,
+}
+
+impl FrozenDipoleKind {
+    /// The name used in scenario files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FrozenDipoleKind::Commanded => "commanded",
+            FrozenDipoleKind::Fixed => "fixed",
+        }
+    }
+}
+
+/// `[truth] attitude` (frozen-image): whether the attitudes move.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AttitudeKind {
+    /// Both attitudes integrated (the default).
+    #[default]
+    Free,
+    /// Both body frames held on the b frame (the paper's assumption).
+    Locked,
+}
+
+impl AttitudeKind {
+    /// The name used in scenario files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            AttitudeKind::Free => "free",
+            AttitudeKind::Locked => "locked",
+        }
+    }
+}
+
 /// `[control]`: the flight software's law and limits.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -188,6 +257,15 @@ pub struct InitialOffsets {
     pub d_u2_m_s: f64,
     /// Offset of u3 (along b3), in m/s.
     pub d_u3_m_s: f64,
+    /// Craft 1's attitude offset from the b frame, a rotation vector on the b axes, in
+    /// rad (frozen-image); absent: none.
+    pub d_att1_rad: Option<[f64; 3]>,
+    /// Craft 2's attitude offset from the b frame, in rad (frozen-image); absent: none.
+    pub d_att2_rad: Option<[f64; 3]>,
+    /// Craft 1's body rates added to Omega w, on its body axes, in rad/s (frozen-image).
+    pub d_omega1_rad_s: Option<[f64; 3]>,
+    /// Craft 2's body rates added to Omega w, in rad/s (frozen-image).
+    pub d_omega2_rad_s: Option<[f64; 3]>,
 }
 
 impl InitialOffsets {
@@ -393,6 +471,23 @@ pub struct TruthOverrides {
     /// Eqs. 5-7, in m/s^2 (0: none). Truth only: the fsw reads it only as the default of
     /// `[nav] accel_noise_m_s2`.
     pub accel_noise_m_s2: f64,
+    /// Which truth the plant flies: "paper" (default) or "frozen-image".
+    #[serde(skip_serializing_if = "TruthModel::is_paper")]
+    pub model: TruthModel,
+    /// Frozen-image: the field-cooled dipole, "commanded" (default) or "fixed".
+    pub frozen_dipole: Option<FrozenDipoleKind>,
+    /// Frozen-image with `frozen_dipole = "fixed"`: the field-cooled moment, in A m^2;
+    /// absent: the formation's mu_bar.
+    pub mu_fc_am2: Option<f64>,
+    /// Frozen-image: "free" (default) or "locked" attitudes.
+    pub attitude: Option<AttitudeKind>,
+    /// Frozen-image: craft 1's principal moments on its body axes, in kg m^2; absent: a
+    /// uniform solid sphere, 2/5 m1 delta1^2.
+    pub inertia1_kg_m2: Option<[f64; 3]>,
+    /// Frozen-image: craft 2's principal moments, in kg m^2; absent: 2/5 m2 delta2^2.
+    pub inertia2_kg_m2: Option<[f64; 3]>,
+    /// Frozen-image: damping on the relative angular velocity, in N m s/rad; absent: 0.
+    pub damping_rot_n_m_s_rad: Option<f64>,
 }
 
 impl TruthOverrides {
@@ -408,6 +503,128 @@ impl TruthOverrides {
             altitude_m: self.altitude_m.unwrap_or(nominal.altitude_m),
             ..*nominal
         }
+    }
+}
+
+/// `[environment]` (frozen-image truth only): the orbit's own perturbations, each off by
+/// default. Every key is optional so that a key given to a truth that cannot model it
+/// is refused by name, never ignored; the defaults are the frozen-image truth's.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EnvironmentSection {
+    /// Inclination of the orbit to the Earth's spin axis (the inertial z axis), in
+    /// degrees; absent: 51.6.
+    pub inclination_deg: Option<f64>,
+    /// J2 (EGM96) of the central body; absent: false.
+    pub j2: Option<bool>,
+    /// Drag of an exponential atmosphere turning with the Earth; absent: false.
+    pub drag: Option<bool>,
+    /// Atmospheric density at `ref_altitude_m`, in kg/m^3 (no default: drag needs it).
+    pub density_kg_m3: Option<f64>,
+    /// Reference altitude of the density, in m; absent: the formation's altitude.
+    pub ref_altitude_m: Option<f64>,
+    /// Density scale height, in m; absent: 70 000.
+    pub scale_height_m: Option<f64>,
+    /// Drag coefficient of craft 1; absent: 2.2.
+    pub cd1: Option<f64>,
+    /// Drag coefficient of craft 2; absent: 2.2.
+    pub cd2: Option<f64>,
+    /// Drag area of craft 1, in m^2; absent: pi delta1^2.
+    pub area1_m2: Option<f64>,
+    /// Drag area of craft 2, in m^2; absent: pi delta2^2.
+    pub area2_m2: Option<f64>,
+    /// Eccentricity of the centre of mass's initial orbit (it starts at perigee, perigee
+    /// altitude the formation's); absent: 0.
+    pub eccentricity: Option<f64>,
+    /// The internal flux-pinning force and torque; false: the orbit alone. Absent: true.
+    pub flux_pinning: Option<bool>,
+    /// The central body's gravity; false: free space. Absent: true.
+    pub central_gravity: Option<bool>,
+}
+
+impl EnvironmentSection {
+    fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// The keys given in the file, by name, with whether each counts as "given"
+    /// (every key of the section is the frozen-image truth's).
+    fn given(&self) -> [(&'static str, bool); 13] {
+        [
+            ("environment.inclination_deg", self.inclination_deg.is_some()),
+            ("environment.j2", self.j2.is_some()),
+            ("environment.drag", self.drag.is_some()),
+            ("environment.density_kg_m3", self.density_kg_m3.is_some()),
+            ("environment.ref_altitude_m", self.ref_altitude_m.is_some()),
+            ("environment.scale_height_m", self.scale_height_m.is_some()),
+            ("environment.cd1", self.cd1.is_some()),
+            ("environment.cd2", self.cd2.is_some()),
+            ("environment.area1_m2", self.area1_m2.is_some()),
+            ("environment.area2_m2", self.area2_m2.is_some()),
+            ("environment.eccentricity", self.eccentricity.is_some()),
+            ("environment.flux_pinning", self.flux_pinning.is_some()),
+            ("environment.central_gravity", self.central_gravity.is_some()),
+        ]
+    }
+
+    /// Checks every given `[environment]` number against
+    /// [`ranges::environment`](crate::ranges::environment), then the rules between its keys:
+    /// J2 needs the central body, drag needs a density, and a drag setting without
+    /// `drag = true` would do nothing, so it is refused.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        use crate::ranges::environment as r;
+        for (range, v) in [
+            (r::INCLINATION_DEG, self.inclination_deg),
+            (r::ECCENTRICITY, self.eccentricity),
+            (r::DENSITY_KG_M3, self.density_kg_m3),
+            (r::REF_ALTITUDE_M, self.ref_altitude_m),
+            (r::SCALE_HEIGHT_M, self.scale_height_m),
+            (r::CD1, self.cd1),
+            (r::CD2, self.cd2),
+            (r::AREA1_M2, self.area1_m2),
+            (r::AREA2_M2, self.area2_m2),
+        ] {
+            if let Some(v) = v {
+                range.check(v)?;
+            }
+        }
+        if self.j2 == Some(true) && self.central_gravity == Some(false) {
+            return Err(ParamError::Choice {
+                key: "environment.j2",
+                value: "true",
+                allowed: "false with environment.central_gravity = false",
+                why: "J2 is a term of the central body's field",
+            });
+        }
+        let drag = self.drag == Some(true);
+        if drag && self.density_kg_m3.is_none() {
+            return Err(ParamError::Choice {
+                key: "environment.density_kg_m3",
+                value: "absent",
+                allowed: "a density in kg/m^3 with environment.drag = true",
+                why: "drag has no default atmosphere",
+            });
+        }
+        if !drag {
+            let drag_keys = [
+                ("environment.density_kg_m3", self.density_kg_m3),
+                ("environment.ref_altitude_m", self.ref_altitude_m),
+                ("environment.scale_height_m", self.scale_height_m),
+                ("environment.cd1", self.cd1),
+                ("environment.cd2", self.cd2),
+                ("environment.area1_m2", self.area1_m2),
+                ("environment.area2_m2", self.area2_m2),
+            ];
+            if let Some((key, _)) = drag_keys.into_iter().find(|(_, v)| v.is_some()) {
+                return Err(ParamError::Choice {
+                    key,
+                    value: "given",
+                    allowed: "only with environment.drag = true",
+                    why: "without drag the key would do nothing",
+                });
+            }
+        }
+        Ok(())
     }
 }
 
@@ -450,8 +667,11 @@ pub struct Scenario {
     pub formation: FormationParams,
     /// `[control]`.
     pub control: ControlConfig,
-    /// `[truth]`: plant-only overrides of `[formation]`.
+    /// `[truth]`: plant-only overrides of `[formation]`, and which truth flies.
     pub truth: TruthOverrides,
+    /// `[environment]`: the orbit's own perturbations (frozen-image truth only).
+    #[serde(skip_serializing_if = "EnvironmentSection::is_default")]
+    pub environment: EnvironmentSection,
     /// `[initial]`.
     pub initial: InitialOffsets,
     /// `[coil]`.
@@ -583,7 +803,54 @@ impl TruthOverrides {
             }
         }
         r::ACCEL_NOISE_M_S2.check(self.accel_noise_m_s2)?;
+        for (range, v) in [
+            (r::MU_FC_AM2, self.mu_fc_am2),
+            (r::DAMPING_ROT_N_M_S_RAD, self.damping_rot_n_m_s_rad),
+        ] {
+            if let Some(v) = v {
+                range.check(v)?;
+            }
+        }
+        for (range, v) in [
+            (r::INERTIA1_KG_M2, self.inertia1_kg_m2),
+            (r::INERTIA2_KG_M2, self.inertia2_kg_m2),
+        ] {
+            let Some(i) = v else { continue };
+            for c in i {
+                range.check(c)?;
+            }
+            // A rigid body's principal moments meet the triangle inequality (each at
+            // most the sum of the other two): otherwise no mass distribution has them.
+            for k in 0..3 {
+                let others = i[(k + 1) % 3] + i[(k + 2) % 3];
+                if i[k] > others {
+                    return Err(ParamError::Relation {
+                        key: range.key,
+                        value: i[k],
+                        op: "<=",
+                        other_key: "the sum of the other two principal moments",
+                        other_value: others,
+                        why: "a rigid body's principal moments meet the triangle inequality",
+                    });
+                }
+            }
+        }
         Ok(())
+    }
+
+    /// The frozen-image-only keys, by name, with whether each is given.
+    fn frozen_image_given(&self) -> [(&'static str, bool); 6] {
+        [
+            ("truth.frozen_dipole", self.frozen_dipole.is_some()),
+            ("truth.mu_fc_am2", self.mu_fc_am2.is_some()),
+            ("truth.attitude", self.attitude.is_some()),
+            ("truth.inertia1_kg_m2", self.inertia1_kg_m2.is_some()),
+            ("truth.inertia2_kg_m2", self.inertia2_kg_m2.is_some()),
+            (
+                "truth.damping_rot_n_m_s_rad",
+                self.damping_rot_n_m_s_rad.is_some(),
+            ),
+        ]
     }
 }
 
@@ -602,7 +869,27 @@ impl InitialOffsets {
         for (range, v) in ranges.into_iter().zip(self.as_array()) {
             range.check(v)?;
         }
+        for (range, v) in [
+            (r::D_ATT1_RAD, self.d_att1_rad),
+            (r::D_ATT2_RAD, self.d_att2_rad),
+            (r::D_OMEGA1_RAD_S, self.d_omega1_rad_s),
+            (r::D_OMEGA2_RAD_S, self.d_omega2_rad_s),
+        ] {
+            for c in v.into_iter().flatten() {
+                range.check(c)?;
+            }
+        }
         Ok(())
+    }
+
+    /// The frozen-image-only keys, by name, with whether each is given.
+    fn frozen_image_given(&self) -> [(&'static str, bool); 4] {
+        [
+            ("initial.d_att1_rad", self.d_att1_rad.is_some()),
+            ("initial.d_att2_rad", self.d_att2_rad.is_some()),
+            ("initial.d_omega1_rad_s", self.d_omega1_rad_s.is_some()),
+            ("initial.d_omega2_rad_s", self.d_omega2_rad_s.is_some()),
+        ]
     }
 }
 
@@ -716,6 +1003,80 @@ impl Scenario {
         }
         self.run.validate()?;
         self.ground.validate()?;
+        self.environment.validate()?;
+        self.validate_truth_rules()?;
+        Ok(())
+    }
+
+    /// Every key that only the frozen-image truth models (`[truth]`'s, `[initial]`'s
+    /// attitude offsets and all of `[environment]`), by name, with whether it is given.
+    pub fn frozen_image_keys_given(&self) -> impl Iterator<Item = (&'static str, bool)> {
+        self.truth
+            .frozen_image_given()
+            .into_iter()
+            .chain(self.initial.frozen_image_given())
+            .chain(self.environment.given())
+    }
+
+    /// The rules of `[truth] model`:
+    /// - "paper" refuses every frozen-image-only key by name (the paper's model cannot
+    ///   represent it, and a key is never silently ignored);
+    /// - "frozen-image" refuses `mu_fc_am2` without `frozen_dipole = "fixed"`, attitude
+    ///   offsets, rates, inertias and rotational damping with `attitude = "locked"` (a
+    ///   locked body is the b frame itself and feels no torque), and the held random
+    ///   acceleration, which this truth does not fly.
+    fn validate_truth_rules(&self) -> Result<(), ParamError> {
+        let t = &self.truth;
+        match t.model {
+            TruthModel::Paper => {
+                if let Some((key, _)) = self.frozen_image_keys_given().find(|(_, g)| *g) {
+                    return Err(ParamError::Choice {
+                        key,
+                        value: "given",
+                        allowed: "absent with truth.model = \"paper\"",
+                        why: "only truth.model = \"frozen-image\" models it",
+                    });
+                }
+            }
+            TruthModel::FrozenImage => {
+                if t.mu_fc_am2.is_some() && t.frozen_dipole != Some(FrozenDipoleKind::Fixed) {
+                    return Err(ParamError::Choice {
+                        key: "truth.mu_fc_am2",
+                        value: "given",
+                        allowed: "only with truth.frozen_dipole = \"fixed\"",
+                        why: "a commanded frozen image has the present dipole's strength",
+                    });
+                }
+                if t.attitude == Some(AttitudeKind::Locked) {
+                    let moving = [
+                        ("truth.inertia1_kg_m2", t.inertia1_kg_m2.is_some()),
+                        ("truth.inertia2_kg_m2", t.inertia2_kg_m2.is_some()),
+                        (
+                            "truth.damping_rot_n_m_s_rad",
+                            t.damping_rot_n_m_s_rad.is_some(),
+                        ),
+                    ]
+                    .into_iter()
+                    .chain(self.initial.frozen_image_given());
+                    if let Some((key, _)) = moving.into_iter().find(|(_, g)| *g) {
+                        return Err(ParamError::Choice {
+                            key,
+                            value: "given",
+                            allowed: "absent with truth.attitude = \"locked\"",
+                            why: "a locked attitude is the b frame itself and feels no torque",
+                        });
+                    }
+                }
+                if t.accel_noise_m_s2 != 0.0 {
+                    return Err(ParamError::OutOfRange {
+                        key: "truth.accel_noise_m_s2 (with truth.model = \"frozen-image\", which does not fly it)",
+                        value: t.accel_noise_m_s2,
+                        min: 0.0,
+                        max: 0.0,
+                    });
+                }
+            }
+        }
         Ok(())
     }
 }
@@ -821,4 +1182,67 @@ pub fn describe_toml_error(text: &str, e: &toml::de::Error) -> String {
         .find(|l| l.starts_with('['))
         .unwrap_or("(top level)");
     format!("line {line_no}: in {section}, `{line}`: {msg}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A paper scenario serializes as it did before the frozen-image keys existed: no
+    /// `model`, no `[environment]`, no frozen-image key (campaign files are made so).
+    #[test]
+    fn a_paper_scenario_serializes_without_the_frozen_image_keys() {
+        let text = toml::to_string(&Scenario::default()).unwrap();
+        for k in ["model", "environment", "frozen_dipole", "d_att1_rad", "inertia1"] {
+            assert!(!text.contains(k), "{k} in {text}");
+        }
+        let back = Scenario::from_toml_str(&text, "x").unwrap();
+        assert_eq!(back, Scenario::default());
+    }
+
+    /// Every frozen-image-only key is refused by the paper model by its name, and taken
+    /// by the frozen-image one.
+    #[test]
+    fn the_paper_model_refuses_each_frozen_image_key_by_name() {
+        let keys = [
+            ("truth", "frozen_dipole = \"fixed\""),
+            ("truth", "attitude = \"free\""),
+            ("truth", "inertia1_kg_m2 = [3.0, 3.0, 3.0]"),
+            ("truth", "inertia2_kg_m2 = [3.0, 3.0, 3.0]"),
+            ("truth", "damping_rot_n_m_s_rad = 0.1"),
+            ("initial", "d_att1_rad = [0.0, 0.01, 0.0]"),
+            ("initial", "d_att2_rad = [0.0, 0.01, 0.0]"),
+            ("initial", "d_omega1_rad_s = [0.0, 0.0, 1e-4]"),
+            ("initial", "d_omega2_rad_s = [0.0, 0.0, 1e-4]"),
+            ("environment", "inclination_deg = 97.0"),
+            ("environment", "j2 = true"),
+            ("environment", "eccentricity = 0.001"),
+            ("environment", "flux_pinning = false"),
+            ("environment", "central_gravity = true"),
+        ];
+        for (section, line) in keys {
+            let name = line.split(' ').next().unwrap();
+            let text = format!("[{section}]\n{line}\n");
+            let e = Scenario::from_toml_str(&text, "x").unwrap_err().to_string();
+            assert!(
+                e.contains(&format!("{section}.{name}")) && e.contains("paper"),
+                "{e}"
+            );
+            assert_eq!(e.lines().count(), 1);
+            let fi = if section == "truth" {
+                format!("[truth]\nmodel = \"frozen-image\"\n{line}\n")
+            } else {
+                format!("[truth]\nmodel = \"frozen-image\"\n[{section}]\n{line}\n")
+            };
+            Scenario::from_toml_str(&fi, "x").unwrap_or_else(|e| panic!("{fi}: {e}"));
+        }
+        // Drag: a density is required, and its keys need drag on.
+        let fi = "[truth]\nmodel = \"frozen-image\"\n[environment]\n";
+        let e = Scenario::from_toml_str(&format!("{fi}drag = true\n"), "x").unwrap_err();
+        assert!(e.to_string().contains("environment.density_kg_m3"), "{e}");
+        let e = Scenario::from_toml_str(&format!("{fi}cd1 = 2.0\n"), "x").unwrap_err();
+        assert!(e.to_string().contains("environment.cd1"), "{e}");
+        Scenario::from_toml_str(&format!("{fi}drag = true\ndensity_kg_m3 = 1e-12\ncd1 = 2.0\n"), "x")
+            .unwrap();
+    }
 }

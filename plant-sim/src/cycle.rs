@@ -27,10 +27,11 @@
 
 use crate::equilibria;
 use crate::error::PlantError;
+use crate::frozen_image::{self, FrozenImageTruth};
 use crate::integrator::Stats;
 use crate::plant::Plant;
 use interfaces::files::telemetry::Row;
-use interfaces::scenario::{RunMode, Scenario};
+use interfaces::scenario::{RunMode, Scenario, TruthModel};
 use interfaces::{DipoleCommand, PlantState};
 
 /// The control period of a scenario, in ns: `round(1e9 / control.rate_hz)`, at least 1
@@ -129,26 +130,55 @@ impl PlantCycle {
     /// parameters. Also returns rho0, the target equilibrium separation, in metres.
     pub fn setup(sc: &Scenario) -> Result<(Self, f64), SetupError> {
         let (x0, rho0_m) = equilibria::initial_state(sc).map_err(SetupError::Initial)?;
-        let plant = Plant::new(
-            sc.truth_params(),
-            &sc.coil,
-            &sc.sensor,
-            &sc.plant,
-            sc.run.seed,
-            x0,
-        )
-        // The truth's held acceleration, one draw per control period (the command's hold).
-        .and_then(|p| {
-            p.with_disturbance(
-                sc.truth.accel_noise_m_s2,
-                control_period_ns(sc),
+        let plant = match sc.truth.model {
+            TruthModel::Paper => Plant::new(
+                sc.truth_params(),
+                &sc.coil,
+                &sc.sensor,
+                &sc.plant,
                 sc.run.seed,
+                x0,
             )
-        })
-        .map_err(|error| SetupError::Plant {
-            x0: Box::new(x0),
-            error,
-        })?;
+            // The truth's held acceleration, one draw per control period (the command's hold).
+            .and_then(|p| {
+                p.with_disturbance(
+                    sc.truth.accel_noise_m_s2,
+                    control_period_ns(sc),
+                    sc.run.seed,
+                )
+            })
+            .map_err(|error| SetupError::Plant {
+                x0: Box::new(x0),
+                error,
+            })?,
+            TruthModel::FrozenImage => {
+                let (cfg, env, att) = frozen_image::from_scenario(sc);
+                let params = sc.truth_params();
+                // The same root and offsets; Omega the richer truth's own (its orbit's
+                // rate at t = 0), as its bodies start turning at it.
+                let model = FrozenImageTruth::new(params, &cfg, &env);
+                let x0 = model.as_ref().map_or(x0, |m| {
+                    m.equilibrium_relative_state(rho0_m, &sc.initial.as_array())
+                });
+                model
+                    .and_then(|m| {
+                        let y0 = m.initial_state(&x0, &att)?;
+                        Plant::new_frozen_image(
+                            params,
+                            &sc.coil,
+                            &sc.sensor,
+                            &sc.plant,
+                            sc.run.seed,
+                            m,
+                            y0,
+                        )
+                    })
+                    .map_err(|error| SetupError::Plant {
+                        x0: Box::new(x0),
+                        error,
+                    })?
+            }
+        };
         Ok((Self::new(plant, sc), rho0_m))
     }
 
@@ -279,6 +309,7 @@ impl PlantCycle {
             coil_current_a: coil.current_now_a(),
             watchdog_tripped: coil.watchdog_tripped(),
             fsw_flags,
+            frozen_image: self.plant.frozen_image_cells(),
         }
     }
 

@@ -2,9 +2,11 @@
 //!
 //! This module owns one control period of the simulated world, the unit the
 //! plant process repeats: take the latest dipole command, drive the coil over
-//! the period, integrate Eqs. 4-7 with the coil's applied dipole mu(t) (held
+//! the period, integrate the truth (Eqs. 4-7, or the frozen-image model's 26-element
+//! state of [`crate::frozen_image`]) with the coil's applied dipole mu(t) (held
 //! constant for the ideal coil: zero-order hold), land exactly on the tick, and
-//! measure. Time is an integer count of nanoseconds; seconds are derived from it
+//! measure. Whichever truth flies, the sensors see its (theta1, theta2, rho, u1, u2,
+//! u3), so the fsw flies either unchanged. Time is an integer count of nanoseconds; seconds are derived from it
 //! for each interval, never summed.
 //!
 //! ```
@@ -22,10 +24,12 @@
 use crate::coil::Coil;
 use crate::disturbance::Disturbance;
 use crate::error::PlantError;
+use crate::frozen_image::{self, FrozenImageTruth, STATE_LEN};
 use crate::integrator::{Integrator, Stats};
 use crate::rng::derive_seed;
 use crate::sensor::{Measurement, Sensor};
 use crate::truth::Truth;
+use interfaces::files::telemetry::FROZEN_IMAGE_CELLS;
 use interfaces::scenario::{CoilConfig, PlantConfig, SensorConfig};
 use interfaces::FormationParams;
 
@@ -34,11 +38,22 @@ const SALT_COIL: u64 = 0xC011;
 const SALT_SENSOR: u64 = 0x5E45;
 const SALT_ACCEL: u64 = 0xACCE1;
 
+/// The frozen-image truth in flight: the model, its integrator and its 3-D state.
+#[derive(Debug, Clone)]
+struct FrozenImage {
+    truth: FrozenImageTruth,
+    integrator: Integrator<STATE_LEN>,
+    y: [f64; STATE_LEN],
+}
+
 /// The simulated formation with its hardware.
 #[derive(Debug, Clone)]
 pub struct Plant {
     truth: Truth,
     integrator: Integrator<6>,
+    /// The frozen-image truth when it flies (boxed: the paper plant stays small); `x`
+    /// is then its sensors' derivation, refreshed at every tick.
+    frozen: Option<Box<FrozenImage>>,
     coil: Coil,
     sensor: Sensor,
     /// The truth's held random acceleration (`[truth] accel_noise_m_s2`; off by default).
@@ -63,6 +78,38 @@ impl Plant {
         Ok(Self {
             truth,
             integrator: Integrator::from_config(plant)?,
+            coil: Coil::new(coil, params.mu_bar_am2, derive_seed(seed, SALT_COIL))?,
+            sensor: Sensor::new(sensor, derive_seed(seed, SALT_SENSOR))?,
+            frozen: None,
+            disturbance: None,
+            x: x0,
+            t_ns: 0,
+        })
+    }
+
+    /// A plant at t = 0 flying the frozen-image truth `model` from its 3-D state `y0`
+    /// (see [`FrozenImageTruth::initial_state`]); the paper's `Truth` of `params` stays
+    /// for what needs the design model's geometry.
+    pub fn new_frozen_image(
+        params: FormationParams,
+        coil: &CoilConfig,
+        sensor: &SensorConfig,
+        plant: &PlantConfig,
+        seed: u64,
+        model: FrozenImageTruth,
+        y0: [f64; STATE_LEN],
+    ) -> Result<Self, PlantError> {
+        let truth = Truth::new(params)?;
+        model.deriv(&y0, params.mu_bar_am2)?;
+        let x0 = frozen_image::relative_state(&y0)?;
+        Ok(Self {
+            truth,
+            integrator: Integrator::from_config(plant)?,
+            frozen: Some(Box::new(FrozenImage {
+                truth: model,
+                integrator: Integrator::from_config(plant)?,
+                y: y0,
+            })),
             coil: Coil::new(coil, params.mu_bar_am2, derive_seed(seed, SALT_COIL))?,
             sensor: Sensor::new(sensor, derive_seed(seed, SALT_SENSOR))?,
             disturbance: None,
@@ -106,6 +153,27 @@ impl Plant {
         }
         let mut coil = self.coil.clone();
         let seg = coil.drive(self.t_ns, t1_ns)?;
+        if let Some(f) = self.frozen.as_mut() {
+            let mut y = f.y;
+            let mut integ = f.integrator;
+            let model = &f.truth;
+            let stats = integ.advance(
+                &mut y,
+                self.t_ns as f64 * 1e-9,
+                t1_ns as f64 * 1e-9,
+                |t, y| model.deriv(y, seg.dipole_am2(t)),
+            )?;
+            // At the tick, between calls to `advance`, never inside a step: the
+            // integrator's slow drift of |q| is reset where it cannot bend a step.
+            frozen_image::renormalize_quaternions(&mut y);
+            let x = frozen_image::relative_state(&y)?;
+            f.y = y;
+            f.integrator = integ;
+            self.coil = coil;
+            self.x = x;
+            self.t_ns = t1_ns;
+            return Ok(stats);
+        }
         let mut x = self.x;
         let mut integ = self.integrator;
         let truth = &self.truth;
@@ -149,9 +217,39 @@ impl Plant {
         self.sensor.measure(&self.x, self.coil.applied_dipole_am2())
     }
 
-    /// The truth state [theta1, theta2, rho, u1, u2, u3].
+    /// The truth state [theta1, theta2, rho, u1, u2, u3] (under the frozen-image truth,
+    /// derived from its 3-D state as the sensors derive it).
     pub fn state(&self) -> &[f64; 6] {
         &self.x
+    }
+
+    /// The frozen-image truth, when it flies.
+    pub fn frozen_image(&self) -> Option<&FrozenImageTruth> {
+        self.frozen.as_deref().map(|f| &f.truth)
+    }
+
+    /// The frozen-image truth's 3-D state, when it flies (see [`crate::frozen_image::model`]).
+    pub fn frozen_image_state(&self) -> Option<&[f64; STATE_LEN]> {
+        self.frozen.as_deref().map(|f| &f.y)
+    }
+
+    /// The frozen-image telemetry cells now, in the order of
+    /// `interfaces::files::telemetry::FROZEN_IMAGE_COLUMNS` (attitudes, gap, lateral
+    /// offset, centre of mass, rho); NaN where the geometry cannot be evaluated; `None`
+    /// under the paper's truth.
+    pub fn frozen_image_cells(&self) -> Option<[f64; FROZEN_IMAGE_CELLS]> {
+        let f = self.frozen.as_deref()?;
+        let Ok(o) = f.truth.outputs(&f.y) else {
+            return Some([f64::NAN; FROZEN_IMAGE_CELLS]);
+        };
+        let mut c = [0.0; FROZEN_IMAGE_CELLS];
+        c[0..3].copy_from_slice(&o.att1_rad);
+        c[3..6].copy_from_slice(&o.att2_rad);
+        c[6] = o.gap_m;
+        c[7] = o.lateral_m;
+        c[8..11].copy_from_slice(&o.com_m);
+        c[11..14].copy_from_slice(&o.rel_m);
+        Some(c)
     }
 
     /// Simulated time, in nanoseconds.

@@ -10,13 +10,15 @@
 //! 3. Contention: two pairs at once, busy-polling against event waits (what a
 //!    parallel campaign on 2 cores sees).
 //! 4. The real `plant-sim` and `fsw` binaries on the far scenario (sim_speed_x),
-//!    busy-polling and with event waits.
+//!    busy-polling and with event waits; 4b the whole `sil run`; 4c the whole `sil run`
+//!    on the frozen-image truth beside the default model (`sim_speed_frozen_image_x`).
 //! 5. Real time: the real binaries at 100 Hz and 1 kHz, fsw wake-up lateness
 //!    and overruns from its timing.csv.
 //! 6. The scipy baseline (`deploy/bench/scipy_baseline.py`), if python3 and scipy are there.
 //!
 //! One file per section: [`machine`] (the host, first), [`in_process`] (1), [`pairs`]
-//! (2, 3), [`floors`] (2b), [`binaries`] (4), [`default_run`] (4b), [`realtime`] (5, 5b),
+//! (2, 3), [`floors`] (2b), [`binaries`] (4), [`default_run`] (4b), [`frozen_image`] (4c),
+//! [`realtime`] (5, 5b),
 //! [`python`] (6); this file holds the options, the order and the summary.
 //!
 //! No figure is checked against a target here: a slow machine prints slow numbers.
@@ -29,6 +31,7 @@ pub mod wire;
 mod binaries;
 mod default_run;
 mod floors;
+mod frozen_image;
 mod in_process;
 mod machine;
 mod pairs;
@@ -245,6 +248,7 @@ fn bench(opts: &BenchOpts) -> Result<()> {
         pairs::contention(&mut cx)?;
         binaries::binaries(&mut cx);
         default_run::default_run(&mut cx);
+        frozen_image::frozen_image(&mut cx);
         realtime::realtime(&mut cx);
         python::python(&mut cx);
         Ok::<(), Error>(())

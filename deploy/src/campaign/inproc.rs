@@ -54,8 +54,10 @@ impl Flight {
     pub fn write(self, dir: &Path) -> Result<(), NotFlown> {
         let path = dir.join("telemetry.csv");
         let cannot = |e: std::io::Error| NotFlown(format!("cannot write {}: {e}", path.display()));
+        // The frozen-image columns when the rows carry them (the process's header rule).
+        let frozen_image = self.rows.first().is_some_and(|r| r.frozen_image.is_some());
         let mut tel = File::create(&path)
-            .and_then(TelemetryWriter::new)
+            .and_then(|f| TelemetryWriter::with_columns(f, frozen_image))
             .map_err(cannot)?;
         for r in &self.rows {
             tel.write_row(r).map_err(cannot)?;

@@ -1,5 +1,6 @@
 //! `separation.svg` (rho(t), Figs. 5a/6a) and `dipole.svg` (mu_FP(t),
-//! Figs. 5b/6b), for one run or as an overlay of several, through
+//! Figs. 5b/6b), for one run or as an overlay of several, and for a frozen-image run
+//! `attitude.svg` beside them (each craft's rotation angle from the b frame), through
 //! `fsw_linux::plot` (pure-Rust SVG). Long runs are decimated to
 //! [`MAX_POINTS_PER_CURVE`] points per curve, keeping min and max per bucket.
 
@@ -29,6 +30,9 @@ pub struct RunCurves {
     pub rho_ref: Vec<(f64, f64)>,
     /// The feedforward mu_bar(rho_ref(t)) from reference.csv.
     pub mu_ref: Vec<(f64, f64)>,
+    /// |att1|(t) and |att2|(t), each craft's rotation angle from the b frame, in rad
+    /// (empty unless the frozen-image truth flew).
+    pub attitude: [Vec<(f64, f64)>; 2],
 }
 
 impl RunCurves {
@@ -44,6 +48,9 @@ impl RunCurves {
             mu_bar_am2,
             rho_ref: Vec::new(),
             mu_ref: Vec::new(),
+            attitude: tel
+                .attitude_angles()
+                .map(|a| decimate(&a, MAX_POINTS_PER_CURVE)),
         }
     }
 
@@ -142,7 +149,7 @@ pub fn draw_run(dir: &Path, run: &RunCurves) -> Result<()> {
     let t = span(std::slice::from_ref(run));
     std::thread::scope(|s| {
         let separation = s.spawn(|| draw_separation(dir, run, t));
-        let dipole = draw_dipole(dir, run, t);
+        let dipole = draw_dipole(dir, run, t).and_then(|()| draw_attitude(dir, run));
         separation
             .join()
             .unwrap_or_else(|_| {
@@ -183,6 +190,37 @@ fn draw_separation(dir: &Path, run: &RunCurves, t: (f64, f64)) -> Result<()> {
             x_label: "t [s]",
             y_label: "rho [m]",
             series: &sep,
+            markers: &[],
+            y_range: None,
+        },
+    )
+}
+
+/// `dir/attitude.svg` when the run has attitudes (a frozen-image truth): drawn beside
+/// the separation, since what the paper's model hides shows in both.
+fn draw_attitude(dir: &Path, run: &RunCurves) -> Result<()> {
+    if run.attitude.iter().all(Vec::is_empty) {
+        return Ok(());
+    }
+    let series = [
+        Series {
+            label: "|att1| (craft 1, the magnet)",
+            points: &run.attitude[0],
+            dashed: false,
+        },
+        Series {
+            label: "|att2| (craft 2, the superconductor)",
+            points: &run.attitude[1],
+            dashed: true,
+        },
+    ];
+    svg(
+        &dir.join("attitude.svg"),
+        &LinePlot {
+            title: &format!("Attitude from the b frame: {}", run.name),
+            x_label: "t [s]",
+            y_label: "rotation angle [rad]",
+            series: &series,
             markers: &[],
             y_range: None,
         },

@@ -77,6 +77,17 @@ pub const NAV_COLUMNS: [&str; 6] = [
     "seq",
 ];
 
+/// A frozen-image run's attitude columns: craft 1's rotation vector from the b frame,
+/// then craft 2's.
+pub const ATTITUDE_COLUMNS: [&str; 6] = [
+    "att1_x_rad",
+    "att1_y_rad",
+    "att1_z_rad",
+    "att2_x_rad",
+    "att2_y_rad",
+    "att2_z_rad",
+];
+
 impl Telemetry {
     /// Reads `path`; the error names the file and what was wrong.
     pub fn read(path: &Path) -> Result<Self> {
@@ -87,8 +98,54 @@ impl Telemetry {
     /// [`NAV_COLUMNS`] when `nav` (the rest of the header is kept, its numbers not):
     /// the numbers are most of a read's time, and a summary needs four of fourteen.
     pub fn read_for_summary(path: &Path, nav: bool) -> Result<Self> {
-        let columns: &[&str] = if nav { &NAV_COLUMNS } else { &SUMMARY_COLUMNS };
-        Self::read_columns(path, Some(columns))
+        Self::read_for_summary_of(path, nav, false)
+    }
+
+    /// [`Telemetry::read_for_summary`], with the attitude columns
+    /// ([`ATTITUDE_COLUMNS`]) as numbers too when `frozen_image` (its summary's attitude
+    /// excursion and its attitude plot read them).
+    pub fn read_for_summary_of(path: &Path, nav: bool, frozen_image: bool) -> Result<Self> {
+        let mut columns: Vec<&str> = if nav {
+            NAV_COLUMNS.to_vec()
+        } else {
+            SUMMARY_COLUMNS.to_vec()
+        };
+        if frozen_image {
+            columns.extend(ATTITUDE_COLUMNS);
+        }
+        Self::read_columns(path, Some(&columns))
+    }
+
+    /// The largest rotation-vector angle of craft 1 and of craft 2 from the b frame over
+    /// the run, in rad (NaN without the frozen-image columns).
+    pub fn max_attitude_excursion_rad(&self) -> [f64; 2] {
+        core::array::from_fn(|k| {
+            let c = |i: usize| self.numeric.get(ATTITUDE_COLUMNS[3 * k + i]);
+            let (Some(x), Some(y), Some(z)) = (c(0), c(1), c(2)) else {
+                return f64::NAN;
+            };
+            x.iter()
+                .zip(y)
+                .zip(z)
+                .map(|((a, b), c)| (a * a + b * b + c * c).sqrt())
+                .fold(f64::NAN, f64::max)
+        })
+    }
+
+    /// |att1|(t) and |att2|(t), the rotation angle of each craft from the b frame, in
+    /// rad (empty without the frozen-image columns).
+    pub fn attitude_angles(&self) -> [Vec<(f64, f64)>; 2] {
+        core::array::from_fn(|k| {
+            let c = |i: usize| self.numeric.get(ATTITUDE_COLUMNS[3 * k + i]);
+            let (Some(x), Some(y), Some(z)) = (c(0), c(1), c(2)) else {
+                return Vec::new();
+            };
+            self.col("t_s")
+                .iter()
+                .zip(x.iter().zip(y).zip(z))
+                .map(|(t, ((a, b), c))| (*t, (a * a + b * b + c * c).sqrt()))
+                .collect()
+        })
     }
 
     fn read_columns(path: &Path, numbers: Option<&[&str]>) -> Result<Self> {
@@ -278,6 +335,7 @@ seq,t_s,theta1_rad,theta2_rad,rho_m,u1_m_s,u2_m_s,u3_m_s,mu_cmd_am2,mu_applied_a
                 coil_current_a: v(9),
                 watchdog_tripped: k % 5 == 0,
                 fsw_flags: k as u32,
+                frozen_image: None,
             })
             .unwrap();
         }

@@ -23,7 +23,7 @@ use crate::report::plots::{self, RunCurves};
 use crate::report::telemetry::Telemetry;
 use crate::{EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE};
 use interfaces::files::estimate;
-use interfaces::scenario::{NavFilterKind, Scenario};
+use interfaces::scenario::{NavFilterKind, Scenario, TruthModel};
 use interfaces::ChildArgs;
 use report::SummaryInput;
 use std::path::{Path, PathBuf};
@@ -247,13 +247,14 @@ fn run_one(p: &Planned, plant_exe: &Path, fsw_exe: &Path) -> Result<RunCurves, i
     pair.plant_done = Some(tx);
     let tel_path = p.out_dir.join("telemetry.csv");
     let nav = p.scenario.nav.filter == NavFilterKind::Kalman;
+    let frozen = p.scenario.truth.model == TruthModel::FrozenImage;
     let (rec, tel) = std::thread::scope(|s| {
         let tel_path = &tel_path;
         let reader = s.spawn(move || {
             plant_done
                 .recv()
                 .ok()
-                .map(|()| Telemetry::read_for_summary(tel_path, nav))
+                .map(|()| Telemetry::read_for_summary_of(tel_path, nav, frozen))
         });
         let rec = launch::run_pair(&pair);
         // No word came (the plant did not finish): the reader ends with nothing.
@@ -352,7 +353,11 @@ fn finish(
             t
         }
         Some(Err(e)) => return Err(e),
-        _ => Telemetry::read_for_summary(&p.out_dir.join("telemetry.csv"), true)?,
+        _ => Telemetry::read_for_summary_of(
+            &p.out_dir.join("telemetry.csv"),
+            true,
+            p.scenario.truth.model == TruthModel::FrozenImage,
+        )?,
     };
     let hk = report::read_housekeeping(&p.out_dir);
     let summary = report::summary(&SummaryInput {
@@ -371,6 +376,9 @@ fn finish(
             map.insert(k.to_string(), v);
         }
         for (k, v) in report::loop_figures(&p.out_dir, hk.as_ref()) {
+            map.insert(k.to_string(), v);
+        }
+        for (k, v) in report::truth_keys(&p.scenario, &tel) {
             map.insert(k.to_string(), v);
         }
     }

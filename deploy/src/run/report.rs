@@ -10,7 +10,9 @@
 //! `"qemu-mps2-an386"` in a board run, with its `board` figures and `board_link`
 //! counters; `null` on the host), and the navigation keys of
 //! [`crate::report::nav`] (`nav_rho_err_rms_m`, `nav_u1_err_rms_m_s`, `nav_mean_nis`,
-//! `nav_rejected`, `nav_rows`; `null` without a filter). `max_abs_mu_minus_mu_bar_am2`
+//! `nav_rejected`, `nav_rows`; `null` without a filter), and the truth's keys of
+//! [`truth_keys`] (`truth_model`, and under "frozen-image" the attitude excursion,
+//! the truth's settings and the environment flown). `max_abs_mu_minus_mu_bar_am2`
 //! is about the applied dipole mu_FP (`mu_applied_am2`). Figures that are
 //! not known are `null` (for example `overruns` without a housekeeping file).
 //! Exit codes in `exit` are the children's codes, negative for "killed by
@@ -28,7 +30,8 @@ use fsw_core::design::target_equilibrium;
 use interfaces::files::housekeeping::HousekeepingFile;
 use interfaces::files::timing::{self, Figure};
 use interfaces::files::FileError;
-use interfaces::scenario::Scenario;
+use interfaces::scenario::{Scenario, TruthModel};
+use plant_sim::frozen_image::{AttitudeMode, FrozenDipole};
 use serde_json::{json, Map, Value};
 use std::path::Path;
 
@@ -298,4 +301,73 @@ pub fn stdout_text(s: &Value, out_dir: &Path) -> String {
         text.push_str(&format!("  {k:<20} {v}\n"));
     }
     text
+}
+
+/// The truth's keys of `summary.json`: `truth_model` (`"paper"` or `"frozen-image"`),
+/// and under "frozen-image" `max_attitude_excursion_rad` (the largest rotation angle of
+/// each craft from the b frame, `{"craft1": .., "craft2": ..}`), `truth` (the frozen
+/// dipole, attitude mode, inertias) and `environment` (every perturbation as flown, its
+/// defaults filled in); both `null` under "paper".
+pub fn truth_keys(sc: &Scenario, tel: &Telemetry) -> [(&'static str, Value); 4] {
+    let model = json!(sc.truth.model.as_str());
+    if sc.truth.model != TruthModel::FrozenImage {
+        return [
+            ("truth_model", model),
+            ("max_attitude_excursion_rad", Value::Null),
+            ("truth", Value::Null),
+            ("environment", Value::Null),
+        ];
+    }
+    let (cfg, env, _) = plant_sim::frozen_image::from_scenario(sc);
+    let [a1, a2] = tel.max_attitude_excursion_rad();
+    let (frozen, mu_fc) = match cfg.frozen_dipole {
+        FrozenDipole::Commanded => ("commanded", Value::Null),
+        FrozenDipole::Fixed { mu_fc_am2 } => ("fixed", num(mu_fc_am2)),
+    };
+    let p = sc.truth_params();
+    let sphere = |m: f64, d: f64| [0.4 * m * d * d; 3];
+    let drag = env.drag.map_or(Value::Null, |d| {
+        let pi = core::f64::consts::PI;
+        json!({
+            "density_kg_m3": num(d.density_kg_m3),
+            "ref_altitude_m": num(d.ref_altitude_m.unwrap_or(p.altitude_m)),
+            "scale_height_m": num(d.scale_height_m),
+            "cd1": num(d.cd1),
+            "cd2": num(d.cd2),
+            "area1_m2": num(d.area1_m2.unwrap_or(pi * p.delta1_m * p.delta1_m)),
+            "area2_m2": num(d.area2_m2.unwrap_or(pi * p.delta2_m * p.delta2_m)),
+        })
+    });
+    [
+        ("truth_model", model),
+        (
+            "max_attitude_excursion_rad",
+            json!({ "craft1": num(a1), "craft2": num(a2) }),
+        ),
+        (
+            "truth",
+            json!({
+                "frozen_dipole": frozen,
+                "mu_fc_am2": mu_fc,
+                "attitude": match cfg.attitude {
+                    AttitudeMode::Free => "free",
+                    AttitudeMode::Locked => "locked",
+                },
+                "inertia1_kg_m2": cfg.inertia1_kg_m2.unwrap_or(sphere(p.m1_kg, p.delta1_m)),
+                "inertia2_kg_m2": cfg.inertia2_kg_m2.unwrap_or(sphere(p.m2_kg, p.delta2_m)),
+                "damping_rot_n_m_s_rad": num(cfg.damping_rot_n_m_s_rad),
+            }),
+        ),
+        (
+            "environment",
+            json!({
+                "central_gravity": env.central_gravity,
+                "j2": env.j2,
+                "inclination_deg": num(env.inclination_deg),
+                "eccentricity": num(env.eccentricity),
+                "flux_pinning": cfg.flux_pinning,
+                "drag": drag,
+            }),
+        ),
+    ]
 }

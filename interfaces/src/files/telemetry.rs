@@ -63,6 +63,31 @@ pub const COLUMNS: [Column; 14] = [
     col("fsw_flags", "bit field"),
 ];
 
+/// The columns a frozen-image run adds after [`COLUMNS`], in file order: each craft's
+/// attitude relative to the b frame (a rotation vector on the b axes), the magnet's gap
+/// to the plane along its normal and its offset along the plane, and the inertial centre
+/// of mass and relative position rho = P2 - P1 (axes: z the Earth's spin axis, x the
+/// ascending node).
+pub const FROZEN_IMAGE_COLUMNS: [Column; FROZEN_IMAGE_CELLS] = [
+    col("att1_x_rad", "rad"),
+    col("att1_y_rad", "rad"),
+    col("att1_z_rad", "rad"),
+    col("att2_x_rad", "rad"),
+    col("att2_y_rad", "rad"),
+    col("att2_z_rad", "rad"),
+    col("gap_m", "m"),
+    col("lateral_m", "m"),
+    col("com_x_m", "m"),
+    col("com_y_m", "m"),
+    col("com_z_m", "m"),
+    col("rel_x_m", "m"),
+    col("rel_y_m", "m"),
+    col("rel_z_m", "m"),
+];
+
+/// Cells a frozen-image row adds ([`FROZEN_IMAGE_COLUMNS`]).
+pub const FROZEN_IMAGE_CELLS: usize = 14;
+
 /// How many leading [`COLUMNS`] a telemetry file must have for a reader to use it.
 pub const REQUIRED: usize = 10;
 
@@ -71,7 +96,11 @@ pub const HEADER: &str = "t_s,theta1_rad,theta2_rad,rho_m,u1_m_s,u2_m_s,u3_m_s,m
 
 /// The unit of a column of [`COLUMNS`], or `None` for a name that is not one.
 pub fn unit_of(name: &str) -> Option<&'static str> {
-    COLUMNS.iter().find(|c| c.name == name).map(|c| c.unit)
+    COLUMNS
+        .iter()
+        .chain(&FROZEN_IMAGE_COLUMNS)
+        .find(|c| c.name == name)
+        .map(|c| c.unit)
 }
 
 /// One telemetry row.
@@ -95,6 +124,9 @@ pub struct Row {
     pub watchdog_tripped: bool,
     /// The command's flags (`DipoleCommand::flags`).
     pub fsw_flags: u32,
+    /// A frozen-image run's extra cells, in the order of [`FROZEN_IMAGE_COLUMNS`]
+    /// (`None` in a paper run; a writer of the frozen-image columns writes NaN then).
+    pub frozen_image: Option<[f64; FROZEN_IMAGE_CELLS]>,
 }
 
 /// Writes [`HEADER`] and rows to any writer through a `BufWriter`.
@@ -103,20 +135,34 @@ pub struct TelemetryWriter<W: Write> {
     out: BufWriter<W>,
     line: String,
     rows: u64,
+    frozen_image: bool,
 }
 
 impl<W: Write> TelemetryWriter<W> {
     /// Writes (and flushes) the header row to `out`.
     pub fn new(out: W) -> io::Result<Self> {
+        Self::with_columns(out, false)
+    }
+
+    /// Writes (and flushes) the header row to `out`: [`HEADER`], and with
+    /// `frozen_image` the [`FROZEN_IMAGE_COLUMNS`] after it.
+    pub fn with_columns(out: W, frozen_image: bool) -> io::Result<Self> {
         let mut out = BufWriter::with_capacity(1 << 16, out);
         out.write_all(HEADER.as_bytes())?;
+        if frozen_image {
+            for c in &FROZEN_IMAGE_COLUMNS {
+                out.write_all(b",")?;
+                out.write_all(c.name.as_bytes())?;
+            }
+        }
         out.write_all(b"\n")?;
         // The header reaches the file at once: a reader never sees an empty file.
         out.flush()?;
         Ok(Self {
             out,
-            line: String::with_capacity(512),
+            line: String::with_capacity(768),
             rows: 0,
+            frozen_image,
         })
     }
 
@@ -139,6 +185,9 @@ impl<W: Write> TelemetryWriter<W> {
         push_int(l, u8::from(r.watchdog_tripped));
         l.push(',');
         push_int(l, r.fsw_flags);
+        if self.frozen_image {
+            push_f64_cells(l, r.frozen_image.unwrap_or([f64::NAN; FROZEN_IMAGE_CELLS]));
+        }
         l.push('\n');
         self.out.write_all(self.line.as_bytes())?;
         self.rows += 1;
@@ -481,7 +530,7 @@ impl Table {
             |r| f64::from(u8::from(r.watchdog_tripped)),
             |r| f64::from(r.fsw_flags),
         ];
-        Self {
+        let mut t = Self {
             header: COLUMNS.iter().map(|c| c.name.to_string()).collect(),
             numeric: COLUMNS
                 .iter()
@@ -489,7 +538,19 @@ impl Table {
                 .map(|(c, f)| (c.name.to_string(), rows.iter().map(f).collect()))
                 .collect(),
             mode: rows.iter().map(|r| r.mode.to_string()).collect(),
+        };
+        // The frozen-image columns when the rows carry them, as their file would have.
+        if rows.first().is_some_and(|r| r.frozen_image.is_some()) {
+            for (k, c) in FROZEN_IMAGE_COLUMNS.iter().enumerate() {
+                t.header.push(c.name.to_string());
+                let v = rows
+                    .iter()
+                    .map(|r| r.frozen_image.map_or(f64::NAN, |e| e[k]))
+                    .collect();
+                t.numeric.insert(c.name.to_string(), v);
+            }
         }
+        t
     }
 
     /// Reads and parses `path`; the error names the file.
@@ -743,6 +804,7 @@ mod tests {
                     coil_current_a: v(),
                     watchdog_tripped: i % 3 == 0,
                     fsw_flags: flags,
+                    frozen_image: None,
                 }
             })
             .collect();

@@ -42,7 +42,6 @@
 
 use super::geom::{dot, norm, scale, V3};
 use crate::error::PlantError;
-use interfaces::ranges::Range;
 use interfaces::{FormationParams, ParamError};
 
 /// The Earth's J2 (EGM96, unnormalized), dimensionless.
@@ -56,20 +55,8 @@ pub const SCALE_HEIGHT_DEFAULT_M: f64 = 70_000.0;
 /// Default drag coefficient of each sphere.
 pub const CD_DEFAULT: f64 = 2.2;
 
-/// Ranges of the environment keys (the names the scenario file will use).
-mod range {
-    use super::Range;
-    pub const INCLINATION_DEG: Range = Range::closed("environment.inclination_deg", 0.0, 180.0);
-    // Below 1: an ellipse; 0.99 keeps the apogee finite enough to integrate.
-    pub const ECCENTRICITY: Range = Range::closed("environment.eccentricity", 0.0, 0.99);
-    pub const DENSITY_KG_M3: Range = Range::above("environment.density_kg_m3", 0.0, 10.0);
-    pub const REF_ALTITUDE_M: Range = Range::closed("environment.ref_altitude_m", 0.0, 1e9);
-    pub const SCALE_HEIGHT_M: Range = Range::above("environment.scale_height_m", 0.0, 1e9);
-    pub const CD1: Range = Range::closed("environment.cd1", 0.0, 100.0);
-    pub const CD2: Range = Range::closed("environment.cd2", 0.0, 100.0);
-    pub const AREA1_M2: Range = Range::closed("environment.area1_m2", 0.0, 1e6);
-    pub const AREA2_M2: Range = Range::closed("environment.area2_m2", 0.0, 1e6);
-}
+/// The environment keys' ranges: the scenario's one table.
+use interfaces::ranges::environment as range;
 
 /// The drag settings as a scenario gives them; `None` fields take their defaults.
 #[derive(Debug, Clone, Copy, PartialEq)]

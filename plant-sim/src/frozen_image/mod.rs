@@ -12,6 +12,8 @@
 //! - [`model`]: the 26-element two-rigid-body state, its right-hand side for the
 //!   plant's DOP853, the initial state from the paper's equilibrium, the sensors'
 //!   (theta1, theta2, rho, u1, u2, u3) and the telemetry quantities;
+//! - [`scenario`]: a scenario's `[truth]`, `[environment]` and `[initial]` keys as
+//!   this model's configuration;
 //! - [`geom`]: vectors, quaternions and frames on plain arrays, through `libm`.
 //!
 //! With the attitude locked, the frozen dipole commanded and only central gravity,
@@ -42,6 +44,7 @@ pub mod environment;
 pub mod geom;
 pub mod model;
 pub mod pin;
+pub mod scenario;
 #[cfg(test)]
 mod validation;
 
@@ -50,3 +53,4 @@ pub use model::{
     relative_state, renormalize_quaternions, AttitudeMode, AttitudeOffsets, FrozenDipole,
     FrozenImageConfig, FrozenImageTruth, Outputs, Wrench, STATE_LEN,
 };
+pub use scenario::from_scenario;

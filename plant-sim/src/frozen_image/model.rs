@@ -73,7 +73,7 @@ use super::geom::{
 };
 use super::pin;
 use crate::error::PlantError;
-use interfaces::ranges::Range;
+use interfaces::ranges::{self, Range};
 use interfaces::{FormationParams, ParamError};
 
 /// Length of the state vector.
@@ -263,8 +263,8 @@ fn zero_quaternion(qi: usize) -> PlantError {
     )
 }
 
-fn check_inertia(key: &'static str, i: V3) -> Result<V3, PlantError> {
-    let r = Range::above(key, 0.0, 1e12);
+fn check_inertia(r: Range, i: V3) -> Result<V3, PlantError> {
+    let key = r.key;
     for v in i {
         r.check(v)?;
     }
@@ -401,20 +401,20 @@ impl FrozenImageTruth {
         params.validate()?;
         let env = Environment::new(env, &params)?;
         if let FrozenDipole::Fixed { mu_fc_am2 } = cfg.frozen_dipole {
-            Range::above("truth.mu_fc_am2", 0.0, 1e4).check(mu_fc_am2)?;
+            ranges::truth::MU_FC_AM2.check(mu_fc_am2)?;
         }
-        Range::closed("truth.damping_rot_n_m_s_rad", 0.0, 1e4).check(cfg.damping_rot_n_m_s_rad)?;
+        ranges::truth::DAMPING_ROT_N_M_S_RAD.check(cfg.damping_rot_n_m_s_rad)?;
         let sphere = |m: f64, d: f64| {
             let i = 0.4 * m * d * d;
             [i, i, i]
         };
         let i1 = check_inertia(
-            "truth.inertia1_kg_m2",
+            ranges::truth::INERTIA1_KG_M2,
             cfg.inertia1_kg_m2
                 .unwrap_or(sphere(params.m1_kg, params.delta1_m)),
         )?;
         let i2 = check_inertia(
-            "truth.inertia2_kg_m2",
+            ranges::truth::INERTIA2_KG_M2,
             cfg.inertia2_kg_m2
                 .unwrap_or(sphere(params.m2_kg, params.delta2_m)),
         )?;
@@ -491,14 +491,15 @@ impl FrozenImageTruth {
             });
         }
         let offsets = [
-            ("initial.d_att1_rad", att.d_att1_rad),
-            ("initial.d_att2_rad", att.d_att2_rad),
-            ("initial.d_omega1_rad_s", att.d_omega1_rad_s),
-            ("initial.d_omega2_rad_s", att.d_omega2_rad_s),
+            (ranges::initial::D_ATT1_RAD, att.d_att1_rad),
+            (ranges::initial::D_ATT2_RAD, att.d_att2_rad),
+            (ranges::initial::D_OMEGA1_RAD_S, att.d_omega1_rad_s),
+            (ranges::initial::D_OMEGA2_RAD_S, att.d_omega2_rad_s),
         ];
-        for (key, v) in offsets {
+        for (range, v) in offsets {
+            let key = range.key;
             for c in v {
-                Range::closed(key, -10.0, 10.0).check(c)?;
+                range.check(c)?;
             }
             if self.locked && v != [0.0; 3] {
                 return Err(ParamError::Choice {
@@ -1052,14 +1053,14 @@ mod tests {
                     inertia1_kg_m2: Some([1.0, -1.0, 1.0]),
                     ..Default::default()
                 },
-                "truth.inertia1_kg_m2",
+                ranges::truth::INERTIA1_KG_M2,
             ),
             (
                 FrozenImageConfig {
                     inertia2_kg_m2: Some([1.0, 1.0, 3.0]),
                     ..Default::default()
                 },
-                "truth.inertia2_kg_m2",
+                ranges::truth::INERTIA2_KG_M2,
             ),
             (
                 FrozenImageConfig {

@@ -202,7 +202,7 @@ pub fn main_with_args(args: impl IntoIterator<Item = OsString>) -> i32 {
         }
     };
     // Only now (the instance is ours) may the telemetry of a previous run be replaced.
-    let tel = match open_telemetry(&args.out) {
+    let tel = match open_telemetry(&args.out, cycle.plant().frozen_image().is_some()) {
         Ok(t) => t,
         Err(e) => {
             eprintln!("plant-sim: {e}");

@@ -56,11 +56,15 @@ impl runtime::writer::RecordSink<Row> for SlowSink {
     }
 }
 
-pub(super) fn open_telemetry(dir: &Path) -> Result<TelemetryWriter<File>, String> {
+/// `DIR/telemetry.csv`, with the frozen-image columns when that truth flies.
+pub(super) fn open_telemetry(
+    dir: &Path,
+    frozen_image: bool,
+) -> Result<TelemetryWriter<File>, String> {
     std::fs::create_dir_all(dir)
         .map_err(|e| format!("cannot create the output directory {}: {e}", dir.display()))?;
     let path = dir.join("telemetry.csv");
     File::create(&path)
-        .and_then(TelemetryWriter::new)
+        .and_then(|f| TelemetryWriter::with_columns(f, frozen_image))
         .map_err(|e| format!("cannot write {}: {e}", path.display()))
 }

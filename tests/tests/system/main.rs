@@ -23,6 +23,7 @@ mod realtime_policy;
 mod sil;
 mod soak;
 mod telemetry_hashes;
+mod truth;
 mod wait_modes;
 mod writer_throttled;
 mod yamcs;

@@ -17,7 +17,9 @@ use std::ffi::OsStr;
 use fluxpin_tests::out_dir;
 use fluxpin_tests::procs::{panicked, run_to_end};
 use interfaces::ranges::{self, Range};
-use interfaces::scenario::{Scenario, ScenarioErrorKind};
+use interfaces::scenario::{
+    AttitudeKind, EnvironmentSection, FrozenDipoleKind, Scenario, ScenarioErrorKind, TruthModel,
+};
 use interfaces::ParamError;
 
 /// Numeric keys that take every value of their type on purpose.
@@ -41,6 +43,33 @@ fn full_scenario() -> toml::Table {
     s.nav.rho_noise_m = Some(1e-5);
     s.nav.accel_noise_m_s2 = Some(1e-6);
     s.nav.gate_nis = Some(25.0);
+    // The frozen-image truth's keys (each given, so that each is serialized).
+    s.truth.model = TruthModel::FrozenImage;
+    s.truth.frozen_dipole = Some(FrozenDipoleKind::Fixed);
+    s.truth.mu_fc_am2 = Some(f.mu_bar_am2);
+    s.truth.attitude = Some(AttitudeKind::Free);
+    s.truth.inertia1_kg_m2 = Some([3.6; 3]);
+    s.truth.inertia2_kg_m2 = Some([3.6; 3]);
+    s.truth.damping_rot_n_m_s_rad = Some(0.0);
+    s.initial.d_att1_rad = Some([0.0; 3]);
+    s.initial.d_att2_rad = Some([0.0; 3]);
+    s.initial.d_omega1_rad_s = Some([0.0; 3]);
+    s.initial.d_omega2_rad_s = Some([0.0; 3]);
+    s.environment = EnvironmentSection {
+        inclination_deg: Some(51.6),
+        j2: Some(true),
+        drag: Some(true),
+        density_kg_m3: Some(1e-12),
+        ref_altitude_m: Some(f.altitude_m),
+        scale_height_m: Some(70e3),
+        cd1: Some(2.2),
+        cd2: Some(2.2),
+        area1_m2: Some(0.28),
+        area2_m2: Some(0.28),
+        eccentricity: Some(0.0),
+        flux_pinning: Some(true),
+        central_gravity: Some(true),
+    };
     let text = toml::to_string(&s).expect("a scenario serializes");
     toml::from_str(&text).expect("and parses back")
 }
@@ -93,18 +122,23 @@ fn every_numeric_key_has_a_range_and_every_range_a_key() {
 }
 
 /// How a key's value is written in TOML.
-#[derive(Clone, Copy, PartialEq)]
+#[derive(Clone, PartialEq)]
 enum Shape {
     Float,
     Int,
-    /// An array of floats: the value goes into element 2, the others stay valid.
-    FloatArray,
+    /// An array of floats: the value goes into element 2, the others keep the full
+    /// scenario's (valid) values.
+    FloatArray(Vec<String>),
 }
 
 fn shape_of(key: &str, full: &[(String, toml::Value)]) -> Shape {
     let v = &full.iter().find(|(k, _)| k == key).expect("key exists").1;
-    if v.is_array() {
-        Shape::FloatArray
+    if let Some(a) = v.as_array() {
+        Shape::FloatArray(
+            a.iter()
+                .map(|e| toml_float(e.as_float().or(e.as_integer().map(|i| i as f64)).unwrap_or(0.0)))
+                .collect(),
+        )
     } else if v.is_integer() {
         Shape::Int
     } else {
@@ -123,19 +157,79 @@ fn toml_float(x: f64) -> String {
     }
 }
 
-/// The scenario text with `key` set to `value` (TOML text), every other key at its
-/// default. (A refused file never starts a run, so the default 3000 s costs nothing.)
-fn doc(key: &str, shape: Shape, value: &str) -> String {
-    let (section, name) = key.split_once('.').expect("section.key");
-    match shape {
-        Shape::FloatArray => format!("[{section}]\n{name} = [0.0, 0.0, {value}, 0.0, 0.0, 0.0]\n"),
-        _ => format!("[{section}]\n{name} = {value}\n"),
+/// Keys of the paper's truth model that only the frozen-image truth takes (all of
+/// `[environment]` too): their files say `truth.model = "frozen-image"`, or the paper
+/// model's rule, not the range, would refuse them.
+const FROZEN_IMAGE_ONLY: &[&str] = &[
+    "truth.mu_fc_am2",
+    "truth.inertia1_kg_m2",
+    "truth.inertia2_kg_m2",
+    "truth.damping_rot_n_m_s_rad",
+    "initial.d_att1_rad",
+    "initial.d_att2_rad",
+    "initial.d_omega1_rad_s",
+    "initial.d_omega2_rad_s",
+];
+
+/// Keys that act only with drag on (so their files turn it on, with a density).
+const DRAG_ONLY: &[&str] = &[
+    "environment.density_kg_m3",
+    "environment.ref_altitude_m",
+    "environment.scale_height_m",
+    "environment.cd1",
+    "environment.cd2",
+    "environment.area1_m2",
+    "environment.area2_m2",
+];
+
+/// The other keys `key` needs to be read at all (section.key, TOML text): the truth
+/// model it belongs to, the switch it acts under.
+fn context(key: &str) -> Vec<(&'static str, &'static str)> {
+    let mut c = Vec::new();
+    if FROZEN_IMAGE_ONLY.contains(&key) || key.starts_with("environment.") {
+        c.push(("truth.model", "\"frozen-image\""));
     }
+    if key == "truth.mu_fc_am2" {
+        c.push(("truth.frozen_dipole", "\"fixed\""));
+    }
+    if DRAG_ONLY.contains(&key) {
+        c.push(("environment.drag", "true"));
+        if key != "environment.density_kg_m3" {
+            c.push(("environment.density_kg_m3", "1e-12"));
+        }
+    }
+    c
+}
+
+/// The scenario text with `key` set to `value` (TOML text), every other key at its
+/// default but the ones it needs ([`context`]). (A refused file never starts a run, so
+/// the default 3000 s costs nothing.)
+fn doc(key: &str, shape: &Shape, value: &str) -> String {
+    let v = match shape {
+        Shape::FloatArray(others) => {
+            let mut a = others.clone();
+            a[2.min(a.len() - 1)] = value.to_string();
+            format!("[{}]", a.join(", "))
+        }
+        _ => value.to_string(),
+    };
+    let mut sections: std::collections::BTreeMap<&str, Vec<String>> = Default::default();
+    for (k, text) in context(key).into_iter().chain([(key, v.as_str())]) {
+        let (section, name) = k.split_once('.').expect("section.key");
+        sections
+            .entry(section)
+            .or_default()
+            .push(format!("{name} = {text}"));
+    }
+    sections
+        .iter()
+        .map(|(s, lines)| format!("[{s}]\n{}\n", lines.join("\n")))
+        .collect()
 }
 
 /// Values just outside `r` (refused) and its ends (accepted), as TOML text.
-fn cases(r: &Range, shape: Shape) -> (Vec<String>, Vec<String>) {
-    if shape == Shape::Int {
+fn cases(r: &Range, shape: &Shape) -> (Vec<String>, Vec<String>) {
+    if *shape == Shape::Int {
         let (lo, hi) = (r.min as i64, r.max as i64);
         let mut refuse = vec![(hi + 1).to_string()];
         if lo > 0 {
@@ -199,7 +293,7 @@ fn fsw_refused_by_range(e: &fsw_core::control::ConfigError) -> bool {
 
 /// Runs `fsw`, `plant-sim` and `sil run` on `sc` and checks that each refuses it with
 /// exit 2 and the one line `want`; returns the number of refusals seen.
-fn refused_alike(
+pub(crate) fn refused_alike(
     sc: &std::path::Path,
     out: &std::path::Path,
     inst: &str,
@@ -239,13 +333,13 @@ fn every_range_is_refused_and_accepted_alike_by_fsw_plant_sim_and_sil() {
     let (mut refusals, mut accepts, mut notes) = (0, 0, Vec::new());
     for (i, r) in ranges::ALL.iter().enumerate() {
         let shape = shape_of(r.key, &full);
-        let (refuse, accept) = cases(r, shape);
+        let (refuse, accept) = cases(r, &shape);
         let n_refuse = refuse.len();
         for (j, v) in refuse.iter().chain(&accept).enumerate() {
             let outside = j < n_refuse;
             let what = format!("{} = {v}", r.key);
             let sc = dir.join(format!("case-{i}-{j}.toml"));
-            std::fs::write(&sc, doc(r.key, shape, v)).unwrap();
+            std::fs::write(&sc, doc(r.key, &shape, v)).unwrap();
             let inst = format!("rt-{}-{i}-{j}", std::process::id());
             let out = dir.join(format!("out-{i}-{j}"));
             match Scenario::from_file(&sc) {
@@ -307,7 +401,27 @@ fn every_range_is_refused_and_accepted_alike_by_fsw_plant_sim_and_sil() {
 const NAMED: &[(&str, &[&str])] = &[
     ("run.realtime_policy", &["auto", "fifo", "other"]),
     ("run.mode", &["lockstep", "realtime"]),
+    ("truth.model", &["paper", "frozen-image"]),
+    ("truth.frozen_dipole", &["commanded", "fixed"]),
+    ("truth.attitude", &["free", "locked"]),
 ];
+
+/// The lines a named key's file needs in its own section before it ([`context`]).
+fn named_context(key: &str) -> String {
+    let own = key.split_once('.').map_or("", |(s, _)| s);
+    context(key)
+        .into_iter()
+        .chain(
+            ["truth.frozen_dipole", "truth.attitude"]
+                .contains(&key)
+                .then_some(("truth.model", "\"frozen-image\"")),
+        )
+        .filter_map(|(k, v)| {
+            let (s, n) = k.split_once('.')?;
+            (s == own).then(|| format!("{n} = {v}\n"))
+        })
+        .collect()
+}
 
 #[test]
 fn every_named_value_key_refuses_an_unknown_name_alike_and_accepts_its_names() {
@@ -323,14 +437,15 @@ fn every_named_value_key_refuses_an_unknown_name_alike_and_accepts_its_names() {
                 .is_some_and(toml::Value::is_str),
             "{key} is no named-value key of the scenario"
         );
+        let pre = named_context(key);
         for ok in *names {
-            let text = format!("[{section}]\n{name} = \"{ok}\"\n");
+            let text = format!("[{section}]\n{pre}{name} = \"{ok}\"\n");
             Scenario::from_toml_str(&text, "case")
                 .unwrap_or_else(|e| panic!("{key} = {ok:?} refused: {e}"));
         }
         let what = format!("{key} = \"fast\"");
         let sc = dir.join(format!("named-{i}.toml"));
-        std::fs::write(&sc, format!("[{section}]\n{name} = \"fast\"\n")).unwrap();
+        std::fs::write(&sc, format!("[{section}]\n{pre}{name} = \"fast\"\n")).unwrap();
         let e = Scenario::from_file(&sc).expect_err("an unknown name is refused");
         let line = e.to_string();
         assert!(

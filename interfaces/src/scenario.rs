@@ -1193,7 +1193,13 @@ mod tests {
     #[test]
     fn a_paper_scenario_serializes_without_the_frozen_image_keys() {
         let text = toml::to_string(&Scenario::default()).unwrap();
-        for k in ["model", "environment", "frozen_dipole", "d_att1_rad", "inertia1"] {
+        for k in [
+            "model = \"paper\"",
+            "[environment]",
+            "frozen_dipole",
+            "d_att1_rad",
+            "inertia1",
+        ] {
             assert!(!text.contains(k), "{k} in {text}");
         }
         let back = Scenario::from_toml_str(&text, "x").unwrap();

@@ -3,7 +3,7 @@
 //! the drawing of one run's scenario from (master seed, run index).
 
 use super::dist::Dist;
-use super::keys::{target_of, Dispersion};
+use super::keys::{target_of, vector_component, Dispersion};
 use super::rng::{fnv1a64, key_stream_seed, run_seed, SplitMix64};
 use crate::launcher::error::{Error, FileOp, IoContext, Result};
 use interfaces::scenario::{Scenario, Target};
@@ -362,7 +362,23 @@ impl Campaign {
                 .entry(d.section.clone())
                 .or_insert_with(|| Value::Table(Table::new()));
             if let Value::Table(st) = sect {
-                st.insert(d.field.clone(), Value::Float(v));
+                match vector_component(&d.field) {
+                    // One component of a 3-vector: the others as the base has them
+                    // (zeros where it has none: the scenario then names a bad default).
+                    Some((name, i)) => {
+                        let arr = st
+                            .entry(name.to_string())
+                            .or_insert_with(|| Value::Array(vec![Value::Float(0.0); 3]));
+                        if let Value::Array(a) = arr {
+                            if let Some(slot) = a.get_mut(i) {
+                                *slot = Value::Float(v);
+                            }
+                        }
+                    }
+                    None => {
+                        st.insert(d.field.clone(), Value::Float(v));
+                    }
+                }
             }
         }
         let run = t.entry("run").or_insert_with(|| Value::Table(Table::new()));
@@ -429,7 +445,10 @@ impl Campaign {
 /// The value of `section.field` in a parsed scenario.
 fn read_back(s: &Scenario, section: &str, field: &str) -> Option<f64> {
     let v = serde_json::to_value(s).ok()?;
-    v.get(section)?.get(field)?.as_f64()
+    match vector_component(field) {
+        Some((name, i)) => v.get(section)?.get(name)?.get(i)?.as_f64(),
+        None => v.get(section)?.get(field)?.as_f64(),
+    }
 }
 
 /// `target` root of `p` in the fsw's design model (`fsw_core::design::target_equilibrium`),
@@ -482,6 +501,30 @@ mod tests {
             let e = e.to_string();
             assert!(e.starts_with("t.toml: dispersions."), "{bad}: {e}");
             assert!(!e.contains('\n'), "{bad}: {e}");
+        }
+    }
+
+    /// The frozen-image truth's keys disperse too: scalars of `[truth]` and
+    /// `[environment]`, and one component of a 3-vector at a time, the others kept.
+    #[test]
+    fn frozen_image_keys_disperse_one_vector_component_at_a_time() {
+        let c = Campaign::from_str(
+            "[campaign]\nruns = 4\nmaster_seed = 3\n[base.truth]\nmodel = \"frozen-image\"\nfrozen_dipole = \"fixed\"\ninertia1_kg_m2 = [3.6, 3.6, 3.6]\n[base.environment]\ndrag = true\ndensity_kg_m3 = 1e-12\n[dispersions]\n\"truth.mu_fc_am2\" = { dist = \"uniform\", min = 0.2, max = 0.25 }\n\"truth.inertia1_kg_m2[1]\" = { dist = \"uniform\", min = 3.0, max = 4.0 }\n\"initial.d_att2_rad[2]\" = { dist = \"uniform\", min = -0.01, max = 0.01 }\n\"environment.cd1\" = { dist = \"uniform\", min = 2.0, max = 2.4 }\n",
+            Path::new("t.toml"),
+        )
+        .unwrap();
+        let r = c.draw(1).unwrap();
+        let s = &r.scenario;
+        assert_eq!(s.truth.mu_fc_am2, Some(r.values[0]));
+        assert_eq!(s.truth.inertia1_kg_m2, Some([3.6, r.values[1], 3.6]));
+        assert_eq!(s.initial.d_att2_rad, Some([0.0, 0.0, r.values[2]]));
+        assert_eq!(s.environment.cd1, Some(r.values[3]));
+        for bad in [
+            "\"truth.inertia1_kg_m2[3]\" = { dist = \"uniform\", min = 3.0, max = 4.0 }",
+            "\"environment.j3\" = { dist = \"uniform\", min = 0.0, max = 1.0 }",
+        ] {
+            let e = camp(bad).unwrap_err().to_string();
+            assert!(e.starts_with("t.toml: dispersions."), "{bad}: {e}");
         }
     }
 

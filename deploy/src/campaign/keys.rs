@@ -29,6 +29,40 @@ pub const TRUTH_KEYS: [&str; 7] = [
     "altitude_m",
 ];
 
+/// The frozen-image truth's scalar `[truth]` keys (truth only: the fsw never reads them).
+const FROZEN_TRUTH_KEYS: [&str; 2] = ["mu_fc_am2", "damping_rot_n_m_s_rad"];
+
+/// The frozen-image truth's 3-vector keys, dispersed one component at a time as
+/// `section.key[i]` (i = 0, 1, 2): (section, key).
+const VECTOR_KEYS: [(&str, &str); 6] = [
+    ("truth", "inertia1_kg_m2"),
+    ("truth", "inertia2_kg_m2"),
+    ("initial", "d_att1_rad"),
+    ("initial", "d_att2_rad"),
+    ("initial", "d_omega1_rad_s"),
+    ("initial", "d_omega2_rad_s"),
+];
+
+/// `[environment]`'s numeric keys (the frozen-image truth's orbit; truth only).
+const ENVIRONMENT_KEYS: [&str; 9] = [
+    "inclination_deg",
+    "density_kg_m3",
+    "ref_altitude_m",
+    "scale_height_m",
+    "cd1",
+    "cd2",
+    "area1_m2",
+    "area2_m2",
+    "eccentricity",
+];
+
+/// A vector component `key[i]`: (key, i) for i in 0..3.
+pub fn vector_component(field: &str) -> Option<(&str, usize)> {
+    let (name, rest) = field.split_once('[')?;
+    let i: usize = rest.strip_suffix(']')?.parse().ok()?;
+    (i < 3).then_some((name, i))
+}
+
 const INITIAL_KEYS: [&str; 6] = [
     "d_theta1_rad",
     "d_theta2_rad",
@@ -69,8 +103,20 @@ pub fn target_of(key: &str) -> Result<(String, String)> {
         ));
     };
     let ok = |s: &str| Ok((s.to_string(), field.to_string()));
+    if let Some((name, _)) = vector_component(field) {
+        if VECTOR_KEYS.contains(&(section, name)) {
+            return ok(section);
+        }
+    }
     match section {
         "formation" | "truth" if TRUTH_KEYS.contains(&field) => ok("truth"),
+        "truth" if FROZEN_TRUTH_KEYS.contains(&field) => ok("truth"),
+        "environment" if ENVIRONMENT_KEYS.contains(&field) => ok("environment"),
+        "environment" => Err(Error::unknown(
+            &at,
+            format!("numeric key `{field}` of [environment]"),
+            ENVIRONMENT_KEYS.join(", "),
+        )),
         // The truth's held random acceleration: truth only, no formation key of that name.
         "truth" if field == "accel_noise_m_s2" => ok("truth"),
         "formation" | "truth" => Err(Error::unknown(
@@ -101,7 +147,7 @@ pub fn target_of(key: &str) -> Result<(String, String)> {
         _ => Err(Error::conflict(
             &at,
             format!("[{section}]"),
-            "cannot be dispersed (allowed: formation.* truth parameters, truth.accel_noise_m_s2, initial.*, coil.*, sensor.*)",
+            "cannot be dispersed (allowed: formation.* truth parameters, truth.accel_noise_m_s2, truth.mu_fc_am2, truth.damping_rot_n_m_s_rad, truth.inertia1_kg_m2[i], initial.*, initial.d_att1_rad[i] and the other attitude vectors, environment.*, coil.*, sensor.*)",
         )),
     }
 }

@@ -406,6 +406,83 @@ fn eccentric_centre_of_mass_follows_kepler() {
     assert!(worst < 1e-3, "{worst:e}");
 }
 
+/// The environment against a propagator no one here wrote: Basilisk 2.12 (PyPI `bsk`,
+/// RKF78 at rtol 1e-13, a J2-only spherical-harmonics field written by
+/// `deploy/analysis/basilisk/j2_orbit.py`, which made the golden file) flies the centre
+/// of mass from perigee with e = 0.001, i = 51.6 deg, J2, no drag, for 3000 s. The
+/// frozen-image truth with the pin off flies the same start; its centre of mass must
+/// follow Basilisk's to 1 mm in position (J2 alone moves it ~60 m from Kepler in that
+/// time, so this would see a J2 wrong by 2 %) and 1 um/s in velocity.
+#[test]
+fn basilisk_j2_orbit_agrees() {
+    let golden = include_str!("testdata/basilisk_j2_e0.001.csv");
+    let rows: Vec<[f64; 7]> = golden
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|c| c.parse().unwrap()).collect();
+            core::array::from_fn(|i| v[i])
+        })
+        .collect();
+    assert_eq!(rows.len(), 51);
+    let p = FormationParams::default();
+    let env = EnvironmentConfig {
+        j2: true,
+        eccentricity: 1e-3,
+        inclination_deg: 51.6,
+        ..Default::default()
+    };
+    let cfg = FrozenImageConfig {
+        flux_pinning: false,
+        attitude: AttitudeMode::Locked,
+        ..Default::default()
+    };
+    let fi = FrozenImageTruth::new(p, &cfg, &env).unwrap();
+    let mut y = fi
+        .initial_state(
+            &fi.equilibrium_relative_state(0.7, &[0.0; 6]),
+            &AttitudeOffsets::default(),
+        )
+        .unwrap();
+    // The same start to the bit (the file's first row is Basilisk's initial state).
+    for i in 0..3 {
+        assert!((y[idx::COM + i] - rows[0][1 + i]).abs() <= 1e-9, "{i}");
+        assert!((y[idx::COM_V + i] - rows[0][4 + i]).abs() <= 1e-12, "{i}");
+    }
+    let kepler = FrozenImageTruth::new(
+        p,
+        &cfg,
+        &EnvironmentConfig {
+            j2: false,
+            ..env
+        },
+    )
+    .unwrap();
+    let mut yk = y;
+    let mut integ = Integrator::<STATE_LEN>::new(1e-14, 1e-15).unwrap();
+    let mut integ_k = integ;
+    let (mut dr, mut dv, mut j2_effect) = (0.0f64, 0.0f64, 0.0f64);
+    for w in rows.windows(2) {
+        let (t0, t1) = (w[0][0], w[1][0]);
+        integ
+            .advance(&mut y, t0, t1, |_t, y| fi.deriv(y, MU))
+            .unwrap();
+        integ_k
+            .advance(&mut yk, t0, t1, |_t, y| kepler.deriv(y, MU))
+            .unwrap();
+        let r_b = [w[1][1], w[1][2], w[1][3]];
+        let v_b = [w[1][4], w[1][5], w[1][6]];
+        dr = dr.max(norm(sub(v3(&y, idx::COM), r_b)));
+        dv = dv.max(norm(sub(v3(&y, idx::COM_V), v_b)));
+        j2_effect = j2_effect.max(norm(sub(v3(&yk, idx::COM), r_b)));
+    }
+    println!(
+        "Basilisk 2.12 (RKF78, J2 only), e = 0.001, i = 51.6 deg, 3000 s: max |R - R_bsk| = {dr:.3e} m, |V - V_bsk| = {dv:.3e} m/s; without J2 the centre of mass is {j2_effect:.3e} m from Basilisk's"
+    );
+    assert!(j2_effect > 10.0, "J2 moves the orbit: {j2_effect:e}");
+    assert!(dr < 1e-3 && dv < 1e-6, "{dr:e} m, {dv:e} m/s");
+}
+
 /// The cost of one right-hand side of the full model (free attitude, fixed frozen
 /// dipole, J2, drag) and of the locked reduction, and a whole far-controlled run of
 /// 3000 s at 10 Hz in process, as a multiple of real time. Prints; asserts nothing

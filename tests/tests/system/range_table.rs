@@ -136,7 +136,7 @@ fn shape_of(key: &str, full: &[(String, toml::Value)]) -> Shape {
     if let Some(a) = v.as_array() {
         Shape::FloatArray(
             a.iter()
-                .map(|e| toml_float(e.as_float().or(e.as_integer().map(|i| i as f64)).unwrap_or(0.0)))
+                .map(|e| toml_float(e.as_float().or_else(|| e.as_integer().map(|i| i as f64)).unwrap_or(0.0)))
                 .collect(),
         )
     } else if v.is_integer() {
@@ -208,7 +208,8 @@ fn doc(key: &str, shape: &Shape, value: &str) -> String {
     let v = match shape {
         Shape::FloatArray(others) => {
             let mut a = others.clone();
-            a[2.min(a.len() - 1)] = value.to_string();
+            let at = 2.min(a.len() - 1);
+            a[at] = value.to_string();
             format!("[{}]", a.join(", "))
         }
         _ => value.to_string(),

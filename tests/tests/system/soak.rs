@@ -249,6 +249,7 @@ fn soak_lockstep_with_random_faults_loses_nothing() {
                     coil_current_a: 0.0,
                     watchdog_tripped: false,
                     fsw_flags: c.flags,
+                    frozen_image: None,
                 })
                 .unwrap();
                 x = rk4(&p, &x, c.mu_fp_am2, dt);

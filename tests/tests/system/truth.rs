@@ -132,8 +132,12 @@ fn free_fixed_frozen_image_with_j2_and_drag_runs_and_the_attitudes_move() {
 fn bad_truth_and_environment_input_is_refused_alike_by_name() {
     let fi = "[truth]\nmodel = \"frozen-image\"\n";
     let cases: &[(&str, String)] = &[
-        ("truth.model", "[truth]\nmodel = \"kordyuk\"\n".into()),
-        ("attitude", format!("{fi}attitude = \"sideways\"\n")),
+        // A word no variant has: the parse error names the line, the key and every name.
+        ("`model = \"kordyuk\"`: unknown variant", "[truth]\nmodel = \"kordyuk\"\n".into()),
+        (
+            "`attitude = \"sideways\"`: unknown variant",
+            format!("{fi}attitude = \"sideways\"\n"),
+        ),
         ("truth.inertia1_kg_m2", format!("{fi}inertia1_kg_m2 = [1.0, -1.0, 1.0]\n")),
         ("truth.inertia2_kg_m2", format!("{fi}inertia2_kg_m2 = [1.0, 1.0, 3.0]\n")),
         (

@@ -551,7 +551,10 @@ impl EnvironmentSection {
     /// (every key of the section is the frozen-image truth's).
     fn given(&self) -> [(&'static str, bool); 13] {
         [
-            ("environment.inclination_deg", self.inclination_deg.is_some()),
+            (
+                "environment.inclination_deg",
+                self.inclination_deg.is_some(),
+            ),
             ("environment.j2", self.j2.is_some()),
             ("environment.drag", self.drag.is_some()),
             ("environment.density_kg_m3", self.density_kg_m3.is_some()),
@@ -563,7 +566,10 @@ impl EnvironmentSection {
             ("environment.area2_m2", self.area2_m2.is_some()),
             ("environment.eccentricity", self.eccentricity.is_some()),
             ("environment.flux_pinning", self.flux_pinning.is_some()),
-            ("environment.central_gravity", self.central_gravity.is_some()),
+            (
+                "environment.central_gravity",
+                self.central_gravity.is_some(),
+            ),
         ]
     }
 
@@ -1248,7 +1254,10 @@ mod tests {
         assert!(e.to_string().contains("environment.density_kg_m3"), "{e}");
         let e = Scenario::from_toml_str(&format!("{fi}cd1 = 2.0\n"), "x").unwrap_err();
         assert!(e.to_string().contains("environment.cd1"), "{e}");
-        Scenario::from_toml_str(&format!("{fi}drag = true\ndensity_kg_m3 = 1e-12\ncd1 = 2.0\n"), "x")
-            .unwrap();
+        Scenario::from_toml_str(
+            &format!("{fi}drag = true\ndensity_kg_m3 = 1e-12\ncd1 = 2.0\n"),
+            "x",
+        )
+        .unwrap();
     }
 }

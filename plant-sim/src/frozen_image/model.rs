@@ -1053,14 +1053,14 @@ mod tests {
                     inertia1_kg_m2: Some([1.0, -1.0, 1.0]),
                     ..Default::default()
                 },
-                ranges::truth::INERTIA1_KG_M2,
+                "truth.inertia1_kg_m2",
             ),
             (
                 FrozenImageConfig {
                     inertia2_kg_m2: Some([1.0, 1.0, 3.0]),
                     ..Default::default()
                 },
-                ranges::truth::INERTIA2_KG_M2,
+                "truth.inertia2_kg_m2",
             ),
             (
                 FrozenImageConfig {

@@ -18,7 +18,9 @@
 //! # Ok::<(), interfaces::scenario::ScenarioError>(())
 //! ```
 
-use super::environment::{DragConfig, EnvironmentConfig, CD_DEFAULT, INCLINATION_DEFAULT_DEG, SCALE_HEIGHT_DEFAULT_M};
+use super::environment::{
+    DragConfig, EnvironmentConfig, CD_DEFAULT, INCLINATION_DEFAULT_DEG, SCALE_HEIGHT_DEFAULT_M,
+};
 use super::model::{AttitudeMode, AttitudeOffsets, FrozenDipole, FrozenImageConfig};
 use interfaces::scenario::{AttitudeKind, FrozenDipoleKind, Scenario};
 

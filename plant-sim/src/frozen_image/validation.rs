@@ -411,8 +411,9 @@ fn eccentric_centre_of_mass_follows_kepler() {
 /// `deploy/analysis/basilisk/j2_orbit.py`, which made the golden file) flies the centre
 /// of mass from perigee with e = 0.001, i = 51.6 deg, J2, no drag, for 3000 s. The
 /// frozen-image truth with the pin off flies the same start; its centre of mass must
-/// follow Basilisk's to 1 mm in position (J2 alone moves it ~60 m from Kepler in that
-/// time, so this would see a J2 wrong by 2 %) and 1 um/s in velocity.
+/// follow Basilisk's to 0.1 mm in position and 0.1 um/s in velocity (measured 2.9e-6 m
+/// and 5.0e-9 m/s; J2 alone moves the orbit 39 km from Kepler's in that time, so the
+/// bound would see a J2 wrong in its ninth digit).
 #[test]
 fn basilisk_j2_orbit_agrees() {
     let golden = include_str!("testdata/basilisk_j2_e0.001.csv");
@@ -449,15 +450,7 @@ fn basilisk_j2_orbit_agrees() {
         assert!((y[idx::COM + i] - rows[0][1 + i]).abs() <= 1e-9, "{i}");
         assert!((y[idx::COM_V + i] - rows[0][4 + i]).abs() <= 1e-12, "{i}");
     }
-    let kepler = FrozenImageTruth::new(
-        p,
-        &cfg,
-        &EnvironmentConfig {
-            j2: false,
-            ..env
-        },
-    )
-    .unwrap();
+    let kepler = FrozenImageTruth::new(p, &cfg, &EnvironmentConfig { j2: false, ..env }).unwrap();
     let mut yk = y;
     let mut integ = Integrator::<STATE_LEN>::new(1e-14, 1e-15).unwrap();
     let mut integ_k = integ;
@@ -479,8 +472,8 @@ fn basilisk_j2_orbit_agrees() {
     println!(
         "Basilisk 2.12 (RKF78, J2 only), e = 0.001, i = 51.6 deg, 3000 s: max |R - R_bsk| = {dr:.3e} m, |V - V_bsk| = {dv:.3e} m/s; without J2 the centre of mass is {j2_effect:.3e} m from Basilisk's"
     );
-    assert!(j2_effect > 10.0, "J2 moves the orbit: {j2_effect:e}");
-    assert!(dr < 1e-3 && dv < 1e-6, "{dr:e} m, {dv:e} m/s");
+    assert!(j2_effect > 1e4, "J2 moves the orbit: {j2_effect:e}");
+    assert!(dr < 1e-4 && dv < 1e-7, "{dr:e} m, {dv:e} m/s");
 }
 
 /// The cost of one right-hand side of the full model (free attitude, fixed frozen

@@ -136,7 +136,13 @@ fn shape_of(key: &str, full: &[(String, toml::Value)]) -> Shape {
     if let Some(a) = v.as_array() {
         Shape::FloatArray(
             a.iter()
-                .map(|e| toml_float(e.as_float().or_else(|| e.as_integer().map(|i| i as f64)).unwrap_or(0.0)))
+                .map(|e| {
+                    toml_float(
+                        e.as_float()
+                            .or_else(|| e.as_integer().map(|i| i as f64))
+                            .unwrap_or(0.0),
+                    )
+                })
                 .collect(),
         )
     } else if v.is_integer() {

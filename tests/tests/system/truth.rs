@@ -18,7 +18,10 @@ use interfaces::scenario::Scenario;
 fn far_controlled_with(truth: &str) -> String {
     let base = std::fs::read_to_string(repo_root().join("deploy/scenarios/far-controlled.toml"))
         .expect("far-controlled.toml");
-    assert!(!base.contains("[truth]"), "the canonical file gained a [truth] section");
+    assert!(
+        !base.contains("[truth]"),
+        "the canonical file gained a [truth] section"
+    );
     format!("{base}\n[truth]\n{truth}\n")
 }
 
@@ -40,9 +43,16 @@ fn locked_commanded_frozen_image_flies_the_papers_far_controlled_run_to_1e_8_m()
     assert_eq!(tp.rows, 30_000, "3000 s at 10 Hz");
     assert_eq!(tp.rows, tf.rows);
     let mut worst = [0.0f64; 6];
-    for (k, c) in ["theta1_rad", "theta2_rad", "rho_m", "u1_m_s", "u2_m_s", "u3_m_s"]
-        .into_iter()
-        .enumerate()
+    for (k, c) in [
+        "theta1_rad",
+        "theta2_rad",
+        "rho_m",
+        "u1_m_s",
+        "u2_m_s",
+        "u3_m_s",
+    ]
+    .into_iter()
+    .enumerate()
     {
         for (a, b) in tp.col(c).iter().zip(tf.col(c)) {
             assert!(b.is_finite(), "{c}: {b}");
@@ -133,13 +143,22 @@ fn bad_truth_and_environment_input_is_refused_alike_by_name() {
     let fi = "[truth]\nmodel = \"frozen-image\"\n";
     let cases: &[(&str, String)] = &[
         // A word no variant has: the parse error names the line, the key and every name.
-        ("`model = \"kordyuk\"`: unknown variant", "[truth]\nmodel = \"kordyuk\"\n".into()),
+        (
+            "`model = \"kordyuk\"`: unknown variant",
+            "[truth]\nmodel = \"kordyuk\"\n".into(),
+        ),
         (
             "`attitude = \"sideways\"`: unknown variant",
             format!("{fi}attitude = \"sideways\"\n"),
         ),
-        ("truth.inertia1_kg_m2", format!("{fi}inertia1_kg_m2 = [1.0, -1.0, 1.0]\n")),
-        ("truth.inertia2_kg_m2", format!("{fi}inertia2_kg_m2 = [1.0, 1.0, 3.0]\n")),
+        (
+            "truth.inertia1_kg_m2",
+            format!("{fi}inertia1_kg_m2 = [1.0, -1.0, 1.0]\n"),
+        ),
+        (
+            "truth.inertia2_kg_m2",
+            format!("{fi}inertia2_kg_m2 = [1.0, 1.0, 3.0]\n"),
+        ),
         (
             "environment.eccentricity",
             format!("{fi}[environment]\neccentricity = 1.0\n"),

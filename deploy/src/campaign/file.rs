@@ -515,10 +515,21 @@ mod tests {
         .unwrap();
         let r = c.draw(1).unwrap();
         let s = &r.scenario;
-        assert_eq!(s.truth.mu_fc_am2, Some(r.values[0]));
-        assert_eq!(s.truth.inertia1_kg_m2, Some([3.6, r.values[1], 3.6]));
-        assert_eq!(s.initial.d_att2_rad, Some([0.0, 0.0, r.values[2]]));
-        assert_eq!(s.environment.cd1, Some(r.values[3]));
+        // The dispersions come in the campaign's key order: find each by its key.
+        let v = |key: &str| {
+            let i = c.dispersions.iter().position(|d| d.key == key).unwrap();
+            r.values[i]
+        };
+        assert_eq!(s.truth.mu_fc_am2, Some(v("truth.mu_fc_am2")));
+        assert_eq!(
+            s.truth.inertia1_kg_m2,
+            Some([3.6, v("truth.inertia1_kg_m2[1]"), 3.6])
+        );
+        assert_eq!(
+            s.initial.d_att2_rad,
+            Some([0.0, 0.0, v("initial.d_att2_rad[2]")])
+        );
+        assert_eq!(s.environment.cd1, Some(v("environment.cd1")));
         for bad in [
             "\"truth.inertia1_kg_m2[3]\" = { dist = \"uniform\", min = 3.0, max = 4.0 }",
             "\"environment.j3\" = { dist = \"uniform\", min = 0.0, max = 1.0 }",

@@ -17,7 +17,10 @@ use std::ffi::OsStr;
 use fluxpin_tests::out_dir;
 use fluxpin_tests::procs::{panicked, run_to_end};
 use interfaces::ranges::{self, Range};
-use interfaces::scenario::{EventCommand, EventMode, Scenario, ScenarioErrorKind, TimedEvent};
+use interfaces::scenario::{
+    AttitudeKind, EnvironmentSection, EventCommand, EventMode, FrozenDipoleKind, Scenario,
+    ScenarioErrorKind, TimedEvent, TruthModel,
+};
 use interfaces::ParamError;
 
 /// Numeric keys that take every value of their type on purpose.
@@ -48,6 +51,33 @@ fn full_scenario() -> toml::Table {
         rate_m_s: Some(3e-5),
         mode: Some(EventMode::Regulate),
     }];
+    // The frozen-image truth's keys (each given, so that each is serialized).
+    s.truth.model = TruthModel::FrozenImage;
+    s.truth.frozen_dipole = Some(FrozenDipoleKind::Fixed);
+    s.truth.mu_fc_am2 = Some(f.mu_bar_am2);
+    s.truth.attitude = Some(AttitudeKind::Free);
+    s.truth.inertia1_kg_m2 = Some([3.6; 3]);
+    s.truth.inertia2_kg_m2 = Some([3.6; 3]);
+    s.truth.damping_rot_n_m_s_rad = Some(0.0);
+    s.initial.d_att1_rad = Some([0.0; 3]);
+    s.initial.d_att2_rad = Some([0.0; 3]);
+    s.initial.d_omega1_rad_s = Some([0.0; 3]);
+    s.initial.d_omega2_rad_s = Some([0.0; 3]);
+    s.environment = EnvironmentSection {
+        inclination_deg: Some(51.6),
+        j2: Some(true),
+        drag: Some(true),
+        density_kg_m3: Some(1e-12),
+        ref_altitude_m: Some(f.altitude_m),
+        scale_height_m: Some(70e3),
+        cd1: Some(2.2),
+        cd2: Some(2.2),
+        area1_m2: Some(0.28),
+        area2_m2: Some(0.28),
+        eccentricity: Some(0.0),
+        flux_pinning: Some(true),
+        central_gravity: Some(true),
+    };
     let text = toml::to_string(&s).expect("a scenario serializes");
     toml::from_str(&text).expect("and parses back")
 }
@@ -108,18 +138,29 @@ fn every_numeric_key_has_a_range_and_every_range_a_key() {
 }
 
 /// How a key's value is written in TOML.
-#[derive(Clone, Copy, PartialEq)]
+#[derive(Clone, PartialEq)]
 enum Shape {
     Float,
     Int,
-    /// An array of floats: the value goes into element 2, the others stay valid.
-    FloatArray,
+    /// An array of floats: the value goes into element 2, the others keep the full
+    /// scenario's (valid) values.
+    FloatArray(Vec<String>),
 }
 
 fn shape_of(key: &str, full: &[(String, toml::Value)]) -> Shape {
     let v = &full.iter().find(|(k, _)| k == key).expect("key exists").1;
-    if v.is_array() {
-        Shape::FloatArray
+    if let Some(a) = v.as_array() {
+        Shape::FloatArray(
+            a.iter()
+                .map(|e| {
+                    toml_float(
+                        e.as_float()
+                            .or_else(|| e.as_integer().map(|i| i as f64))
+                            .unwrap_or(0.0),
+                    )
+                })
+                .collect(),
+        )
     } else if v.is_integer() {
         Shape::Int
     } else {
@@ -136,6 +177,50 @@ fn toml_float(x: f64) -> String {
         // `{:?}` keeps a `.0` or an exponent, so TOML reads a float to the same bits.
         format!("{x:?}")
     }
+}
+
+/// Keys of the paper's truth model that only the frozen-image truth takes (all of
+/// `[environment]` too): their files say `truth.model = "frozen-image"`, or the paper
+/// model's rule, not the range, would refuse them.
+const FROZEN_IMAGE_ONLY: &[&str] = &[
+    "truth.mu_fc_am2",
+    "truth.inertia1_kg_m2",
+    "truth.inertia2_kg_m2",
+    "truth.damping_rot_n_m_s_rad",
+    "initial.d_att1_rad",
+    "initial.d_att2_rad",
+    "initial.d_omega1_rad_s",
+    "initial.d_omega2_rad_s",
+];
+
+/// Keys that act only with drag on (so their files turn it on, with a density).
+const DRAG_ONLY: &[&str] = &[
+    "environment.density_kg_m3",
+    "environment.ref_altitude_m",
+    "environment.scale_height_m",
+    "environment.cd1",
+    "environment.cd2",
+    "environment.area1_m2",
+    "environment.area2_m2",
+];
+
+/// The other keys `key` needs to be read at all (section.key, TOML text): the truth
+/// model it belongs to, the switch it acts under.
+fn context(key: &str) -> Vec<(&'static str, &'static str)> {
+    let mut c = Vec::new();
+    if FROZEN_IMAGE_ONLY.contains(&key) || key.starts_with("environment.") {
+        c.push(("truth.model", "\"frozen-image\""));
+    }
+    if key == "truth.mu_fc_am2" {
+        c.push(("truth.frozen_dipole", "\"fixed\""));
+    }
+    if DRAG_ONLY.contains(&key) {
+        c.push(("environment.drag", "true"));
+        if key != "environment.density_kg_m3" {
+            c.push(("environment.density_kg_m3", "1e-12"));
+        }
+    }
+    c
 }
 
 /// A valid `[[events]]` entry with every numeric key, one of them replaced by `name = value`.
@@ -155,21 +240,38 @@ fn event_doc(name: &str, value: &str) -> String {
 }
 
 /// The scenario text with `key` set to `value` (TOML text), every other key at its
-/// default. (A refused file never starts a run, so the default 3000 s costs nothing.)
-fn doc(key: &str, shape: Shape, value: &str) -> String {
-    let (section, name) = key.split_once('.').expect("section.key");
-    if section == "events" {
-        return event_doc(name, value);
+/// default but the ones it needs ([`context`]). (A refused file never starts a run, so
+/// the default 3000 s costs nothing.)
+fn doc(key: &str, shape: &Shape, value: &str) -> String {
+    let v = match shape {
+        Shape::FloatArray(others) => {
+            let mut a = others.clone();
+            let at = 2.min(a.len() - 1);
+            a[at] = value.to_string();
+            format!("[{}]", a.join(", "))
+        }
+        _ => value.to_string(),
+    };
+    if let Some(name) = key.strip_prefix("events.") {
+        return event_doc(name, &v);
     }
-    match shape {
-        Shape::FloatArray => format!("[{section}]\n{name} = [0.0, 0.0, {value}, 0.0, 0.0, 0.0]\n"),
-        _ => format!("[{section}]\n{name} = {value}\n"),
+    let mut sections: std::collections::BTreeMap<&str, Vec<String>> = Default::default();
+    for (k, text) in context(key).into_iter().chain([(key, v.as_str())]) {
+        let (section, name) = k.split_once('.').expect("section.key");
+        sections
+            .entry(section)
+            .or_default()
+            .push(format!("{name} = {text}"));
     }
+    sections
+        .iter()
+        .map(|(s, lines)| format!("[{s}]\n{}\n", lines.join("\n")))
+        .collect()
 }
 
 /// Values just outside `r` (refused) and its ends (accepted), as TOML text.
-fn cases(r: &Range, shape: Shape) -> (Vec<String>, Vec<String>) {
-    if shape == Shape::Int {
+fn cases(r: &Range, shape: &Shape) -> (Vec<String>, Vec<String>) {
+    if *shape == Shape::Int {
         let (lo, hi) = (r.min as i64, r.max as i64);
         let mut refuse = vec![(hi + 1).to_string()];
         if lo > 0 {
@@ -233,7 +335,7 @@ fn fsw_refused_by_range(e: &fsw_core::control::ConfigError) -> bool {
 
 /// Runs `fsw`, `plant-sim` and `sil run` on `sc` and checks that each refuses it with
 /// exit 2 and the one line `want`; returns the number of refusals seen.
-fn refused_alike(
+pub(crate) fn refused_alike(
     sc: &std::path::Path,
     out: &std::path::Path,
     inst: &str,
@@ -273,13 +375,13 @@ fn every_range_is_refused_and_accepted_alike_by_fsw_plant_sim_and_sil() {
     let (mut refusals, mut accepts, mut notes) = (0, 0, Vec::new());
     for (i, r) in ranges::ALL.iter().enumerate() {
         let shape = shape_of(r.key, &full);
-        let (refuse, accept) = cases(r, shape);
+        let (refuse, accept) = cases(r, &shape);
         let n_refuse = refuse.len();
         for (j, v) in refuse.iter().chain(&accept).enumerate() {
             let outside = j < n_refuse;
             let what = format!("{} = {v}", r.key);
             let sc = dir.join(format!("case-{i}-{j}.toml"));
-            std::fs::write(&sc, doc(r.key, shape, v)).unwrap();
+            std::fs::write(&sc, doc(r.key, &shape, v)).unwrap();
             let inst = format!("rt-{}-{i}-{j}", std::process::id());
             let out = dir.join(format!("out-{i}-{j}"));
             match Scenario::from_file(&sc) {
@@ -343,6 +445,9 @@ fn every_range_is_refused_and_accepted_alike_by_fsw_plant_sim_and_sil() {
 const NAMED: &[(&str, &[&str])] = &[
     ("run.realtime_policy", &["auto", "fifo", "other"]),
     ("run.mode", &["lockstep", "realtime"]),
+    ("truth.model", &["paper", "frozen-image"]),
+    ("truth.frozen_dipole", &["commanded", "fixed"]),
+    ("truth.attitude", &["free", "locked"]),
     (
         "events.command",
         &["ping", "set-target", "set-mode", "activate-gains"],
@@ -350,7 +455,7 @@ const NAMED: &[(&str, &[&str])] = &[
     ("events.mode", &["standby", "regulate", "safehold"]),
 ];
 
-/// The scenario text with the named-value `key` set to the word `value`.
+/// The file of the named-value `key` set to the word `value`, with the lines it needs.
 fn named_doc(key: &str, value: &str) -> String {
     let (section, name) = key.split_once('.').expect("section.key");
     if section == "events" {
@@ -363,7 +468,25 @@ fn named_doc(key: &str, value: &str) -> String {
         }
         return e;
     }
-    format!("[{section}]\n{name} = \"{value}\"\n")
+    let pre = named_context(key);
+    format!("[{section}]\n{pre}{name} = \"{value}\"\n")
+}
+
+/// The lines a named key's file needs in its own section before it ([`context`]).
+fn named_context(key: &str) -> String {
+    let own = key.split_once('.').map_or("", |(s, _)| s);
+    context(key)
+        .into_iter()
+        .chain(
+            ["truth.frozen_dipole", "truth.attitude"]
+                .contains(&key)
+                .then_some(("truth.model", "\"frozen-image\"")),
+        )
+        .filter_map(|(k, v)| {
+            let (s, n) = k.split_once('.')?;
+            (s == own).then(|| format!("{n} = {v}\n"))
+        })
+        .collect()
 }
 
 #[test]

@@ -187,6 +187,9 @@ table! {
         MU_MAX_AM2 = Range::closed("control.mu_max_am2", 0.0, 1e4);
         /// Bad cycles before SafeHold.
         SAFEHOLD_AFTER_BAD_CYCLES = Range::closed("control.safehold_after_bad_cycles", 1.0, 1e6);
+        /// Lost-state grace of SafeHold: Eq. 10 on the prediction this long before the
+        /// capture, in s (beyond a minute the prediction is off by millimetres).
+        SAFEHOLD_PREDICT_S = Range::closed("control.safehold_predict_s", 0.0, 60.0);
     }
     /// `[initial]`: offsets from the target equilibrium.
     initial {
@@ -238,6 +241,9 @@ table! {
         VELOCITY_NOISE_M_S = Range::closed("sensor.velocity_noise_m_s", 0.0, 1.0);
         /// Measured dipole noise, in A m^2.
         DIPOLE_NOISE_AM2 = Range::closed("sensor.dipole_noise_am2", 0.0, 1e3);
+        /// Plant time from which every state sent is flagged invalid (fault injection),
+        /// in s; also at most `run.duration_s`.
+        FAIL_AFTER_S = Range::closed("sensor.fail_after_s", 0.0, 1e7);
     }
     /// `[nav]`: the fsw's filter noise model. Each noise must be > 0: a filter without
     /// measurement noise divides by zero, one without process noise stops listening to

@@ -152,6 +152,9 @@ pub struct ControlConfig {
     pub gain_file: Option<String>,
     /// The scalar of the per-cycle law: "f64" (default) or "f32".
     pub law_scalar: LawScalar,
+    /// SafeHold entered without a good state first flies Eq. 10 on the prediction of the
+    /// last good state for this long before it captures the formation, in seconds.
+    pub safehold_predict_s: f64,
 }
 
 impl Default for ControlConfig {
@@ -167,6 +170,7 @@ impl Default for ControlConfig {
             safehold_after_bad_cycles: 5,
             gain_file: None,
             law_scalar: LawScalar::F64,
+            safehold_predict_s: 30.0,
         }
     }
 }
@@ -272,6 +276,9 @@ pub struct SensorConfig {
     pub velocity_noise_m_s: f64,
     /// Standard deviation of the measured coil dipole noise, in A m^2.
     pub dipole_noise_am2: f64,
+    /// Fault injection: from this plant time on every state the plant sends is flagged
+    /// invalid while the physics goes on, in seconds; absent: never.
+    pub fail_after_s: Option<f64>,
 }
 
 /// `[plant]`: the truth integrator.
@@ -534,6 +541,7 @@ impl ControlConfig {
         r::MU_MIN_AM2.check(self.mu_min_am2)?;
         r::MU_MAX_AM2.check(self.mu_max_am2)?;
         r::SAFEHOLD_AFTER_BAD_CYCLES.check_int(u64::from(self.safehold_after_bad_cycles))?;
+        r::SAFEHOLD_PREDICT_S.check(self.safehold_predict_s)?;
         Ok(())
     }
 
@@ -635,6 +643,9 @@ impl SensorConfig {
         r::RHO_NOISE_M.check(self.rho_noise_m)?;
         r::VELOCITY_NOISE_M_S.check(self.velocity_noise_m_s)?;
         r::DIPOLE_NOISE_AM2.check(self.dipole_noise_am2)?;
+        if let Some(v) = self.fail_after_s {
+            r::FAIL_AFTER_S.check(v)?;
+        }
         Ok(())
     }
 }
@@ -715,6 +726,19 @@ impl Scenario {
             });
         }
         self.run.validate()?;
+        if let Some(v) = self.sensor.fail_after_s {
+            // A fault after the end would never fire: a key that silently does nothing.
+            if v > self.run.duration_s {
+                return Err(ParamError::Relation {
+                    key: "sensor.fail_after_s",
+                    value: v,
+                    op: "<=",
+                    other_key: "run.duration_s",
+                    other_value: self.run.duration_s,
+                    why: "the fault must start within the run",
+                });
+            }
+        }
         self.ground.validate()?;
         Ok(())
     }

@@ -121,6 +121,8 @@ pub struct PlantCycle {
     param_hash: u64,
     epoch: u64,
     base_flags: u32,
+    /// `[sensor] fail_after_s`: from this plant time on, in ns, every state is invalid.
+    fail_after_ns: Option<u64>,
 }
 
 impl PlantCycle {
@@ -164,6 +166,11 @@ impl PlantCycle {
         if sc.run.mode == RunMode::Realtime {
             c.base_flags = 0;
         }
+        // Validated: 0 ..= run.duration_s, so the conversion is exact enough and bounded.
+        c.fail_after_ns = sc
+            .sensor
+            .fail_after_s
+            .map(|s| libm::round(s * 1e9) as u64);
         c
     }
 
@@ -177,6 +184,7 @@ impl PlantCycle {
             param_hash,
             epoch: 0,
             base_flags: PlantState::FLAG_LOCKSTEP,
+            fail_after_ns: None,
         }
     }
 
@@ -243,6 +251,15 @@ impl PlantCycle {
             ..PlantState::default()
         };
         s.set_state_array(m.state);
+        if self
+            .fail_after_ns
+            .is_some_and(|fail_ns| self.plant.t_ns() >= fail_ns)
+        {
+            // A failed sensor sends no measurement: the flag says so and NaN makes sure
+            // nothing can fly on the numbers. The physics goes on.
+            s.flags |= PlantState::FLAG_STATE_INVALID;
+            s.set_state_array([f64::NAN; 6]);
+        }
         s
     }
 

@@ -97,6 +97,9 @@ pub struct ControllerConfig {
     pub max_future_ns: u64,
     /// Largest accepted forward jump of the sequence counter (1 in lockstep).
     pub max_seq_step: u64,
+    /// A SafeHold entered without a good state flies Eq. 10 on the prediction of the last
+    /// good state this long before the capture, in ns (0: capture at once).
+    pub safehold_predict_ns: u64,
 }
 
 impl ControllerConfig {
@@ -115,6 +118,7 @@ impl ControllerConfig {
             max_state_age_ns: 300_000_000,
             max_future_ns: 1_000_000,
             max_seq_step: 1,
+            safehold_predict_ns: (crate::safe::PREDICT_DEFAULT_S * 1e9) as u64,
         }
     }
 
@@ -154,6 +158,8 @@ impl ControllerConfig {
                 why: "must be >= 1",
             });
         }
+        interfaces::ranges::control::SAFEHOLD_PREDICT_S
+            .check(self.safehold_predict_ns as f64 * 1e-9)?;
         if let Some(w) = &self.weights {
             w.validate()
                 .map_err(|e| ConfigError::Design(DesignError::Lqr(e)))?;
@@ -191,6 +197,14 @@ pub enum ConfigError {
         /// The value.
         value: f64,
     },
+    /// A mode change refused while SafeHold's capture runs: it is committed, since an
+    /// Eq. 10 about the far root from the near well saturates and loses the formation.
+    SafeHoldCommitted {
+        /// The mode that was asked for.
+        requested: FswMode,
+        /// When the capture ends, in ns (`u64::MAX`: mu_s is held for good).
+        until_ns: u64,
+    },
 }
 
 impl fmt::Display for ConfigError {
@@ -207,6 +221,22 @@ impl fmt::Display for ConfigError {
                 f,
                 "k[{index}] = {value}: gains must be finite, and 0 for theta2 (1) and u3 (5)"
             ),
+            ConfigError::SafeHoldCommitted { requested, until_ns } => {
+                write!(
+                    f,
+                    "mode {} refused: SafeHold is capturing the formation into the near equilibrium (committed) ",
+                    requested.as_str()
+                )?;
+                if *until_ns == u64::MAX {
+                    write!(f, "for good (no damping: the safe dipole is held)")
+                } else {
+                    write!(
+                        f,
+                        "until t = {} s; then mu_bar, or Regulate about the near root",
+                        *until_ns as f64 * 1e-9
+                    )
+                }
+            }
         }
     }
 }
@@ -301,6 +331,26 @@ impl GainSet {
     }
 }
 
+/// The safe mode's design for `cfg`; refuses a far target whose `mu_max_am2` is below the
+/// first rung's safe dipole (SafeHold could not capture the formation).
+fn safe_design_for(cfg: &ControllerConfig) -> Result<Option<crate::safe::SafeDesign>, ConfigError> {
+    let far = cfg.target == TargetRoot::Far;
+    match crate::safe::SafeDesign::new(&cfg.params, cfg.mu_max_am2, cfg.safehold_predict_ns) {
+        Ok(Some(d)) if far && d.n_rungs == 0 => Err(ConfigError::Param(ParamError::Relation {
+            key: "control.mu_max_am2",
+            value: cfg.mu_max_am2,
+            op: ">=",
+            other_key: "the safe dipole mu_s(kappa = 1.5)",
+            other_value: d.mu_s_first_am2,
+            why: "SafeHold at the far equilibrium holds mu_s to capture the formation",
+        })),
+        Ok(d) => Ok(d),
+        Err(e) if far => Err(ConfigError::Design(DesignError::Model(e))),
+        // A near target flies today's SafeHold where the capture cannot be designed.
+        Err(_) => Ok(None),
+    }
+}
+
 /// Where the law forms the state error x - x_bar before Eq. 10 (see [`crate::scalar`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum ErrorIn {
@@ -340,6 +390,15 @@ pub struct Controller<S: Scalar = f64> {
     ground_hold: bool,
     /// Some state (good or bad) has been presented since start.
     seen_state: bool,
+    /// The safe mode's design (None: one equilibrium only, SafeHold is mu_bar).
+    safe_design: Option<crate::safe::SafeDesign>,
+    /// The safe mode's state (phase `Off` outside SafeHold).
+    safe: crate::safe::SafeHold,
+    /// SafeHold was entered outside `step` (ground command, lost plant): its entry work
+    /// runs at the next `step`, which has the time.
+    safe_pending: Option<crate::safe::Cause>,
+    /// The last good state and its stamp, in ns.
+    last_good: Option<(crate::model::State, u64)>,
 }
 
 impl Controller<f64> {
@@ -373,7 +432,12 @@ impl<S: Scalar> Controller<S> {
             param_hash: cfg.params.hash(),
             ..Housekeeping::default()
         };
+        let safe_design = safe_design_for(cfg)?;
         Ok(Self {
+            safe_design,
+            safe: crate::safe::SafeHold::default(),
+            safe_pending: None,
+            last_good: None,
             cfg: *cfg,
             last_mu_am2: S::from_f64(gains.mu_bar_am2),
             error_in: ErrorIn::F64,
@@ -413,6 +477,10 @@ impl<S: Scalar> Controller<S> {
             activate_staged: self.activate_staged,
             ground_hold: self.ground_hold,
             seen_state: self.seen_state,
+            safe_design: self.safe_design,
+            safe: self.safe,
+            safe_pending: self.safe_pending,
+            last_good: self.last_good,
         }
     }
 
@@ -501,10 +569,66 @@ impl<S: Scalar> Controller<S> {
             return false;
         }
         self.mode = FswMode::SafeHold;
+        self.safe_pending = Some(crate::safe::Cause::Lost);
         self.good_streak = 0;
         self.hk.mode_changes += 1;
         self.hk.set_mode(self.mode);
         true
+    }
+
+    /// The safe mode's state: phase, chosen rung, certificate, capture times.
+    pub fn safe_hold(&self) -> &crate::safe::SafeHold {
+        &self.safe
+    }
+
+    /// The safe mode's design (None: the set has one equilibrium; SafeHold is mu_bar).
+    pub fn safe_design(&self) -> Option<&crate::safe::SafeDesign> {
+        self.safe_design.as_ref()
+    }
+
+    /// The entry work of SafeHold at `now_ns`: NearHold or Capture, on the last good state
+    /// (a lost one propagated to now under the held command, for the Predict phase).
+    fn begin_safehold(&mut self, cause: crate::safe::Cause, now_ns: u64) {
+        use crate::safe::{Cause, SafeHold, PREDICT_CATCH_UP_MAX_NS};
+        let Some(d) = self.safe_design else {
+            self.safe = SafeHold {
+                phase: crate::safe::Phase::NearHold,
+                ..SafeHold::default()
+            };
+            return;
+        };
+        let p = self.cfg.params;
+        let held_am2 = self.last_mu_am2.to_f64();
+        let (last, predictable) = match (cause, self.last_good) {
+            (_, None) => (None, false),
+            (Cause::Commanded, Some((x, _))) => (Some(x), false),
+            (Cause::Lost, Some((x, t_ns))) => {
+                let dt_ns = now_ns.saturating_sub(t_ns);
+                if dt_ns == 0 {
+                    (Some(x), true)
+                } else if dt_ns <= PREDICT_CATCH_UP_MAX_NS {
+                    match crate::nav::propagate(&p, &x, held_am2, dt_ns as f64 * 1e-9) {
+                        Ok(xp) => (Some(xp), true),
+                        Err(_) => (Some(x), false),
+                    }
+                } else {
+                    (Some(x), false)
+                }
+            }
+        };
+        let far_target = self.cfg.target == TargetRoot::Far;
+        self.safe = SafeHold::enter(&d, &p, last.as_ref(), now_ns, cause, predictable, far_target);
+    }
+
+    /// Leaving SafeHold for Regulate: after a finished capture the formation rests at the
+    /// near root, so the law is re-designed about it first (never Eq. 10 about the far
+    /// root from 80 mm away, where the command saturates). Going back out is a commanded
+    /// manoeuvre. Nothing to do in the other phases.
+    fn leave_capture(&mut self) -> Result<(), ConfigError> {
+        if let (crate::safe::Phase::Done, Some(d)) = (self.safe.phase, self.safe_design) {
+            self.set_target_rho(d.rho_near_m)?;
+        }
+        Ok(())
     }
 
     /// True once a state (good or bad) has been presented to [`Controller::step`].
@@ -655,8 +779,25 @@ impl<S: Scalar> Controller<S> {
                 why: "regulate needs control.enabled = true",
             });
         }
+        if self.mode == FswMode::SafeHold && mode != FswMode::SafeHold {
+            if let Some(until_ns) = self.safe.committed_until_ns() {
+                return Err(ConfigError::SafeHoldCommitted {
+                    requested: mode,
+                    until_ns,
+                });
+            }
+            if mode == FswMode::Regulate {
+                self.leave_capture()?;
+            }
+        }
         self.ground_hold = mode != FswMode::Regulate;
         if mode != self.mode {
+            if mode == FswMode::SafeHold {
+                self.safe_pending = Some(crate::safe::Cause::Commanded);
+            } else {
+                self.safe = crate::safe::SafeHold::default();
+                self.safe_pending = None;
+            }
             self.mode = mode;
             self.hk.mode_changes += 1;
             self.hk.set_mode(mode);
@@ -668,7 +809,8 @@ impl<S: Scalar> Controller<S> {
     /// Why `state` is unusable at `now_ns`, or `None` if it is good.
     pub fn check(&self, s: &PlantState, now_ns: u64) -> Option<RejectReason> {
         let x = s.state_array();
-        if x.iter().any(|v| !v.is_finite()) {
+        // A state the plant flags invalid (failed sensors) holds NaN: counted as such.
+        if s.flags & PlantState::FLAG_STATE_INVALID != 0 || x.iter().any(|v| !v.is_finite()) {
             return Some(RejectReason::NonFinite);
         }
         if s.param_hash != self.hk.param_hash {
@@ -740,10 +882,31 @@ impl<S: Scalar> Controller<S> {
                 None
             }
         };
-        let next_mode = self.next_mode(good.is_some());
+        if let Some(s) = good {
+            self.last_good = Some((s.state_array(), s.t_ns));
+        }
+        let mut next_mode = self.next_mode(good.is_some());
+        if self.mode == FswMode::SafeHold
+            && next_mode == FswMode::Regulate
+            && self.leave_capture().is_err()
+        {
+            // The near root's design failed: stay on the passive mu_bar.
+            next_mode = FswMode::SafeHold;
+        }
         if next_mode != self.mode {
+            if next_mode == FswMode::SafeHold {
+                self.safe_pending = Some(crate::safe::Cause::Lost);
+            } else if self.mode == FswMode::SafeHold {
+                self.safe = crate::safe::SafeHold::default();
+                self.safe_pending = None;
+            }
             self.mode = next_mode;
             self.hk.mode_changes += 1;
+        }
+        if self.mode == FswMode::SafeHold {
+            if let Some(cause) = self.safe_pending.take() {
+                self.begin_safehold(cause, now_ns);
+            }
         }
         if self.mode == FswMode::Regulate && good.is_some() {
             self.advance_reference();
@@ -751,9 +914,17 @@ impl<S: Scalar> Controller<S> {
         // Standby and SafeHold command the nominal mu_bar, whatever a manoeuvre was doing:
         // the near equilibrium is passively stable with it.
         let mu_bar = S::from_f64(self.cfg.params.mu_bar_am2);
+        let p = self.cfg.params;
         let mu = match (self.mode, good) {
             (FswMode::Regulate, Some(s)) => self.law(&s.state_array()),
             (FswMode::Regulate, None) => self.last_mu_am2,
+            (FswMode::SafeHold, _) => match &self.safe_design {
+                None => mu_bar,
+                Some(d) => match self.safe.open_loop_am2(d, &p, now_ns) {
+                    Some(m) => S::from_f64(m),
+                    None => self.law(&self.safe.x_pred),
+                },
+            },
             _ => mu_bar,
         };
         let (mu, saturated) = self.clamp(mu);
@@ -762,6 +933,14 @@ impl<S: Scalar> Controller<S> {
         }
         self.last_mu_am2 = mu;
         let mu = mu.to_f64();
+        if let crate::safe::Phase::Predict { .. } = self.safe.phase {
+            // The prediction moves one period under the dipole just commanded; on a model
+            // error it is kept (Predict then ends on time, the capture does not need it).
+            let t_s = self.cfg.period_ns as f64 * 1e-9;
+            if let Ok(x) = crate::nav::propagate(&p, &self.safe.x_pred, mu, t_s) {
+                self.safe.x_pred = x;
+            }
+        }
         self.hk.commands_sent += 1;
         self.hk.set_mode(self.mode);
         let seq = match (state, good) {
@@ -807,7 +986,10 @@ impl<S: Scalar> Controller<S> {
                 }
             }
             FswMode::SafeHold => {
-                if good && self.good_streak >= self.cfg.regulate_after_good_cycles {
+                if good
+                    && self.good_streak >= self.cfg.regulate_after_good_cycles
+                    && self.safe.committed_until_ns().is_none()
+                {
                     FswMode::Regulate
                 } else {
                     FswMode::SafeHold

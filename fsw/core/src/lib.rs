@@ -20,6 +20,7 @@
 //!   clamp and state checks); [`scalar`]: that scalar (f32 or f64) and why the design stays f64.
 //! - [`commands`]: ground commands checked and applied to the controller.
 //! - [`manoeuvre`]: re-targeting between equilibria with on-board re-designs.
+//! - [`safe`]: the SafeHold that is safe at both equilibria (near-hold or capture).
 #![deny(missing_docs)]
 
 #[cfg(test)]
@@ -37,6 +38,7 @@ pub mod model;
 pub mod nav;
 pub mod ports;
 pub mod ports_sim;
+pub mod safe;
 pub mod scalar;
 
 /// The contract types the core speaks (messages, the parameter set), re-exported so that

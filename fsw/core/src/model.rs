@@ -313,6 +313,59 @@ pub fn holding_dipole_am2(
     Ok(libm::sqrt(mu2))
 }
 
+/// Potential of the conservative part of Eq. 1, V_fp(s) with dV_fp/ds = f_cons, in joules:
+/// 3 mu0 mu^2 / (2 pi) (1/(48 s^3) - 1/(3 (s + d0)^3)).
+pub fn fp_potential_j(p: &FormationParams, s_m: f64, mu_fp_am2: f64) -> f64 {
+    let k = 3.0 * MU0_H_M * mu_fp_am2 * mu_fp_am2 / (2.0 * core::f64::consts::PI);
+    let sd = s_m + p.d0_m;
+    k * (1.0 / (48.0 * s_m * s_m * s_m) - 1.0 / (3.0 * sd * sd * sd))
+}
+
+/// `(1 + x)^(-1/2) - 1 + x/2`, without the cancellation of the printed form for small x
+/// (it is second order in x, and x ~ 1e-7 here).
+fn inv_sqrt_second_order(x: f64) -> f64 {
+    let y = libm::sqrt(1.0 + x);
+    x * x * (y + 2.0) / (2.0 * y * (1.0 + y) * (1.0 + y))
+}
+
+/// The Jacobi-like energy integral J of the relative motion of Eqs. 4-7 with the dipole
+/// `mu_fp_am2` held, in joules: constant along the motion when C = 0, and dJ/dt = -C u1^2
+/// otherwise, so a formation below a saddle of J stays on its side while the dipole is
+/// held (the safe mode's certificate rests on this).
+///
+/// J = mu_red |v_rel|^2 / 2 - mu_red (Omega rho c2)^2 / 2 + V_g + V_fp, with
+/// v_rel = u1 b1 + (u2 - Omega rho c2) b2 + u3 b3 and V_g = -mu m1/r1 - mu m2/r2 less its
+/// constant -mu M / r_cm, formed without cancellation through `x_i = r_i^2 / r_cm^2 - 1`.
+/// The same formula as the plant's truth model (written there independently).
+///
+/// Errors: a non-finite state or dipole, contact (s <= 0).
+pub fn energy_j(p: &FormationParams, x: &State, mu_fp_am2: f64) -> Result<f64, ModelError> {
+    if x.iter().any(|v| !v.is_finite()) || !mu_fp_am2.is_finite() {
+        return Err(ModelError::NotFinite);
+    }
+    let [q1, q2, q3, u1, u2, u3] = *x;
+    let s = q3 - p.contact_rho_m();
+    if s <= 0.0 {
+        return Err(ModelError::Contact { rho_m: q3, s_m: s });
+    }
+    let m = p.total_mass_kg();
+    let mu_red = p.m1_kg * p.m2_kg / m;
+    let (a, b) = (p.m1_kg / m, p.m2_kg / m);
+    let omega = omega_rad_s(p);
+    let r_cm = p.r_cm_m();
+    let c2 = libm::cos(q2);
+    let c = libm::cos(q1) * c2;
+    let w2 = u2 - omega * q3 * c2;
+    let kinetic = 0.5 * mu_red * (u1 * u1 + w2 * w2 + u3 * u3);
+    let centrifugal = 0.5 * mu_red * (omega * q3 * c2) * (omega * q3 * c2);
+    let x1 = (-2.0 * r_cm * b * c * q3 + (b * q3) * (b * q3)) / (r_cm * r_cm);
+    let x2 = (2.0 * r_cm * a * c * q3 + (a * q3) * (a * q3)) / (r_cm * r_cm);
+    let v_g = -(p.mu_central_m3_s2 / r_cm)
+        * (p.m1_kg * inv_sqrt_second_order(x1) + p.m2_kg * inv_sqrt_second_order(x2)
+            - 0.5 * mu_red * q3 * q3 / (r_cm * r_cm));
+    Ok(kinetic - centrifugal + v_g + fp_potential_j(p, s, mu_fp_am2))
+}
+
 /// Capacity of [`Equilibria`]. The solver proves there are at most two roots (see
 /// [`equilibria`]); the capacity is the API's, unchanged.
 pub const MAX_EQUILIBRIA: usize = 8;

@@ -31,6 +31,7 @@ pub fn controller_config(s: &Scenario) -> Result<ControllerConfig, ConfigError> 
         max_future_ns: if lockstep { period_ns / 2 } else { period_ns },
         // Real time: the plant publishes at its sensor rate, faster than we read.
         max_seq_step: if lockstep { 1 } else { u64::MAX },
+        safehold_predict_ns: libm::round(c.safehold_predict_s * 1e9) as u64,
     };
     cfg.validate()?;
     Ok(cfg)

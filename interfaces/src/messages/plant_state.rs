@@ -64,6 +64,9 @@ impl PlantState {
     /// Bit 4: the sensors measure bearing and range only (`[sensor] mode = "relative"`):
     /// `u1_m_s`, `u2_m_s`, `u3_m_s` are absent and hold NaN, so nothing can fly on them.
     pub const FLAG_SPEEDS_ABSENT: u32 = 1 << 4;
+    /// Bit 5: the sensors have failed (`[sensor] fail_after_s`): this state is no
+    /// measurement, its state fields hold NaN, and the fsw must not fly on it.
+    pub const FLAG_STATE_INVALID: u32 = 1 << 5;
 
     /// The state vector `[theta1, theta2, rho, u1, u2, u3]` (rad, rad, m, m/s, m/s, m/s), the order of Eqs. 2-3.
     pub const fn state_array(&self) -> [f64; 6] {

@@ -98,7 +98,8 @@ fn every_bad_state_is_rejected_and_counted_by_reason() {
 
 #[test]
 fn safehold_after_n_bad_cycles_commands_mu_bar_and_recovers() {
-    let (cfg, mut c) = setup(TargetRoot::Far);
+    // At the near root SafeHold is a hold on mu_bar (the far root's is in `safe`).
+    let (cfg, mut c) = setup(TargetRoot::Near);
     let mut k = 0;
     for _ in 0..10 {
         let s = state(&c, k, 0.002);

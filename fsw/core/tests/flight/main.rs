@@ -7,3 +7,4 @@ mod controller;
 mod equilibria;
 mod nav;
 mod paper;
+mod safe;

@@ -159,7 +159,7 @@ impl ControllerConfig {
             });
         }
         interfaces::ranges::control::SAFEHOLD_PREDICT_S
-            .check(self.safehold_predict_ns as f64 * 1e-9)?;
+            .check(self.safehold_predict_ns as f64 / 1e9)?;
         if let Some(w) = &self.weights {
             w.validate()
                 .map_err(|e| ConfigError::Design(DesignError::Lqr(e)))?;
@@ -795,7 +795,7 @@ impl<S: Scalar> Controller<S> {
             if mode == FswMode::SafeHold {
                 self.safe_pending = Some(crate::safe::Cause::Commanded);
             } else {
-                self.safe = crate::safe::SafeHold::default();
+                self.safe.phase = crate::safe::Phase::Off;
                 self.safe_pending = None;
             }
             self.mode = mode;
@@ -897,7 +897,8 @@ impl<S: Scalar> Controller<S> {
             if next_mode == FswMode::SafeHold {
                 self.safe_pending = Some(crate::safe::Cause::Lost);
             } else if self.mode == FswMode::SafeHold {
-                self.safe = crate::safe::SafeHold::default();
+                // The last capture's rung and times stay for housekeeping.
+                self.safe.phase = crate::safe::Phase::Off;
                 self.safe_pending = None;
             }
             self.mode = next_mode;

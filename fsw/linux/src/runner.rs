@@ -136,6 +136,7 @@ pub struct Supervised<S: Scalar = f64> {
 impl<S: Scalar> FlightCore for Supervised<S> {
     fn step(&mut self, state: Option<&PlantState>, now_ns: u64) -> DipoleCommand {
         let mode_before = self.controller.mode();
+        let phase_before = self.controller.safe_hold().phase;
         let mut logged = false;
         let cmd = match self.policy {
             LinkPolicy::Lockstep { timeout } => match state {
@@ -175,6 +176,18 @@ impl<S: Scalar> FlightCore for Supervised<S> {
         };
         if !logged {
             self.log_mode_change(mode_before);
+        }
+        let safe = self.controller.safe_hold();
+        if safe.phase.as_str() != phase_before.as_str()
+            && (mode_before == FswMode::SafeHold || logged)
+        {
+            // A phase chosen after the entry (the entry logs its own): once per change.
+            tracing::warn!(
+                "SafeHold {} -> {}: {}",
+                phase_before.as_str(),
+                safe.phase.as_str(),
+                safehold_text(safe, self.controller.gains().mu_bar_am2)
+            );
         }
         self.note_flown(state, mode_before);
         cmd
@@ -501,12 +514,11 @@ impl<S: Scalar> Supervised<S> {
         let before = self.controller.mode();
         self.controller.enter_safehold();
         tracing::warn!(
-            "plant lost: no state for {:.3} s ({} silent cycles): mode {} -> {}, commanding mu_bar = {} A m^2, counting stale cycles until it returns",
+            "plant lost: no state for {:.3} s ({} silent cycles): mode {} -> {} (its phase is chosen at the next cycle), counting stale cycles until it returns",
             silent_s,
             self.silent_streak,
             before.as_str(),
             self.controller.mode().as_str(),
-            self.controller.gains().mu_bar_am2
         );
         true
     }
@@ -517,11 +529,11 @@ impl<S: Scalar> Supervised<S> {
             let hk = self.controller.housekeeping();
             if now == FswMode::SafeHold {
                 tracing::warn!(
-                    "mode {} -> {} after {} cycles without a good state: commanding mu_bar = {} A m^2",
+                    "mode {} -> {} after {} cycles without a good state: {}",
                     before.as_str(),
                     now.as_str(),
                     hk.consecutive_bad,
-                    self.controller.gains().mu_bar_am2
+                    safehold_text(self.controller.safe_hold(), self.controller.gains().mu_bar_am2)
                 );
             } else {
                 tracing::info!("mode {} -> {}", before.as_str(), now.as_str());
@@ -594,6 +606,16 @@ impl<S: Scalar> Runner<S> {
             deadlines_skipped: self.deadlines_skipped,
             ..Default::default()
         };
+        let safe = self.core.controller.safe_hold();
+        file.safehold_phase = Some(safe.phase.as_str().into());
+        if let (Some(r), Some((start_ns, end_ns))) = (safe.rung, safe.capture_ns) {
+            file.safehold_rung_kappa = Some(r.kappa);
+            file.safehold_mu_s_am2 = Some(r.mu_s_am2);
+            file.safehold_certified = Some(safe.certified);
+            file.safehold_cert = Some(safe.cert);
+            file.safehold_capture_start_s = Some(start_ns as f64 * 1e-9);
+            file.safehold_capture_end_s = (end_ns != u64::MAX).then_some(end_ns as f64 * 1e-9);
+        }
         if let Some(l) = self.core.ground.as_ref().and_then(|g| g.link.as_ref()) {
             let (tc, tm) = (l.tc_counters, l.tm_counters);
             file.tm_packets = Some(tm.packets);
@@ -691,6 +713,28 @@ pub fn next_deadline(k: u64, t0_ns: u64, period_ns: u64, done_ns: u64) -> u64 {
 }
 
 pub use runtime::rt::monotonic_ns;
+
+/// What SafeHold is commanding, for the log: the phase and, in a capture, the rung.
+fn safehold_text(safe: &fsw_core::safe::SafeHold, mu_bar_am2: f64) -> String {
+    use fsw_core::safe::Phase;
+    match (safe.phase, safe.rung) {
+        (Phase::Capture { .. }, Some(r)) => format!(
+            "capturing into the near equilibrium: mu_s = {} A m^2 (kappa {}, {} certificate {:.3}) until t = {}",
+            r.mu_s_am2,
+            r.kappa,
+            if safe.certified { "certified," } else { "UNCERTIFIED," },
+            safe.cert,
+            safe.capture_ns
+                .map_or("?".to_string(), |(_, e)| if e == u64::MAX { "the end (held for good)".into() } else { format!("{} s", e as f64 * 1e-9) })
+        ),
+        (Phase::Predict { until_ns }, _) => format!(
+            "Eq. 10 on the prediction of the last good state until t = {} s, then a capture",
+            until_ns as f64 * 1e-9
+        ),
+        (Phase::Done, _) => format!("capture over, commanding mu_bar = {mu_bar_am2} A m^2"),
+        _ => format!("commanding mu_bar = {mu_bar_am2} A m^2"),
+    }
+}
 
 #[cfg(test)]
 mod tests {

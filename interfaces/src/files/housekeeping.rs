@@ -116,6 +116,28 @@ pub struct HousekeepingFile {
     /// Target separation at the end, in metres.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rho_target_m: Option<f64>,
+    /// SafeHold's capture: its start, in s of run time (absent: no capture this run).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub safehold_capture_start_s: Option<f64>,
+    /// SafeHold's capture: when its schedule ends (null: the safe dipole is held for
+    /// good), in s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub safehold_capture_end_s: Option<f64>,
+    /// SafeHold's last capture: the rung's energy certificate (>= 0.25 certified).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub safehold_cert: Option<f64>,
+    /// SafeHold's last capture: false when no rung was certified and the largest flew.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub safehold_certified: Option<bool>,
+    /// SafeHold's last capture: the safe dipole mu_s held, in A m^2.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub safehold_mu_s_am2: Option<f64>,
+    /// SafeHold's phase at the end: `off`, `near_hold`, `predict`, `capture`, `done`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub safehold_phase: Option<String>,
+    /// SafeHold's last capture: the rung's kappa (its saddle at kappa times the far gap).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub safehold_rung_kappa: Option<f64>,
     /// Cycles without a new state.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub silent_cycles: Option<u64>,

@@ -20,6 +20,7 @@ mod nav_sil;
 mod python_client;
 mod range_table;
 mod realtime_policy;
+mod safe_mode;
 mod sil;
 mod soak;
 mod telemetry_hashes;

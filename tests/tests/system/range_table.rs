@@ -28,6 +28,7 @@ fn full_scenario() -> toml::Table {
     let mut s = Scenario::default();
     s.control.q_diag = Some([0.0, 0.0, 1e3, 0.0, 0.0, 0.0]);
     s.coil.safe_dipole_am2 = Some(0.2212);
+    s.sensor.fail_after_s = Some(100.0);
     let f = s.formation;
     s.truth.m1_kg = Some(f.m1_kg);
     s.truth.m2_kg = Some(f.m2_kg);

@@ -167,10 +167,7 @@ impl PlantCycle {
             c.base_flags = 0;
         }
         // Validated: 0 ..= run.duration_s, so the conversion is exact enough and bounded.
-        c.fail_after_ns = sc
-            .sensor
-            .fail_after_s
-            .map(|s| libm::round(s * 1e9) as u64);
+        c.fail_after_ns = sc.sensor.fail_after_s.map(|s| libm::round(s * 1e9) as u64);
         c
     }
 

@@ -617,7 +617,38 @@ impl<S: Scalar> Controller<S> {
             }
         };
         let far_target = self.cfg.target == TargetRoot::Far;
-        self.safe = SafeHold::enter(&d, &p, last.as_ref(), now_ns, cause, predictable, far_target);
+        self.safe = SafeHold::enter(
+            &d,
+            &p,
+            last.as_ref(),
+            now_ns,
+            cause,
+            predictable,
+            far_target,
+        );
+        self.safe.x_pred_t_ns = now_ns;
+    }
+
+    /// Moves the prediction from its stamp to `now_ns` under the dipole held since (the
+    /// last command), by the clock rather than by cycles, so that cycles whose time does
+    /// not advance do not run it ahead. On a model error it is kept (Predict ends on time
+    /// and the capture does not need it); a gap beyond `PREDICT_CATCH_UP_MAX_NS` is not
+    /// bridged.
+    fn catch_up_prediction(&mut self, now_ns: u64) {
+        let dt_ns = now_ns.saturating_sub(self.safe.x_pred_t_ns);
+        if dt_ns == 0 {
+            return;
+        }
+        if dt_ns <= crate::safe::PREDICT_CATCH_UP_MAX_NS {
+            let p = self.cfg.params;
+            let held_am2 = self.last_mu_am2.to_f64();
+            if let Ok(x) =
+                crate::nav::propagate(&p, &self.safe.x_pred, held_am2, dt_ns as f64 * 1e-9)
+            {
+                self.safe.x_pred = x;
+            }
+        }
+        self.safe.x_pred_t_ns = now_ns;
     }
 
     /// Leaving SafeHold for Regulate: after a finished capture the formation rests at the
@@ -916,6 +947,9 @@ impl<S: Scalar> Controller<S> {
         // the near equilibrium is passively stable with it.
         let mu_bar = S::from_f64(self.cfg.params.mu_bar_am2);
         let p = self.cfg.params;
+        if let crate::safe::Phase::Predict { .. } = self.safe.phase {
+            self.catch_up_prediction(now_ns);
+        }
         let mu = match (self.mode, good) {
             (FswMode::Regulate, Some(s)) => self.law(&s.state_array()),
             (FswMode::Regulate, None) => self.last_mu_am2,
@@ -934,14 +968,6 @@ impl<S: Scalar> Controller<S> {
         }
         self.last_mu_am2 = mu;
         let mu = mu.to_f64();
-        if let crate::safe::Phase::Predict { .. } = self.safe.phase {
-            // The prediction moves one period under the dipole just commanded; on a model
-            // error it is kept (Predict then ends on time, the capture does not need it).
-            let t_s = self.cfg.period_ns as f64 * 1e-9;
-            if let Ok(x) = crate::nav::propagate(&p, &self.safe.x_pred, mu, t_s) {
-                self.safe.x_pred = x;
-            }
-        }
         self.hk.commands_sent += 1;
         self.hk.set_mode(self.mode);
         let seq = match (state, good) {

@@ -132,7 +132,11 @@ impl SafeDesign {
         let om = omega_rad_s(p);
         let at_rest = |rho: f64| -> State { [0.0, 0.0, rho, 0.0, om * rho, 0.0] };
         let sigma = p.damping_n_s_m * p.total_mass_kg() / (2.0 * p.m1_kg * p.m2_kg);
-        let sigma_div = if sigma > 0.0 { sigma } else { f64::MIN_POSITIVE };
+        let sigma_div = if sigma > 0.0 {
+            sigma
+        } else {
+            f64::MIN_POSITIVE
+        };
         let tide_far = tidal_accel_m_s2(p, far.rho_m);
         let mu_bar = p.mu_bar_am2;
         let mut rungs = [NO_RUNG; 4];
@@ -310,6 +314,8 @@ pub struct SafeHold {
     pub phase: Phase,
     /// The prediction flown in Predict (and the state the rung was chosen on).
     pub x_pred: State,
+    /// The time `x_pred` is for, in ns.
+    pub x_pred_t_ns: u64,
     /// The chosen rung, once a capture started.
     pub rung: Option<Rung>,
     /// The chosen rung's certificate.
@@ -325,6 +331,7 @@ impl Default for SafeHold {
         Self {
             phase: Phase::Off,
             x_pred: [0.0; 6],
+            x_pred_t_ns: 0,
             rung: None,
             cert: f64::NAN,
             certified: true,
@@ -391,7 +398,12 @@ impl SafeHold {
     /// The dipole of this cycle before the common clamp, in A m^2, for the open-loop
     /// phases; `None` in Predict (the caller flies Eq. 10 on `x_pred`). Ends Predict on
     /// time and the schedule when it is over.
-    pub fn open_loop_am2(&mut self, d: &SafeDesign, p: &FormationParams, now_ns: u64) -> Option<f64> {
+    pub fn open_loop_am2(
+        &mut self,
+        d: &SafeDesign,
+        p: &FormationParams,
+        now_ns: u64,
+    ) -> Option<f64> {
         if let Phase::Predict { until_ns } = self.phase {
             if now_ns >= until_ns {
                 self.start_capture(d, p, now_ns);

@@ -533,7 +533,10 @@ impl<S: Scalar> Supervised<S> {
                     before.as_str(),
                     now.as_str(),
                     hk.consecutive_bad,
-                    safehold_text(self.controller.safe_hold(), self.controller.gains().mu_bar_am2)
+                    safehold_text(
+                        self.controller.safe_hold(),
+                        self.controller.gains().mu_bar_am2
+                    )
                 );
             } else {
                 tracing::info!("mode {} -> {}", before.as_str(), now.as_str());

@@ -415,14 +415,21 @@ fn link_faults_are_counted_and_no_wrong_dipole_is_applied() {
     // From the stall on the flight differs from the host's, as it must: the 1.5 s stall
     // outlasts two plant timeouts, so the stopped board finds state 250 three times and
     // three Ticks queued on its link when it resumes, answers the first and counts the
-    // others bad (a repeated seq, a stale cycle): five bad cycles are SafeHold. From there
-    // on, SafeHold commands mu_bar exactly; Regulate commands Eq. 10 of the row's own
-    // state (within rounding of the sum order); never anything else.
-    let mu_bar = hk.mu_bar_am2.unwrap();
+    // others bad (a repeated seq, a stale cycle): five bad cycles are SafeHold. At the far
+    // root that is the lost-state grace (Predict): Eq. 10 on the prediction of the last
+    // good state, which in this noise-free run follows the row's own state to well under
+    // a micrometre; Regulate commands Eq. 10 of the row's own state (within rounding of the
+    // sum order); never anything else.
     for (k, r) in rq.iter().enumerate().skip(250) {
         let mu: f64 = r[im].parse().unwrap();
         match r[imode].as_str() {
-            "safehold" => assert_eq!(mu.to_bits(), mu_bar.to_bits(), "row {k}"),
+            "safehold" => {
+                let want = eq10(&hk, r, &h);
+                assert!(
+                    (mu - want).abs() < 1e-6,
+                    "row {k}: SafeHold {mu} vs Eq. 10 {want}"
+                );
+            }
             "regulate" => {
                 let want = eq10(&hk, r, &h);
                 assert!(
@@ -725,5 +732,49 @@ fn the_navigation_filter_flies_on_the_board_as_on_the_host() {
         "a filtered step no longer fits one 10 Hz period at 168 MHz: {b}"
     );
     eprintln!("navigation on board: {b}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The far SafeHold on the board: the must-show cases of `safe_mode` (far +0.2 mm with
+/// `set-mode safehold` from the timeline at 500 s, far -0.2 mm with `[sensor]
+/// fail_after_s = 500`, 6000 s) flown by the firmware on QEMU give the host's telemetry
+/// bit for bit, and the same outcome: the gap in (0, 0.2 m), rho's range over the last
+/// 1000 s under 1 mm. About 20 s of wall time per board run over semihosting.
+#[test]
+fn far_safehold_on_board_is_bit_identical_to_the_host() {
+    use crate::safe_mode::{outcome, scenario, Entry};
+    use fluxpin_tests::Telemetry;
+    if !board_available() {
+        return;
+    }
+    let dir = out_dir("pil-safehold");
+    for (i, (d_rho, entry)) in [(2e-4, Entry::Commanded), (-2e-4, Entry::Lost)]
+        .into_iter()
+        .enumerate()
+    {
+        let sc = write_scenario(
+            &dir,
+            &format!("far-safe-{i}"),
+            &scenario("far", d_rho, entry, 6000.0),
+        );
+        let run = dir.join(format!("run-{i}"));
+        let (host, qemu) = fly_both(&sc, &run);
+        let n = assert_bit_identical(&host, &qemu, None);
+        assert!(n >= 60_000, "{n} rows");
+        let (oh, ob) = (outcome(&host), outcome(&qemu));
+        let (th, tb) = (Telemetry::read(&host), Telemetry::read(&qemu));
+        assert_eq!(th.mode, tb.mode, "the mode column");
+        assert_eq!(oh.gap_min_m.to_bits(), ob.gap_min_m.to_bits());
+        println!(
+            "MEASURED board far {:+.1} mm, SafeHold {entry:?} at 500 s: {n} rows bit-identical to the host; gap {:.2} ..= {:.2} mm, rho range over the last 1000 s {:.2} um",
+            d_rho * 1e3,
+            ob.gap_min_m * 1e3,
+            ob.gap_max_m * 1e3,
+            ob.range_last_1000_m * 1e6
+        );
+        assert!(ob.gap_min_m > 0.0 && ob.gap_max_m < 0.2);
+        assert!(ob.range_last_1000_m < 1e-3);
+        assert_eq!(ob.hk.final_mode.as_deref(), Some("safehold"));
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

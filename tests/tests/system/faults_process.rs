@@ -108,13 +108,18 @@ fn plant_killed_in_lockstep_fsw_safeholds_within_the_timeout_and_resumes_on_rest
     obs.wait_cmd(T, |c| regulating(c) && c.seq > 50);
     plant.kill9();
     let t_kill = Instant::now();
-    // The first command without a state is already SafeHold with mu_bar: SafeHold
-    // within one lockstep_timeout_s of the plant's death.
+    // The first command without a state is already SafeHold: within one
+    // lockstep_timeout_s of the plant's death. At the far root a lost state first flies
+    // Eq. 10 on the prediction of the last good state (phase predict), so the command is
+    // the law's, a hair from mu_bar at rest on the root, not mu_bar itself.
     let i = obs.wait_cmd(T, |c| c.seq == NO_STATE_SEQ);
     let first = obs.seen[i].1;
     let took = obs.seen[i].0 - t_kill;
     assert_eq!(first.mode(), Ok(FswMode::SafeHold), "{first:?}");
-    assert_eq!(first.mu_fp_am2, s.formation.mu_bar_am2);
+    assert!(
+        (first.mu_fp_am2 - s.formation.mu_bar_am2).abs() < 0.05,
+        "{first:?}"
+    );
     assert!(first.has_flag(DipoleCommand::FLAG_STATE_REJECTED));
     let hk = obs.wait_hk(T, |h| h.rejects.get(RejectReason::Stale) >= 3);
     assert_eq!(hk.mode(), Ok(FswMode::SafeHold));
@@ -156,7 +161,7 @@ fn plant_killed_in_lockstep_fsw_safeholds_within_the_timeout_and_resumes_on_rest
         "iceoryx2 dead-node cleanup reclaimed the killed plant"
     );
     println!(
-        "MEASURED plant kill -9 (lockstep, timeout {} s): first SafeHold mu_bar command {:.3} s after the kill; {stale} stale cycles; resumed Regulate at state 2 of the restarted plant",
+        "MEASURED plant kill -9 (lockstep, timeout {} s): first SafeHold command {:.3} s after the kill; {stale} stale cycles; resumed Regulate at state 2 of the restarted plant",
         s.run.lockstep_timeout_s,
         took.as_secs_f64()
     );
@@ -449,10 +454,11 @@ fn bad_states_to_the_real_fsw_are_rejected_counted_and_commands_stay_in_limits()
             c.has_flag(DipoleCommand::FLAG_STATE_REJECTED),
             "{what}: {c:?}"
         );
-        // SafeHold on mu_bar from the fifth bad cycle in a row (safehold_after_bad_cycles).
+        // SafeHold from the fifth bad cycle in a row (safehold_after_bad_cycles); at the
+        // far root first Eq. 10 on the prediction (phase predict), close to mu_bar there.
         if i >= 4 {
             assert_eq!(c.mode(), Ok(FswMode::SafeHold), "{what}");
-            assert_eq!(c.mu_fp_am2, p.mu_bar_am2);
+            assert!((c.mu_fp_am2 - p.mu_bar_am2).abs() < 0.05, "{what}: {c:?}");
         }
         last = Some(c);
     }

@@ -151,7 +151,20 @@ proptest! {
             let mode = cmd.mode();
             prop_assert!(mode.is_ok());
             if mode == Ok(FswMode::SafeHold) {
-                prop_assert_eq!(cmd.mu_fp_am2, c.gains().mu_bar_am2);
+                // NearHold and a finished capture hold mu_bar exactly; a capture holds its
+                // rung's mu_s, then ramps between the two; Predict flies Eq. 10 (checked
+                // above: finite, within limits).
+                use fsw_core::safe::Phase;
+                let mu_bar = cfg.params.mu_bar_am2;
+                match c.safe_hold().phase {
+                    Phase::NearHold | Phase::Done => prop_assert_eq!(cmd.mu_fp_am2, mu_bar),
+                    Phase::Capture { .. } => {
+                        let mu_s = c.safe_hold().rung.map(|r| r.mu_s_am2).unwrap_or(f64::NAN);
+                        prop_assert!(cmd.mu_fp_am2 >= mu_bar && cmd.mu_fp_am2 <= mu_s, "{} not in [{mu_bar}, {mu_s}]", cmd.mu_fp_am2);
+                    }
+                    Phase::Predict { .. } => {}
+                    Phase::Off => prop_assert!(false, "SafeHold with its phase off"),
+                }
             }
         }
     }

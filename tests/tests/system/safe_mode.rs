@@ -38,7 +38,6 @@ pub(crate) struct Outcome {
     pub range_last_1000_m: f64,
     pub final_gap_m: f64,
     pub hk: HousekeepingFile,
-    pub telemetry: Vec<u8>,
 }
 
 pub(crate) fn outcome(dir: &std::path::Path) -> Outcome {
@@ -56,16 +55,22 @@ pub(crate) fn outcome(dir: &std::path::Path) -> Outcome {
     }
     Outcome {
         gap_min_m: rho.iter().copied().map(gap).fold(f64::INFINITY, f64::min),
-        gap_max_m: rho.iter().copied().map(gap).fold(f64::NEG_INFINITY, f64::max),
+        gap_max_m: rho
+            .iter()
+            .copied()
+            .map(gap)
+            .fold(f64::NEG_INFINITY, f64::max),
         range_last_1000_m: hi - lo,
         final_gap_m: gap(rho.last().copied().unwrap_or(f64::NAN)),
         hk: HousekeepingFile::read(dir).unwrap_or_else(|e| panic!("{e}")),
-        telemetry: std::fs::read(dir.join("telemetry.csv")).unwrap_or_default(),
     }
 }
 
 fn fly(d_rho_m: f64, entry: Entry) -> Outcome {
-    let name = format!("safe-far-{}-{entry:?}", if d_rho_m > 0.0 { "out" } else { "in" });
+    let name = format!(
+        "safe-far-{}-{entry:?}",
+        if d_rho_m > 0.0 { "out" } else { "in" }
+    );
     let dir = out_dir(&name);
     let sc = write_scenario(&dir, &name, &scenario("far", d_rho_m, entry, 6000.0));
     let out = dir.join("out");
@@ -110,10 +115,23 @@ fn far_safehold_keeps_the_formation_from_both_sides_commanded_and_lost() {
         );
         let what = format!("far {d_rho} m, {entry:?}");
         // The criteria.
-        assert!(o.gap_min_m > 0.0 && o.gap_max_m < 0.2, "{what}: gap {} ..= {}", o.gap_min_m, o.gap_max_m);
-        assert!(o.range_last_1000_m < 1e-3, "{what}: range {}", o.range_last_1000_m);
+        assert!(
+            o.gap_min_m > 0.0 && o.gap_max_m < 0.2,
+            "{what}: gap {} ..= {}",
+            o.gap_min_m,
+            o.gap_max_m
+        );
+        assert!(
+            o.range_last_1000_m < 1e-3,
+            "{what}: range {}",
+            o.range_last_1000_m
+        );
         // And where it ends: in the near well, the capture over, on mu_bar.
-        assert!((o.final_gap_m - 0.0201).abs() < 1e-3, "{what}: final gap {}", o.final_gap_m);
+        assert!(
+            (o.final_gap_m - 0.0201).abs() < 1e-3,
+            "{what}: final gap {}",
+            o.final_gap_m
+        );
         assert_eq!(o.hk.final_mode.as_deref(), Some("safehold"), "{what}");
         assert_eq!(o.hk.safehold_phase.as_deref(), Some("done"), "{what}");
         assert_eq!(o.hk.safehold_rung_kappa, Some(1.5), "{what}");
@@ -125,7 +143,10 @@ fn far_safehold_keeps_the_formation_from_both_sides_commanded_and_lost() {
             Entry::Commanded => 500.0,
             Entry::Lost => 530.4,
         };
-        assert!((start - want).abs() < 0.05, "{what}: capture from {start} s");
+        assert!(
+            (start - want).abs() < 0.05,
+            "{what}: capture from {start} s"
+        );
     }
 }
 
@@ -170,7 +191,11 @@ fn fail_after_s_out_of_range_is_refused_by_both_processes() {
     let cases = [
         ("-1.0", "sensor.fail_after_s = -1", "allowed 0e0 ..= 1e7"),
         ("nan", "sensor.fail_after_s = NaN", ""),
-        ("7000.0", "sensor.fail_after_s = 7000", "run.duration_s = 6000"),
+        (
+            "7000.0",
+            "sensor.fail_after_s = 7000",
+            "run.duration_s = 6000",
+        ),
     ];
     for (i, (value, want_a, want_b)) in cases.iter().enumerate() {
         let text = format!("[sensor]\nfail_after_s = {value}\n\n[run]\nduration_s = 6000.0\n");
@@ -186,7 +211,11 @@ fn fail_after_s_out_of_range_is_refused_by_both_processes() {
         ] {
             let args: Vec<&std::ffi::OsStr> = args.iter().map(std::ffi::OsStr::new).collect();
             let (st, _, err) = run_to_end(bin, &args);
-            println!("MEASURED {bin} on fail_after_s = {value}: exit {:?}: {}", st.code(), err.trim());
+            println!(
+                "MEASURED {bin} on fail_after_s = {value}: exit {:?}: {}",
+                st.code(),
+                err.trim()
+            );
             assert_eq!(st.code(), Some(2), "{bin}: {err}");
             assert!(!panicked(&err), "{bin}: {err}");
             assert_eq!(err.trim().lines().count(), 1, "{bin}: {err}");

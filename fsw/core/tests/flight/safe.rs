@@ -11,7 +11,10 @@ use interfaces::{FormationParams, FswMode, ParamError, MU0_H_M};
 
 fn design() -> (FormationParams, SafeDesign) {
     let p = FormationParams::default();
-    (p, SafeDesign::new(&p, 10.0, 30_000_000_000).unwrap().unwrap())
+    (
+        p,
+        SafeDesign::new(&p, 10.0, 30_000_000_000).unwrap().unwrap(),
+    )
 }
 
 fn at_rest(p: &FormationParams, rho_m: f64) -> State {
@@ -30,7 +33,8 @@ fn residual_printed(p: &FormationParams, rho_m: f64, mu_am2: f64) -> f64 {
     let om2 = p.mu_central_m3_s2 / (r_cm * r_cm * r_cm);
     let r1 = r_cm - p.m2_kg / m * rho_m;
     let r2 = r_cm + p.m1_kg / m * rho_m;
-    let a_rel = (-p.mu_central_m3_s2 / (r2 * r2) + om2 * r2) - (-p.mu_central_m3_s2 / (r1 * r1) + om2 * r1);
+    let a_rel =
+        (-p.mu_central_m3_s2 / (r2 * r2) + om2 * r2) - (-p.mu_central_m3_s2 / (r1 * r1) + om2 * r1);
     a_rel - m / (p.m1_kg * p.m2_kg) * f
 }
 
@@ -38,14 +42,32 @@ fn residual_printed(p: &FormationParams, rho_m: f64, mu_am2: f64) -> f64 {
 fn each_rung_is_the_far_root_of_its_own_dipole_and_matches_the_study() {
     let (p, d) = design();
     // The Python study (docs/safe-mode-design.md, section 4.1): mu_s and T_hold per rung.
-    let study = [(0.4527, 885.3), (0.7780, 751.0), (1.7358, 665.0), (3.1435, 636.0)];
+    let study = [
+        (0.4527, 885.3),
+        (0.7780, 751.0),
+        (1.7358, 665.0),
+        (3.1435, 636.0),
+    ];
     assert_eq!(d.n_rungs, 4);
     for (r, (mu, t_hold)) in d.ladder().iter().zip(study) {
-        assert!((r.mu_s_am2 - mu).abs() < 5e-5, "kappa {}: mu_s {}", r.kappa, r.mu_s_am2);
-        assert!((r.t_hold_s - t_hold).abs() < 1.0, "kappa {}: T_hold {}", r.kappa, r.t_hold_s);
+        assert!(
+            (r.mu_s_am2 - mu).abs() < 5e-5,
+            "kappa {}: mu_s {}",
+            r.kappa,
+            r.mu_s_am2
+        );
+        assert!(
+            (r.t_hold_s - t_hold).abs() < 1.0,
+            "kappa {}: T_hold {}",
+            r.kappa,
+            r.t_hold_s
+        );
         // Bisection of the printed force balance between the nominal far root and beyond.
         let (mut lo, mut hi) = (d.rho_far_m + 1e-3, r.rho_b_m + 0.2);
-        assert!(residual_printed(&p, lo, r.mu_s_am2) < 0.0 && residual_printed(&p, hi, r.mu_s_am2) > 0.0);
+        assert!(
+            residual_printed(&p, lo, r.mu_s_am2) < 0.0
+                && residual_printed(&p, hi, r.mu_s_am2) > 0.0
+        );
         for _ in 0..200 {
             let mid = 0.5 * (lo + hi);
             if residual_printed(&p, mid, r.mu_s_am2) < 0.0 {
@@ -58,7 +80,12 @@ fn each_rung_is_the_far_root_of_its_own_dipole_and_matches_the_study() {
             "MEASURED rung kappa {}: mu_s {:.6} A m^2, own far root {:.9} m (numeric {:.9} m), T_hold {:.2} s, barrier {:.3e} J",
             r.kappa, r.mu_s_am2, r.rho_b_m, lo, r.t_hold_s, r.u_b_j - r.u_f_j
         );
-        assert!((lo - r.rho_b_m).abs() < 1e-6, "kappa {}: {lo} vs {}", r.kappa, r.rho_b_m);
+        assert!(
+            (lo - r.rho_b_m).abs() < 1e-6,
+            "kappa {}: {lo} vs {}",
+            r.kappa,
+            r.rho_b_m
+        );
     }
     assert_eq!(d.ladder()[0].kappa, KAPPAS[0]);
     assert!((d.t_ramp_s - 200.0).abs() < 1e-9);
@@ -69,7 +96,11 @@ fn each_rung_is_the_far_root_of_its_own_dipole_and_matches_the_study() {
     assert!((d.u_far_j - -4.8161e-5).abs() < 1e-9, "{}", d.u_far_j);
     for (r, barrier) in d.ladder().iter().zip([7.19e-6, 3.89e-5, 2.66e-4, 9.50e-4]) {
         let got = r.u_b_j - r.u_f_j;
-        assert!((got / barrier - 1.0).abs() < 5e-3, "kappa {}: {got:e} vs {barrier:e}", r.kappa);
+        assert!(
+            (got / barrier - 1.0).abs() < 5e-3,
+            "kappa {}: {got:e} vs {barrier:e}",
+            r.kappa
+        );
     }
 }
 
@@ -83,13 +114,22 @@ fn the_limit_drops_rungs_and_a_far_target_below_the_first_is_refused() {
         ..ControllerConfig::paper(p, TargetRoot::Far)
     };
     let e = Controller::new(&cfg).unwrap_err();
-    let ConfigError::Param(ParamError::Relation { key, value, other_value, .. }) = e else {
+    let ConfigError::Param(ParamError::Relation {
+        key,
+        value,
+        other_value,
+        ..
+    }) = e
+    else {
         panic!("{e:?}");
     };
     assert_eq!((key, value), ("control.mu_max_am2", 0.45));
     assert!((other_value - 0.4527).abs() < 5e-5, "{other_value}");
     let msg = e.to_string();
-    assert!(msg.contains("control.mu_max_am2") && msg.contains("0.45") && msg.contains("0.4526"), "{msg}");
+    assert!(
+        msg.contains("control.mu_max_am2") && msg.contains("0.45") && msg.contains("0.4526"),
+        "{msg}"
+    );
     // The near target flies today's SafeHold wherever it is: no refusal.
     let near = ControllerConfig {
         mu_max_am2: 0.45,
@@ -101,7 +141,10 @@ fn the_limit_drops_rungs_and_a_far_target_below_the_first_is_refused() {
         ..ControllerConfig::paper(p, TargetRoot::Far)
     };
     let e = Controller::new(&bad).unwrap_err().to_string();
-    assert!(e.contains("control.safehold_predict_s") && e.contains("61"), "{e}");
+    assert!(
+        e.contains("control.safehold_predict_s") && e.contains("61"),
+        "{e}"
+    );
 }
 
 /// J is the integral of the motion with C = 0 (RK4 drift only), and only falls with C > 0.
@@ -130,7 +173,10 @@ fn energy_integral_is_conserved_undamped_and_falls_damped() {
             last = j;
         }
         if c == 0.0 {
-            assert!(worst < 1e-10, "undamped J drifted by {worst:e} J (well depth 6e-5 J)");
+            assert!(
+                worst < 1e-10,
+                "undamped J drifted by {worst:e} J (well depth 6e-5 J)"
+            );
         } else {
             assert!(j0 - last > 1e-6, "damped J fell by only {:e}", j0 - last);
         }
@@ -251,7 +297,11 @@ fn far_safehold_captures_into_the_near_well_from_both_sides_commanded_and_lost()
         assert!((f.gap_min_m - 0.01428).abs() < 5e-5, "{}", f.gap_min_m);
         let want_max = if d_rho > 0.0 { 0.10021 } else { 0.10002 };
         assert!((f.gap_max_m - want_max).abs() < 2e-5, "{}", f.gap_max_m);
-        assert!(f.rho_range_last_1000_m < 2e-5, "{}", f.rho_range_last_1000_m);
+        assert!(
+            f.rho_range_last_1000_m < 2e-5,
+            "{}",
+            f.rho_range_last_1000_m
+        );
         assert_eq!(f.c.mode(), FswMode::SafeHold);
         assert_eq!(f.c.safe_hold().phase, Phase::Done);
         let r = f.c.safe_hold().rung.unwrap();
@@ -286,7 +336,10 @@ fn a_committed_capture_refuses_regulate_and_a_returning_state_regulates_about_th
     assert_eq!(t0_ns, 10_000_000_000);
     let e = c.force_mode(FswMode::Regulate).unwrap_err();
     let msg = e.to_string();
-    assert!(msg.contains("committed") && msg.contains("until t = 1095.3"), "{msg}");
+    assert!(
+        msg.contains("committed") && msg.contains("until t = 1095.3"),
+        "{msg}"
+    );
     assert!(c.force_mode(FswMode::Standby).is_err());
     assert_eq!(c.mode(), FswMode::SafeHold);
     // The schedule: mu_s to T_hold, the ramp, then mu_bar (Done).
@@ -312,7 +365,11 @@ fn a_committed_capture_refuses_regulate_and_a_returning_state_regulates_about_th
         assert_eq!(cmd.mode(), Ok(FswMode::Regulate));
     }
     assert!((c.gains().rho_ref_m - d.rho_near_m).abs() < 1e-12);
-    assert!((plant.state()[2] - d.rho_near_m).abs() < 1e-4, "{:?}", plant.state());
+    assert!(
+        (plant.state()[2] - d.rho_near_m).abs() < 1e-4,
+        "{:?}",
+        plant.state()
+    );
 }
 
 #[test]

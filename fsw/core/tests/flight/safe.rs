@@ -1,6 +1,8 @@
 //! The far-safe SafeHold: the ladder and its certificate against independent numbers (a
 //! numeric root of the force balance, the Python study's values), the energy integral
 //! against the motion, and the mode machine closed around the core's own RK4 plant.
+// Test code: a failed expectation is the test failing (the core's no-panic lints are for flight code).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use fsw_core::control::{ConfigError, Controller, ControllerConfig};
 use fsw_core::design::TargetRoot;

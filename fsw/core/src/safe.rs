@@ -357,9 +357,16 @@ impl SafeHold {
             None => far_target,
             Some(x) => !d.near_hold(p, x),
         } && d.n_rungs > 0;
-        let x0 = last
-            .copied()
-            .unwrap_or([0.0, 0.0, d.rho_far_m, 0.0, 0.0, 0.0]);
+        // No state ever: the rung is chosen as if the formation rested on the far root.
+        let rest_far = [
+            0.0,
+            0.0,
+            d.rho_far_m,
+            0.0,
+            omega_rad_s(p) * d.rho_far_m,
+            0.0,
+        ];
+        let x0 = last.copied().unwrap_or(rest_far);
         let mut s = Self {
             phase: Phase::NearHold,
             x_pred: x0,

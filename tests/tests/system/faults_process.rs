@@ -110,16 +110,23 @@ fn plant_killed_in_lockstep_fsw_safeholds_within_the_timeout_and_resumes_on_rest
     let t_kill = Instant::now();
     // The first command without a state is already SafeHold: within one
     // lockstep_timeout_s of the plant's death. At the far root a lost state first flies
-    // Eq. 10 on the prediction of the last good state (phase predict), so the command is
-    // the law's, a hair from mu_bar at rest on the root, not mu_bar itself.
+    // Eq. 10 on the prediction of the last good state (phase predict), so the command
+    // continues the law's last one (one period on), not mu_bar.
     let i = obs.wait_cmd(T, |c| c.seq == NO_STATE_SEQ);
     let first = obs.seen[i].1;
     let took = obs.seen[i].0 - t_kill;
     assert_eq!(first.mode(), Ok(FswMode::SafeHold), "{first:?}");
+    let last_law = obs.seen[..i]
+        .iter()
+        .rev()
+        .find(|(_, c)| regulating(c))
+        .map(|(_, c)| c.mu_fp_am2)
+        .expect("a Regulate command before the kill");
     assert!(
-        (first.mu_fp_am2 - s.formation.mu_bar_am2).abs() < 0.05,
-        "{first:?}"
+        (first.mu_fp_am2 - last_law).abs() < 5e-3,
+        "{first:?} after the law's {last_law}"
     );
+    fsw.wait_for_log("SafeHold off -> predict", T);
     assert!(first.has_flag(DipoleCommand::FLAG_STATE_REJECTED));
     let hk = obs.wait_hk(T, |h| h.rejects.get(RejectReason::Stale) >= 3);
     assert_eq!(hk.mode(), Ok(FswMode::SafeHold));

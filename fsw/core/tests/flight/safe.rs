@@ -412,3 +412,45 @@ fn near_safehold_is_todays_mu_bar_bit_for_bit() {
     }
     assert_eq!(c.safe_hold().phase, Phase::NearHold);
 }
+
+/// Never a good state (only rejected ones): a far target captures as if the formation
+/// rested on the far root (rung 1.5, certificate 1), a near target holds mu_bar.
+#[test]
+fn without_any_good_state_the_target_decides() {
+    for (target, want_capture) in [(TargetRoot::Far, true), (TargetRoot::Near, false)] {
+        let p = FormationParams::default();
+        let cfg = ControllerConfig::paper(p, target);
+        let mut c = Controller::new(&cfg).unwrap();
+        let mut cmd = None;
+        for k in 0..cfg.safehold_after_bad_cycles as u64 {
+            let mut s = interfaces::PlantState {
+                seq: k,
+                t_ns: k * cfg.period_ns,
+                param_hash: p.hash(),
+                ..Default::default()
+            };
+            s.set_state_array([f64::NAN; 6]);
+            cmd = Some(c.step(Some(&s), s.t_ns));
+        }
+        let cmd = cmd.unwrap();
+        assert_eq!(cmd.mode(), Ok(FswMode::SafeHold), "{target:?}");
+        let safe = c.safe_hold();
+        if want_capture {
+            assert!(
+                matches!(safe.phase, Phase::Capture { .. }),
+                "{:?}",
+                safe.phase
+            );
+            assert_eq!(safe.rung.unwrap().kappa, 1.5);
+            assert!(
+                safe.certified && (safe.cert - 1.0).abs() < 1e-9,
+                "{}",
+                safe.cert
+            );
+            assert_eq!(cmd.mu_fp_am2, safe.rung.unwrap().mu_s_am2);
+        } else {
+            assert_eq!(safe.phase, Phase::NearHold);
+            assert_eq!(cmd.mu_fp_am2, p.mu_bar_am2);
+        }
+    }
+}

@@ -2,18 +2,38 @@
 //! presence also makes `cargo test` build the `plant-sim` binary, which the system tests
 //! (`tests/tests/system`, among them `plant_process`) start.
 
-use std::process::Command;
+use deploy::launcher::launch::{self, Output, Program};
+use std::io::Read;
+use std::time::Duration;
 
+/// Runs plant-sim with `args` through the one launcher; (exit code, stdout, stderr).
 fn plant_sim(args: &[&str]) -> (Option<i32>, String, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_plant-sim"))
-        .args(args)
-        .output()
-        .expect("plant-sim starts");
-    (
-        o.status.code(),
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
+    let p = Program::new("plant-sim", env!("CARGO_BIN_EXE_plant-sim"))
+        .args(args.iter().copied())
+        .stdout(Output::Piped)
+        .stderr(Output::Piped);
+    let mut child = launch::spawn(&p).expect("plant-sim starts");
+    let read = |r: Option<Box<dyn Read + Send>>| {
+        let mut s = String::new();
+        if let Some(mut r) = r {
+            let _ = r.read_to_string(&mut s);
+        }
+        s
+    };
+    // Short outputs: reading one pipe to its end cannot block the other.
+    let out = read(
+        child
+            .take_stdout()
+            .map(|r| Box::new(r) as Box<dyn Read + Send>),
+    );
+    let err = read(
+        child
+            .take_stderr()
+            .map(|r| Box::new(r) as Box<dyn Read + Send>),
+    );
+    let status = child.wait_for(Duration::from_secs(20));
+    child.reap();
+    (status.and_then(|s| s.code()), out, err)
 }
 
 #[test]

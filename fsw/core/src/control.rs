@@ -607,7 +607,7 @@ impl<S: Scalar> Controller<S> {
                 if dt_ns == 0 {
                     (Some(x), true)
                 } else if dt_ns <= PREDICT_CATCH_UP_MAX_NS {
-                    match crate::nav::propagate(&p, &x, held_am2, dt_ns as f64 * 1e-9) {
+                    match crate::model::propagate(&p, &x, held_am2, dt_ns as f64 * 1e-9) {
                         Ok(xp) => (Some(xp), true),
                         Err(_) => (Some(x), false),
                     }
@@ -643,7 +643,7 @@ impl<S: Scalar> Controller<S> {
             let p = self.cfg.params;
             let held_am2 = self.last_mu_am2.to_f64();
             if let Ok(x) =
-                crate::nav::propagate(&p, &self.safe.x_pred, held_am2, dt_ns as f64 * 1e-9)
+                crate::model::propagate(&p, &self.safe.x_pred, held_am2, dt_ns as f64 * 1e-9)
             {
                 self.safe.x_pred = x;
             }

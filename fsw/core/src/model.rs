@@ -762,6 +762,40 @@ fn settle_root(g: &impl Fn(f64) -> f64, lo: (f64, f64), hi: (f64, f64), guess: f
     }
 }
 
+/// Longest RK4 step of the state prediction, in seconds (the fastest mode of Table 1 is
+/// 0.15 rad/s: a 0.05 s step leaves a relative error near 1e-13 per step).
+pub const MAX_RK4_STEP_S: f64 = 0.05;
+
+/// Eqs. 4-7 integrated over `t_s` with the dipole held, classic RK4 in equal steps of at
+/// most [`MAX_RK4_STEP_S`].
+pub fn propagate(
+    p: &FormationParams,
+    x0: &State,
+    mu_am2: f64,
+    t_s: f64,
+) -> Result<State, ModelError> {
+    let n = libm::ceil(t_s / MAX_RK4_STEP_S).max(1.0) as u32;
+    let h = t_s / f64::from(n);
+    let mut x = *x0;
+    let add = |x: &State, k: &State, c: f64| -> State {
+        let mut o = *x;
+        for i in 0..6 {
+            o[i] += c * k[i];
+        }
+        o
+    };
+    for _ in 0..n {
+        let k1 = rhs(p, &x, mu_am2)?;
+        let k2 = rhs(p, &add(&x, &k1, 0.5 * h), mu_am2)?;
+        let k3 = rhs(p, &add(&x, &k2, 0.5 * h), mu_am2)?;
+        let k4 = rhs(p, &add(&x, &k3, h), mu_am2)?;
+        for i in 0..6 {
+            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+    }
+    Ok(x)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

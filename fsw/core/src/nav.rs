@@ -56,12 +56,15 @@
 
 use crate::control::{Controller, Scalar};
 use crate::linear::{linearize, Mat6, Vec6};
-use crate::model::{omega_rad_s, rhs, ModelError, State};
-use interfaces::{DipoleCommand, FormationParams, PlantState};
+use crate::model::{omega_rad_s, State};
+use interfaces::{DipoleCommand, PlantState};
 use nalgebra::SMatrix;
 
 // The configuration, its error and the per-cycle record are plain data in their own
 // module, so that the board frame codec can carry them without importing the filter.
+// The prediction is the model's (the controller's SafeHold predicts with it too, so it
+// lives below both).
+pub use crate::model::{propagate, MAX_RK4_STEP_S};
 pub use crate::nav_config::{
     ranges, NavConfig, NavError, NavRecord, DEFAULT_GATE_NIS, DEFAULT_INITIAL_SPEED_SD_M_S,
     DEFAULT_RESTART_AFTER_REJECTIONS,
@@ -69,10 +72,6 @@ pub use crate::nav_config::{
 
 type Mat3 = SMatrix<f64, 3, 3>;
 type Mat63 = SMatrix<f64, 6, 3>;
-
-/// Longest RK4 step of the state prediction, in seconds (the fastest mode of Table 1 is
-/// 0.15 rad/s: a 0.05 s step leaves a relative error near 1e-13 per step).
-pub const MAX_RK4_STEP_S: f64 = 0.05;
 
 /// One relative measurement: bearing and range.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -407,36 +406,6 @@ impl NavFilter {
     }
 }
 
-/// Eqs. 4-7 integrated over `t_s` with the dipole held, classic RK4 in equal steps of at
-/// most [`MAX_RK4_STEP_S`].
-pub fn propagate(
-    p: &FormationParams,
-    x0: &State,
-    mu_am2: f64,
-    t_s: f64,
-) -> Result<State, ModelError> {
-    let n = libm::ceil(t_s / MAX_RK4_STEP_S).max(1.0) as u32;
-    let h = t_s / f64::from(n);
-    let mut x = *x0;
-    let add = |x: &State, k: &State, c: f64| -> State {
-        let mut o = *x;
-        for i in 0..6 {
-            o[i] += c * k[i];
-        }
-        o
-    };
-    for _ in 0..n {
-        let k1 = rhs(p, &x, mu_am2)?;
-        let k2 = rhs(p, &add(&x, &k1, 0.5 * h), mu_am2)?;
-        let k3 = rhs(p, &add(&x, &k2, 0.5 * h), mu_am2)?;
-        let k4 = rhs(p, &add(&x, &k3, h), mu_am2)?;
-        for i in 0..6 {
-            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
-    }
-    Ok(x)
-}
-
 /// The filter between the state source and Eq. 10: each sample's theta1, theta2 and rho
 /// go through [`NavFilter`], and the controller is handed the estimate in their place.
 ///
@@ -572,6 +541,7 @@ impl<S: Scalar> crate::ports::FlightCore for Navigated<S> {
 mod tests {
     use super::*;
     use crate::model::equilibria;
+    use interfaces::FormationParams;
     use std::prelude::rust_2021::*;
 
     fn far() -> (FormationParams, crate::model::Equilibrium) {

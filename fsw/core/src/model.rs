@@ -221,19 +221,31 @@ pub fn inverse_cubes(p: &FormationParams, q1_rad: f64, q2_rad: f64, q3_m: f64) -
     }
 }
 
+/// The surface separation s = rho - (delta1 + delta2) of a state the model can evaluate,
+/// in m: the one input check of [`rhs`] and [`energy_j`] (a non-finite state or dipole,
+/// or contact, s <= 0, is an error).
+#[inline]
+fn surface_gap_m(p: &FormationParams, x: &State, mu_fp_am2: f64) -> Result<f64, ModelError> {
+    if x.iter().any(|v| !v.is_finite()) || !mu_fp_am2.is_finite() {
+        return Err(ModelError::NotFinite);
+    }
+    let s = x[2] - p.contact_rho_m();
+    if s <= 0.0 {
+        return Err(ModelError::Contact {
+            rho_m: x[2],
+            s_m: s,
+        });
+    }
+    Ok(s)
+}
+
 /// Eqs. 4-7: the full nonlinear right-hand side dx/dt of the design model, with the dipole held.
 ///
 /// Returns [`ModelError::NotFinite`] for a non-finite state and [`ModelError::Contact`]
 /// when the spheres touch; never panics.
 pub fn rhs(p: &FormationParams, x: &State, mu_fp_am2: f64) -> Result<State, ModelError> {
-    if x.iter().any(|v| !v.is_finite()) || !mu_fp_am2.is_finite() {
-        return Err(ModelError::NotFinite);
-    }
+    surface_gap_m(p, x, mu_fp_am2)?;
     let [q1, q2, q3, u1, u2, u3] = *x;
-    let s = q3 - p.contact_rho_m();
-    if s <= 0.0 {
-        return Err(ModelError::Contact { rho_m: q3, s_m: s });
-    }
     let om = omega_rad_s(p);
     let mu = p.mu_central_m3_s2;
     let m = p.total_mass_kg();
@@ -340,14 +352,8 @@ fn inv_sqrt_second_order(x: f64) -> f64 {
 ///
 /// Errors: a non-finite state or dipole, contact (s <= 0).
 pub fn energy_j(p: &FormationParams, x: &State, mu_fp_am2: f64) -> Result<f64, ModelError> {
-    if x.iter().any(|v| !v.is_finite()) || !mu_fp_am2.is_finite() {
-        return Err(ModelError::NotFinite);
-    }
+    let s = surface_gap_m(p, x, mu_fp_am2)?;
     let [q1, q2, q3, u1, u2, u3] = *x;
-    let s = q3 - p.contact_rho_m();
-    if s <= 0.0 {
-        return Err(ModelError::Contact { rho_m: q3, s_m: s });
-    }
     let m = p.total_mass_kg();
     let mu_red = p.m1_kg * p.m2_kg / m;
     let (a, b) = (p.m1_kg / m, p.m2_kg / m);

@@ -33,6 +33,7 @@ pub fn main_with_args(args: &[String]) -> i32 {
         }
         Command::BenchPeer(a) => crate::bench::wire::peer_main(&a),
         Command::Cmd(a) => crate::cmd::cmd_verb(&a),
+        Command::Replay(a) => crate::replay::replay_verb(&a),
         Command::Ground(a) => crate::ground::ground_verb(&a),
         Command::Campaign(a) => crate::campaign::campaign_verb(&a),
         Command::CampaignMerge { dirs, out } => crate::campaign::merge_verb(&dirs, &out),
@@ -67,6 +68,16 @@ Usage:
         Run several scenarios one after another into DIR/<scenario-stem>/
         and draw the overlay plots separation.svg and dipole.svg into DIR
         (default DIR: out).
+  sil replay RUN_DIR [--out DIR] [--gains FILE] [--scenario FILE]
+             [--fsw-target host|qemu] [--dump CSV] [--no-plot]
+        Fly the run's flight core alone again on its flight.log (no plant,
+        no iceoryx2) and compare every cycle's command and mode with the
+        recorded ones; --gains / --scenario ask what another gain table or
+        limit would have done. Writes DIR/replay.json, dipole-replay.svg
+        (default DIR: out/replay-<run dir name>); --dump writes every
+        cycle's input and both outputs as CSV. Last line: `identical: N
+        cycles` or `diverged at cycle K ...`. Exit 0 identical, 1 diverged,
+        2 a log or argument it cannot use, 3 it could not run.
   sil overlay RUN_DIR... --out DIR
         Overlay finished runs: one curve per run, labelled by the scenario
         name in each run's summary.json.
@@ -146,6 +157,8 @@ pub enum Command {
     NotYetImplemented(&'static str),
     /// `sil cmd INSTANCE COMMAND [ARGS]`.
     Cmd(Vec<String>),
+    /// `sil replay RUN_DIR [OPTIONS]` (parsed by the verb: its errors exit 2 there too).
+    Replay(Vec<String>),
     /// `sil ground up|down|status|install`.
     Ground(Vec<String>),
 }
@@ -169,6 +182,7 @@ pub fn parse(args: &[String]) -> Result<Command> {
         }
         "__bench-peer" => Ok(Command::BenchPeer(rest.to_vec())),
         "cmd" => Ok(Command::Cmd(rest.to_vec())),
+        "replay" => Ok(Command::Replay(rest.to_vec())),
         "ground" => Ok(Command::Ground(rest.to_vec())),
         "-V" | "--version" => Ok(Command::Version),
         "campaign" | "campaign-merge" if rest.iter().any(|a| a == "-h" || a == "--help") => {
@@ -231,7 +245,7 @@ pub fn parse(args: &[String]) -> Result<Command> {
         v => Err(Error::unknown(
             "",
             format!("verb `{v}`"),
-            "run, overlay, bench, campaign, campaign-merge, cmd, ground; try `sil --help`",
+            "run, replay, overlay, bench, campaign, campaign-merge, cmd, ground; try `sil --help`",
         )),
     }
 }

@@ -23,6 +23,7 @@ pub mod cmd;
 pub mod ground;
 pub mod launcher;
 pub mod overlay;
+pub mod replay;
 pub mod report;
 pub mod run;
 

@@ -29,6 +29,8 @@
 //! against the telemetry.
 
 use crate::ccsds::link::{GroundLink, TC_PER_CYCLE};
+use crate::flight_log::writer::FlightLogWriter;
+use crate::flight_log::Source;
 use fsw_core::ccsds::table::{SOURCE_SIL_CMD, SOURCE_TC, SOURCE_TIMELINE};
 use fsw_core::ccsds::tc::Telecommand;
 use fsw_core::ccsds::tm::CycleOutput;
@@ -209,7 +211,14 @@ impl Ground {
     /// Executes every timeline entry due at run time `t_ns` and every command that
     /// arrived, before the cycle's step; `now_ns` is the cycle's clock (simulated in
     /// lockstep, CLOCK_MONOTONIC in real time), the time their events are stamped with.
-    pub fn poll<S: Scalar>(&mut self, c: &mut Controller<S>, t_ns: u64, now_ns: u64) {
+    /// Each command taken goes to `log` too, with its answer, in the order taken.
+    pub fn poll<S: Scalar>(
+        &mut self,
+        c: &mut Controller<S>,
+        t_ns: u64,
+        now_ns: u64,
+        mut log: Option<&mut FlightLogWriter>,
+    ) {
         let cycle = c.housekeeping().cycles;
         while let Some(tc) = self.timeline.get(self.next) {
             if tc.t_s * 1e9 > t_ns as f64 {
@@ -218,6 +227,9 @@ impl Ground {
             let cmd = tc.cmd;
             let before = c.mode();
             let a = execute(c, &cmd, cycle, &mut self.counters);
+            if let Some(l) = log.as_deref_mut() {
+                l.command(Source::Timeline, true, &cmd, &a);
+            }
             report(&cmd, &a, "timeline");
             self.publish(&a);
             if let Some(l) = self.link.as_mut() {
@@ -240,13 +252,16 @@ impl Ground {
         }
         for cmd in &received[..n] {
             let before = c.mode();
-            let a = match sent_before_start(cmd, self.started_mono_ns, cycle) {
+            let (a, executed) = match sent_before_start(cmd, self.started_mono_ns, cycle) {
                 Some(refused) => {
                     self.counters.rejected += 1;
-                    refused
+                    (refused, false)
                 }
-                None => execute(c, cmd, cycle, &mut self.counters),
+                None => (execute(c, cmd, cycle, &mut self.counters), true),
             };
+            if let Some(l) = log.as_deref_mut() {
+                l.command(Source::SilCmd, executed, cmd, &a);
+            }
             report(cmd, &a, "ground");
             self.publish(&a);
             if let Some(l) = self.link.as_mut() {
@@ -265,6 +280,9 @@ impl Ground {
         for t in &tcs[..k] {
             let before = c.mode();
             let a = execute(c, &t.cmd, cycle, &mut self.counters);
+            if let Some(l) = log.as_deref_mut() {
+                l.command(Source::Telecommand, true, &t.cmd, &a);
+            }
             report(&t.cmd, &a, "telecommand");
             l.ack(SOURCE_TC, &t.cmd, &a, Some(t), now_ns, before, c.mode());
         }

@@ -12,6 +12,8 @@
 //! - [`board`]: the processor-in-the-loop bridge (`fsw-board`): the firmware under QEMU
 //!   behind its link, bridged to the plant's and ground's iceoryx2 services;
 //! - [`gainfile`]: gain tables on disk (`fsw-design` writes them, `fsw --gains` reads them);
+//! - [`flight_log`]: `flight.log`, every input the core took and output it gave;
+//! - [`replay`]: the core flown alone on a flight log (`sil replay`);
 //! - [`plot`]: the ground tool's figures.
 //!
 //! The binaries `fsw`, `fsw-board` (the board bridge), `fsw-design` and `fsw-xtce` live here.
@@ -20,9 +22,11 @@
 pub mod board;
 pub mod ccsds;
 pub mod config;
+pub mod flight_log;
 pub mod gainfile;
 pub mod ground;
 pub mod plot;
 pub mod ports_ipc;
 pub mod process;
+pub mod replay;
 pub mod runner;

@@ -6,6 +6,7 @@
 //! (`deploy`) both take, so that the two fly the same controller, navigation and
 //! timeline.
 
+use crate::flight_log::{Header, Policy};
 use crate::runner::{LinkPolicy, Runner};
 use fsw_core::control::{Controller, Scalar};
 use iceoryx2::port::publisher::Publisher;
@@ -72,14 +73,7 @@ pub fn controller_for(
 ) -> Result<Controller<f64>, Failure> {
     let cfg = crate::config::controller_config(scenario)
         .map_err(|e| Failure::Config(format!("{}: {e}", scenario_path.display())))?;
-    let gain_path = gains.map(Path::to_path_buf).or_else(|| {
-        scenario.control.gain_file.as_ref().map(|g| {
-            scenario_path
-                .parent()
-                .map_or_else(|| PathBuf::from(g), |d| d.join(g))
-        })
-    });
-    match &gain_path {
+    match &gain_path(scenario, scenario_path, gains) {
         Some(path) => {
             let g = crate::gainfile::read_gain_file(path, &cfg.params)
                 .map_err(|e| Failure::Config(e.to_string()))?;
@@ -89,6 +83,59 @@ pub fn controller_for(
         None => Controller::new(&cfg)
             .map_err(|e| Failure::Config(format!("{}: {e}", scenario_path.display()))),
     }
+}
+
+/// The gain file a run flies: `gains` (the command line's), else the scenario's
+/// `control.gain_file` relative to the scenario; `None`: designed at start.
+pub fn gain_path(
+    scenario: &Scenario,
+    scenario_path: &Path,
+    gains: Option<&Path>,
+) -> Option<PathBuf> {
+    gains.map(Path::to_path_buf).or_else(|| {
+        scenario.control.gain_file.as_ref().map(|g| {
+            scenario_path
+                .parent()
+                .map_or_else(|| PathBuf::from(g), |d| d.join(g))
+        })
+    })
+}
+
+/// The flight log's header for `controller` flying `scenario` (read from
+/// `scenario_path`, with the gain file `gains` of the command line) on `fsw_target`.
+pub fn flight_log_header<S: Scalar>(
+    controller: &Controller<S>,
+    scenario: &Scenario,
+    scenario_path: &Path,
+    gains: Option<&Path>,
+    fsw_target: &str,
+) -> Result<Header, Failure> {
+    let read = |p: &Path| {
+        std::fs::read_to_string(p)
+            .map_err(|e| Failure::Config(format!("cannot read {}: {e}", p.display())))
+    };
+    let gain_text = match gain_path(scenario, scenario_path, gains) {
+        Some(p) => read(&p)?,
+        None => String::new(),
+    };
+    let g = controller.gains();
+    Ok(Header {
+        version: crate::flight_log::VERSION,
+        param_hash: controller.housekeeping().param_hash,
+        fsw_target: fsw_target.into(),
+        build_id: crate::flight_log::build_id(),
+        policy: match scenario.run.mode {
+            RunMode::Lockstep => Policy::Lockstep,
+            RunMode::Realtime => Policy::Realtime,
+        },
+        period_ns: controller.config().period_ns,
+        scenario_text: read(scenario_path)?,
+        scenario_path: scenario_path.display().to_string(),
+        gain_text,
+        k: g.k,
+        rho_ref_m: g.rho_ref_m,
+        mu_bar_am2: g.mu_bar_am2,
+    })
 }
 
 /// The runner that flies `controller` for `scenario`: its link policy (lockstep's

@@ -36,6 +36,8 @@
 //!   node creation reclaims the dead one through iceoryx2's dead-node cleanup
 //!   (`runtime::ipc::cleanup_dead_nodes`).
 
+use crate::flight_log::writer::{FlightLogWriter, LogReport};
+use crate::flight_log::Action;
 use crate::ports_ipc::HousekeepingPublisher;
 use fsw_core::control::{Controller, Scalar};
 use fsw_core::nav::NavStage;
@@ -131,6 +133,10 @@ pub struct Supervised<S: Scalar = f64> {
     flown_u1_m_s: f64,
     /// The mode before the last step.
     mode_before_step: FswMode,
+    /// The flight log, when this run writes one.
+    pub log: Option<FlightLogWriter>,
+    /// What the flight log came to, once finished ([`Runner::finish_log`]).
+    log_report: Option<LogReport>,
 }
 
 impl<S: Scalar> FlightCore for Supervised<S> {
@@ -190,6 +196,9 @@ impl<S: Scalar> FlightCore for Supervised<S> {
             );
         }
         self.note_flown(state, mode_before);
+        if let Some(l) = self.log.as_mut() {
+            l.cycle(now_ns, state, &cmd);
+        }
         cmd
     }
     fn housekeeping(&self) -> &Housekeeping {
@@ -242,6 +251,8 @@ impl<S: Scalar> Runner<S> {
                 flown_rho_m: f64::NAN,
                 flown_u1_m_s: f64::NAN,
                 mode_before_step: FswMode::Standby,
+                log: None,
+                log_report: None,
             },
             hk_pub: hk_pub.map(HousekeepingPublisher),
             clock: LockstepClock::new(period_ns).with_stopwatch(monotonic_ns),
@@ -448,7 +459,7 @@ impl<S: Scalar> Supervised<S> {
     /// events stamped with the cycle's clock `now_ns`).
     fn poll_ground(&mut self, t_ns: u64, now_ns: u64) {
         if let Some(g) = self.ground.as_mut() {
-            g.poll(&mut self.controller, t_ns, now_ns);
+            g.poll(&mut self.controller, t_ns, now_ns, self.log.as_mut());
         }
     }
 
@@ -470,6 +481,9 @@ impl<S: Scalar> Supervised<S> {
                 );
             }
             self.controller.resync();
+            if let Some(l) = self.log.as_mut() {
+                l.action(Action::Resync);
+            }
             self.epoch = Some(s.epoch);
         }
         if s.param_hash != self.controller.housekeeping().param_hash
@@ -513,6 +527,9 @@ impl<S: Scalar> Supervised<S> {
         self.counters.peer_losses += 1;
         let before = self.controller.mode();
         self.controller.enter_safehold();
+        if let Some(l) = self.log.as_mut() {
+            l.action(Action::EnterSafehold);
+        }
         tracing::warn!(
             "plant lost: no state for {:.3} s ({} silent cycles): mode {} -> {} (its phase is chosen at the next cycle), counting stale cycles until it returns",
             silent_s,
@@ -546,6 +563,17 @@ impl<S: Scalar> Supervised<S> {
 }
 
 impl<S: Scalar> Runner<S> {
+    /// Ends the flight log (drains its queue, appends the end record); `Ok` without a log.
+    pub fn finish_log(&mut self) -> Result<(), String> {
+        match self.core.log.take() {
+            Some(l) => {
+                self.core.log_report = Some(l.finish()?);
+                Ok(())
+            }
+            None => Ok(()),
+        }
+    }
+
     /// Writes housekeeping.json and timing.csv into `dir` (their contracts are
     /// [`interfaces::files::housekeeping`] and [`interfaces::files::timing`]).
     pub fn write_reports(&self, dir: &Path, wall_s: f64) -> Result<(), String> {
@@ -609,6 +637,10 @@ impl<S: Scalar> Runner<S> {
             deadlines_skipped: self.deadlines_skipped,
             ..Default::default()
         };
+        if let Some(r) = self.core.log_report {
+            file.flight_log_cycles = Some(r.cycles);
+            file.flight_log_dropped = Some(r.dropped);
+        }
         let safe = self.core.controller.safe_hold();
         file.safehold_phase = Some(safe.phase.as_str().into());
         if let (Some(r), Some((start_ns, end_ns))) = (safe.rung, safe.capture_ns) {

@@ -48,6 +48,13 @@ pub struct HousekeepingFile {
     /// Navigation: estimate rows not kept (the buffer was full).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub estimate_rows_dropped: Option<u64>,
+    /// Cycles written to `flight.log`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub flight_log_cycles: Option<u64>,
+    /// Records of `flight.log` dropped (real time, a full queue): a log with drops is
+    /// marked so in its end record, and `sil replay` refuses it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub flight_log_dropped: Option<u64>,
     /// The mode at the end (`standby`, `regulate`, `safehold`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub final_mode: Option<String>,

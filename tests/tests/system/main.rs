@@ -21,6 +21,7 @@ mod plant_process;
 mod python_client;
 mod range_table;
 mod realtime_policy;
+mod replay;
 mod safe_mode;
 mod sil;
 mod soak;

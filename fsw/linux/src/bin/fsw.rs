@@ -103,6 +103,21 @@ fn fly<S: Scalar>(
         })
         .map_err(|e| Failure::Config(format!("{}: {e}", args.scenario.display())))?;
     runner.core.ground = runner.core.ground.take().map(|g| g.with_link(ground_link));
+    let header = fsw_linux::process::flight_log_header(
+        runner.controller(),
+        scenario,
+        &args.scenario,
+        args.gains.as_deref(),
+        "host",
+    )?;
+    let overflow = match scenario.run.mode {
+        RunMode::Lockstep => runtime::writer::Overflow::Block,
+        RunMode::Realtime => runtime::writer::Overflow::Drop,
+    };
+    runner.core.log = Some(
+        fsw_linux::flight_log::writer::FlightLogWriter::create(&args.out, &header, overflow)
+            .map_err(Failure::Other)?,
+    );
     let start = Instant::now();
     let result = match scenario.run.mode {
         RunMode::Lockstep => lockstep(&mut runner, &link, scenario),
@@ -121,9 +136,11 @@ fn fly<S: Scalar>(
     {
         tracing::error!("{e}");
     }
+    let logged = runner.finish_log();
     runner
         .write_reports(&args.out, wall_s)
         .map_err(Failure::Other)?;
+    logged.map_err(Failure::Other)?;
     let hk = runner.controller().housekeeping();
     tracing::info!(
         "fsw done: {} cycles, {} rejects, {} mode changes, {} overruns, worst step {} ns",

@@ -1,0 +1,199 @@
+//! The format round-trips, and every damaged or partial log is refused by name.
+
+use super::*;
+
+fn header() -> Header {
+    Header {
+        version: VERSION,
+        param_hash: 0x1234,
+        fsw_target: "host".into(),
+        build_id: build_id(),
+        policy: Policy::Realtime,
+        period_ns: 100_000_000,
+        scenario_text: "[run]\nduration_s = 1\n".into(),
+        scenario_path: "a.toml".into(),
+        gain_text: String::new(),
+        k: [1.0, 2.0, 3.0, 4.0, 5.0, -0.0],
+        rho_ref_m: 0.7,
+        mu_bar_am2: f64::NAN,
+    }
+}
+
+fn state(k: u64) -> PlantState {
+    PlantState {
+        seq: k,
+        t_ns: k * 100,
+        rho_m: 0.5 + k as f64 * 1e-17,
+        param_hash: 0x1234,
+        epoch: 7 + k / 3,
+        _reserved: 9,
+        flags: 2,
+        ..PlantState::default()
+    }
+}
+
+/// A log of `n` cycles (every third stale, a command and a resync before cycle 1).
+fn log_bytes(n: u64, dropped: u64) -> (Vec<u8>, Vec<Record>) {
+    let mut out = encode_header(&header());
+    let mut recs = Vec::new();
+    let mut last = Consts::default();
+    for k in 0..n {
+        if k == 1 {
+            let cmd = GroundCommand {
+                id: 3,
+                kind: 2,
+                target_rho_m: 0.6,
+                sent_mono_ns: 99,
+                ..GroundCommand::default()
+            };
+            recs.push(Record::Action(Action::Resync));
+            recs.push(Record::Action(Action::Command {
+                source: Source::SilCmd,
+                executed: true,
+                cmd,
+                ack: CommandAck::new(3, 1, true, "target rho = 0.6 m"),
+            }));
+        }
+        let c = CycleRecord {
+            cycle: k,
+            now_ns: 1_000 + k,
+            state: (k % 3 != 2).then(|| state(k)),
+            cmd: DipoleCommand {
+                seq: k,
+                t_ns: k * 100,
+                mu_fp_am2: k as f64 * 0.1,
+                param_hash: 0x1234,
+                mode: 1,
+                flags: 0,
+            },
+        };
+        let kc = consts_of(&c, &last);
+        if kc != last || k == 0 {
+            recs.push(Record::Consts(kc));
+            last = kc;
+        }
+        recs.push(Record::Cycle(c));
+    }
+    for r in &recs {
+        encode_record(&mut out, r);
+    }
+    out.extend_from_slice(&encode_end(&End { cycles: n, dropped }));
+    (out, recs)
+}
+
+#[test]
+fn a_log_reads_back_every_field_bit_for_bit() {
+    let (bytes, recs) = log_bytes(10, 0);
+    let log = parse(&bytes).unwrap();
+    let h = header();
+    assert_eq!(log.header.k.map(f64::to_bits), h.k.map(f64::to_bits));
+    assert!(log.header.mu_bar_am2.is_nan());
+    assert_eq!(log.header.scenario_text, h.scenario_text);
+    assert_eq!(log.cycles.len(), 10);
+    assert_eq!(
+        log.end,
+        End {
+            cycles: 10,
+            dropped: 0
+        }
+    );
+    let want: Vec<CycleRecord> = recs
+        .iter()
+        .filter_map(|r| match r {
+            Record::Cycle(c) => Some(*c),
+            _ => None,
+        })
+        .collect();
+    for (got, want) in log.cycles.iter().zip(&want) {
+        assert_eq!(got.record.cycle, want.cycle);
+        assert_eq!(got.record.now_ns, want.now_ns);
+        assert_eq!(got.record.cmd, want.cmd);
+        match (got.record.state, want.state) {
+            (Some(a), Some(b)) => {
+                assert_eq!(a.rho_m.to_bits(), b.rho_m.to_bits());
+                assert_eq!(
+                    (a.epoch, a.param_hash, a._reserved),
+                    (b.epoch, b.param_hash, b._reserved)
+                );
+                assert_eq!(a, b);
+            }
+            (None, None) => {}
+            _ => panic!("cycle {}: state presence differs", want.cycle),
+        }
+    }
+    assert_eq!(log.cycles[1].actions.len(), 2);
+    assert!(log.cycles[0].actions.is_empty() && log.cycles[2].actions.is_empty());
+    let Action::Command { ack, cmd, .. } = log.cycles[1].actions[1] else {
+        panic!("the second action is the command");
+    };
+    assert_eq!((ack.reason(), cmd.sent_mono_ns), ("target rho = 0.6 m", 99));
+}
+
+#[test]
+fn a_cycle_costs_under_the_promised_192_bytes() {
+    let (one, _) = log_bytes(1, 0);
+    let (many, _) = log_bytes(1001, 0);
+    let per_cycle = (many.len() - one.len()) as f64 / 1000.0;
+    assert!(per_cycle <= 192.0, "{per_cycle} bytes per cycle");
+    assert!(
+        per_cycle > 100.0,
+        "{per_cycle}: a state is 84 bytes, it cannot be less"
+    );
+}
+
+#[test]
+fn damaged_and_partial_logs_are_refused_by_name() {
+    let (bytes, _) = log_bytes(20, 0);
+    let why = |b: &[u8]| parse(b).unwrap_err().1;
+    // Truncated anywhere after the magic: the last record is short or the end is missing.
+    for cut in [bytes.len() - 1, bytes.len() - 27, bytes.len() / 2, 60] {
+        let w = why(&bytes[..cut]);
+        assert!(w.starts_with("truncated"), "cut at {cut}: {w}");
+    }
+    // Every single flipped bit past the magic and version is caught.
+    for at in (10..bytes.len()).step_by(7) {
+        let mut b = bytes.clone();
+        b[at] ^= 0x10;
+        let e = parse(&b).unwrap_err();
+        assert!(
+            e.1.contains("CRC") || e.1.starts_with("truncated") || e.1.contains("body of"),
+            "flip at {at}: {}",
+            e.1
+        );
+        assert!(e.0.is_some(), "flip at {at}: the record is named");
+    }
+    let mut newer = bytes.clone();
+    newer[8] = (VERSION + 1) as u8;
+    assert!(why(&newer).contains("newer than this build reads"));
+    assert!(why(b"not a log at all").starts_with("not a flight log"));
+    let (dropped, _) = log_bytes(20, 3);
+    assert!(why(&dropped).contains("the log has drops: the writer dropped 3 records"));
+}
+
+#[test]
+fn a_missing_cycle_is_named_as_a_gap() {
+    let mut out = encode_header(&header());
+    encode_record(&mut out, &Record::Consts(Consts::default()));
+    for k in [0u64, 1, 3] {
+        encode_record(
+            &mut out,
+            &Record::Cycle(CycleRecord {
+                cycle: k,
+                now_ns: k,
+                state: None,
+                cmd: DipoleCommand::default(),
+            }),
+        );
+    }
+    out.extend_from_slice(&encode_end(&End {
+        cycles: 3,
+        dropped: 0,
+    }));
+    let (at, why) = parse(&out).unwrap_err();
+    assert_eq!(
+        at.map(|a| a.0),
+        Some(4),
+        "the header, consts, cycles 0 and 1, then the gap"
+    );
+    assert!(why.contains("cycle 3 where cycle 2 was due"), "{why}");
+}

@@ -363,6 +363,80 @@ impl BoardLink {
     }
 }
 
+/// QEMU running `elf` for run `instance` and its link, made (QEMU's output to `log`):
+/// what a board run and a board replay both start. The caller spawns the program and
+/// removes the link after it.
+pub fn qemu_on_link(elf: &Path, instance: &str, log: &Path) -> Result<(LinkSetup, Program)> {
+    let setup = BoardLink::from_env().and_then(|l| LinkSetup::make(l, instance))?;
+    match qemu_program(elf, &setup, log) {
+        Ok(q) => Ok((setup, q)),
+        Err(e) => {
+            setup.remove();
+            Err(e)
+        }
+    }
+}
+
+/// Why a board replay stopped: a log or argument it cannot use (exit 2), or it could
+/// not run (QEMU missing or failed: exit 3).
+#[derive(Debug)]
+pub enum ReplayStop {
+    /// The log or an argument cannot be used on the board.
+    Unusable(String),
+    /// QEMU or the firmware is missing, or the board failed.
+    CouldNotRun(String),
+}
+
+/// Replays `log` (read from `log_file`) on the firmware under QEMU: the firmware built
+/// for its formation when missing or stale, QEMU started on a fresh link as for a run
+/// (QEMU's output to `out/board.log`), the cycles fed by `fsw_linux::board`. Returns the
+/// board's command of every cycle.
+pub fn replay_on_board(
+    log: &fsw_linux::flight_log::FlightLog,
+    log_file: &Path,
+    o: &fsw_linux::replay::Overrides,
+    out: &Path,
+) -> std::result::Result<Vec<interfaces::DipoleCommand>, ReplayStop> {
+    use crate::launcher::launch;
+    let sc = fsw_linux::replay::scenario_of(log, log_file, o).map_err(ReplayStop::Unusable)?;
+    if o.gains.is_some() || !log.header.gain_text.is_empty() {
+        return Err(ReplayStop::Unusable(
+            "--fsw-target qemu: the board designs its gains from the scenario; a gain file (--gains, or the run's own) replays on the host only".into(),
+        ));
+    }
+    let elf = firmware_for(&sc).map_err(|e| ReplayStop::CouldNotRun(e.to_string()))?;
+    std::fs::create_dir_all(out)
+        .map_err(|e| ReplayStop::CouldNotRun(format!("cannot create {}: {e}", out.display())))?;
+    let instance = crate::launcher::instance::instance_id_with("replay");
+    let (link, qemu) = qemu_on_link(&elf, &instance, &out.join("board.log"))
+        .map_err(|e| ReplayStop::CouldNotRun(e.to_string()))?;
+    let mut child = match launch::spawn(&qemu) {
+        Ok(c) => c,
+        Err(e) => {
+            link.remove();
+            return Err(ReplayStop::CouldNotRun(format!("cannot start QEMU: {e}")));
+        }
+    };
+    let (dir, sock) = match &link {
+        LinkSetup::Semihosting { dir } => (Some(dir.as_path()), None),
+        LinkSetup::Uart { sock } => (None, Some(sock.as_path())),
+    };
+    let scenario_path = PathBuf::from(&log.header.scenario_path);
+    let r = fsw_linux::board::replay_on_board(log, sc, &scenario_path, &elf, dir, sock);
+    // The End frame makes the firmware exit; a board that does not is stopped.
+    if child.wait_for(std::time::Duration::from_secs(5)).is_none() {
+        child.stop(std::time::Duration::from_secs(1));
+    }
+    link.remove();
+    r.map_err(|f| {
+        ReplayStop::CouldNotRun(format!(
+            "{} (QEMU's output: {})",
+            f.into_message(),
+            out.join("board.log").display()
+        ))
+    })
+}
+
 /// The board link of one run, made before QEMU starts and removed after the run.
 #[derive(Debug)]
 pub enum LinkSetup {

@@ -160,10 +160,19 @@ fn replay(a: &ReplayArgs) -> Result<Verdict, Stop> {
             (replay_host(&log, &file, &o).map_err(unusable)?, "host")
         }
         crate::launcher::board::FswTarget::Qemu => {
-            return Err(Stop(
-                EXIT_COULD_NOT_RUN,
-                "--fsw-target qemu: the board replay is not built yet (the host replay is)".into(),
-            ))
+            use crate::launcher::board::ReplayStop;
+            // The core must build from the log on the host before QEMU is worth starting.
+            replay_host(&log, &file, &o).map_err(unusable)?;
+            let cmds = crate::launcher::board::replay_on_board(&log, &file, &o, &out).map_err(
+                |e| match e {
+                    ReplayStop::Unusable(m) => unusable(m),
+                    ReplayStop::CouldNotRun(m) => Stop(EXIT_COULD_NOT_RUN, m),
+                },
+            )?;
+            (
+                cmds.into_iter().map(|cmd| Replayed { cmd }).collect(),
+                "qemu",
+            )
         }
     };
     let v = compare(&log, &replayed);

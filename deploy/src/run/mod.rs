@@ -212,22 +212,14 @@ fn run_one(p: &Planned, plant_exe: &Path, fsw_exe: &Path) -> Result<RunCurves, i
     let mut helpers = Vec::new();
     let mut link = None;
     if let Some(elf) = &p.firmware {
-        let setup =
-            match board::BoardLink::from_env().and_then(|l| board::LinkSetup::make(l, &instance)) {
-                Ok(s) => s,
-                Err(e) => {
-                    eprintln!("sil: {e}");
-                    return Err(e.exit_code());
-                }
-            };
-        match board::qemu_program(elf, &setup, &p.out_dir.join("board.log")) {
-            Ok(q) => helpers.push(q),
+        let (setup, q) = match board::qemu_on_link(elf, &instance, &p.out_dir.join("board.log")) {
+            Ok(s) => s,
             Err(e) => {
-                setup.remove();
                 eprintln!("sil: {e}");
                 return Err(e.exit_code());
             }
-        }
+        };
+        helpers.push(q);
         let (key, path) = setup.bridge_env();
         fsw.name = "fsw-board".into();
         fsw = fsw.env("FLUXPIN_BOARD_ELF", elf).env(key, path);

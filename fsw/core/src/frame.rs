@@ -59,6 +59,7 @@ const _: () = assert!(
         && STATE_LEN <= MAX_BODY
         && GROUND_LEN <= MAX_BODY
         && ACK_LEN <= MAX_BODY
+        && Replay::LEN <= MAX_BODY
 );
 /// The largest frame on the wire: COBS adds one byte per 254 and the delimiter.
 pub const MAX_FRAME: usize = MAX_PAYLOAD + MAX_PAYLOAD / 254 + 2;
@@ -77,6 +78,11 @@ pub enum Kind {
     Ground = 0x04,
     /// Host -> board: the run is over; answer with a [`Kind::Report`].
     End = 0x05,
+    /// Host -> board: one cycle at a clock reading the host gives ([`Replay`]): a flight
+    /// log re-flown, real-time runs included (whose clock no state carries).
+    Replay = 0x06,
+    /// Host -> board: what a runner does to the core between steps ([`Supervise`]).
+    Supervise = 0x07,
     /// Board -> host: booted ([`Hello`]).
     Hello = 0x81,
     /// Board -> host: configured and designed ([`Ready`]).
@@ -98,6 +104,8 @@ impl Kind {
             0x03 => Kind::Tick,
             0x04 => Kind::Ground,
             0x05 => Kind::End,
+            0x06 => Kind::Replay,
+            0x07 => Kind::Supervise,
             0x81 => Kind::Hello,
             0x82 => Kind::Ready,
             0x83 => Kind::Command,
@@ -114,6 +122,8 @@ impl Kind {
             Kind::State => STATE_LEN,
             Kind::Tick | Kind::End => 0,
             Kind::Ground => GROUND_LEN,
+            Kind::Replay => Replay::LEN,
+            Kind::Supervise => Supervise::LEN,
             Kind::Hello => Hello::LEN,
             Kind::Ready => Ready::LEN,
             Kind::Command => CommandReply::LEN,
@@ -688,6 +698,76 @@ impl BoardConfig {
     }
 }
 
+/// A [`Kind::Replay`] body: one cycle of a flight log, at its clock reading.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Replay {
+    /// The cycle's clock reading, in ns.
+    pub now_ns: u64,
+    /// The state the cycle read (`None`: a stale cycle).
+    pub state: Option<PlantState>,
+    /// A stale cycle's command answers no state (`NO_STATE_SEQ`), as lockstep runners send it.
+    pub stale_answers_nothing: bool,
+}
+
+impl Replay {
+    /// Body length.
+    pub const LEN: usize = 9 + STATE_LEN;
+
+    /// Writes the body.
+    pub fn put(&self, out: &mut [u8; Self::LEN]) {
+        out[..8].copy_from_slice(&self.now_ns.to_le_bytes());
+        out[8] = u8::from(self.state.is_some()) | (u8::from(self.stale_answers_nothing) << 1);
+        let mut st = [0u8; STATE_LEN];
+        if let Some(s) = &self.state {
+            put_state(s, &mut st);
+        }
+        out[9..].copy_from_slice(&st);
+    }
+
+    /// Reads a body (its length was checked by [`decode`]).
+    pub fn get(b: &[u8]) -> Self {
+        let mut t = [0u8; 8];
+        t.copy_from_slice(&b[..8]);
+        let flags = b[8];
+        Self {
+            now_ns: u64::from_le_bytes(t),
+            state: (flags & 1 != 0).then(|| get_state(&b[9..])),
+            stale_answers_nothing: flags & 2 != 0,
+        }
+    }
+}
+
+/// A [`Kind::Supervise`] body: what a runner did to the core between two steps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Supervise {
+    /// The plant restarted: forget the sequence history (`Controller::resync`).
+    Resync,
+    /// The plant is lost: SafeHold (`Controller::enter_safehold`).
+    EnterSafehold,
+}
+
+impl Supervise {
+    /// Body length.
+    pub const LEN: usize = 1;
+
+    /// The body's byte.
+    pub fn to_u8(self) -> u8 {
+        match self {
+            Supervise::Resync => 1,
+            Supervise::EnterSafehold => 2,
+        }
+    }
+
+    /// The action of a body, if it names one.
+    pub fn from_u8(b: u8) -> Option<Self> {
+        match b {
+            1 => Some(Supervise::Resync),
+            2 => Some(Supervise::EnterSafehold),
+            _ => None,
+        }
+    }
+}
+
 /// What the board says when it boots.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Hello {
@@ -698,7 +778,7 @@ pub struct Hello {
 }
 
 /// The link protocol version: bump on any change of a body.
-pub const PROTOCOL_VERSION: u32 = 2;
+pub const PROTOCOL_VERSION: u32 = 3;
 
 impl Hello {
     /// Body length.
@@ -1113,6 +1193,41 @@ mod tests {
         let g = get_state(d.body);
         assert_eq!(g.theta1_rad.to_bits(), s.theta1_rad.to_bits());
         assert_eq!(g, s);
+    }
+
+    #[test]
+    fn a_replay_cycle_and_a_supervise_action_round_trip() {
+        let s = PlantState {
+            seq: 5,
+            rho_m: 0.7,
+            epoch: 3,
+            ..PlantState::default()
+        };
+        for r in [
+            Replay {
+                now_ns: 123_456_789_012,
+                state: Some(s),
+                stale_answers_nothing: false,
+            },
+            Replay {
+                now_ns: u64::MAX - 1,
+                state: None,
+                stale_answers_nothing: true,
+            },
+        ] {
+            let mut b = [0u8; Replay::LEN];
+            r.put(&mut b);
+            let (mut f, n) = frame(Kind::Replay, &b);
+            let d = decode(&mut f[..n - 1]).unwrap();
+            assert_eq!(d.kind, Kind::Replay);
+            assert_eq!(Replay::get(d.body), r);
+        }
+        for a in [Supervise::Resync, Supervise::EnterSafehold] {
+            assert_eq!(Supervise::from_u8(a.to_u8()), Some(a));
+        }
+        assert_eq!(Supervise::from_u8(0), None);
+        assert_eq!(Kind::from_u8(0x06), Some(Kind::Replay));
+        assert_eq!(Kind::Supervise.body_len(), 1);
     }
 
     #[test]

@@ -110,6 +110,22 @@ pub fn flight_log_header<S: Scalar>(
     gains: Option<&Path>,
     fsw_target: &str,
 ) -> Result<Header, Failure> {
+    let g = controller.gains();
+    let mut h = flight_log_header_for(scenario, scenario_path, gains, fsw_target)?;
+    h.param_hash = controller.housekeeping().param_hash;
+    h.period_ns = controller.config().period_ns;
+    (h.k, h.rho_ref_m, h.mu_bar_am2) = (g.k, g.rho_ref_m, g.mu_bar_am2);
+    Ok(h)
+}
+
+/// The flight log's header of `scenario` on `fsw_target`, without the core's figures
+/// (parameter hash, period, gain table: zero until the caller sets them).
+pub fn flight_log_header_for(
+    scenario: &Scenario,
+    scenario_path: &Path,
+    gains: Option<&Path>,
+    fsw_target: &str,
+) -> Result<Header, Failure> {
     let read = |p: &Path| {
         std::fs::read_to_string(p)
             .map_err(|e| Failure::Config(format!("cannot read {}: {e}", p.display())))
@@ -118,23 +134,22 @@ pub fn flight_log_header<S: Scalar>(
         Some(p) => read(&p)?,
         None => String::new(),
     };
-    let g = controller.gains();
     Ok(Header {
         version: crate::flight_log::VERSION,
-        param_hash: controller.housekeeping().param_hash,
+        param_hash: 0,
         fsw_target: fsw_target.into(),
         build_id: crate::flight_log::build_id(),
         policy: match scenario.run.mode {
             RunMode::Lockstep => Policy::Lockstep,
             RunMode::Realtime => Policy::Realtime,
         },
-        period_ns: controller.config().period_ns,
+        period_ns: 0,
         scenario_text: read(scenario_path)?,
         scenario_path: scenario_path.display().to_string(),
         gain_text,
-        k: g.k,
-        rho_ref_m: g.rho_ref_m,
-        mu_bar_am2: g.mu_bar_am2,
+        k: [0.0; 6],
+        rho_ref_m: 0.0,
+        mu_bar_am2: 0.0,
     })
 }
 

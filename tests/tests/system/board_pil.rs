@@ -42,7 +42,7 @@ fn firmware_target_dir() -> PathBuf {
     }
 }
 
-fn board_available() -> bool {
+pub(super) fn board_available() -> bool {
     let missing = missing_tools();
     if let Some(m) = &missing {
         assert!(
@@ -440,6 +440,19 @@ fn link_faults_are_counted_and_no_wrong_dipole_is_applied() {
             m => panic!("row {k}: mode {m}"),
         }
     }
+    // A lost answer leaves the bridge unable to say whether the board stepped: its flight
+    // log is marked with a drop for each, and replay refuses it by name.
+    assert!(hk.flight_log_dropped.unwrap() >= 11, "{hk}");
+    let o = Command::new(bin("sil"))
+        .arg("replay")
+        .arg(&qemu)
+        .arg("--out")
+        .arg(dir.join("replay"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("the log has drops"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

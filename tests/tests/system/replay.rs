@@ -120,6 +120,28 @@ fn a_realtime_run_with_a_command_and_a_stall_replays_identically_and_other_gains
         "the command is in the log"
     );
     assert!(rows.iter().any(|r| r["actions"].contains("enter-safehold")));
+    // The same log on the emulated Cortex-M4F: the board's clock is the log's.
+    if super::board_pil::board_available() {
+        let outq = dir.join("replayed-qemu");
+        let (code, stdout, stderr) = replay(&[
+            dir.as_os_str(),
+            "--out".as_ref(),
+            outq.as_os_str(),
+            "--fsw-target".as_ref(),
+            "qemu".as_ref(),
+            "--no-plot".as_ref(),
+        ]);
+        assert_eq!(code, 0, "{stdout}{stderr}");
+        assert_eq!(
+            stdout.lines().last(),
+            Some(format!("identical: {n} cycles").as_str())
+        );
+        let jq = json(&outq.join("replay.json"));
+        assert_eq!(
+            (jq["fsw_target"].as_str(), jq["identical"].as_bool()),
+            (Some("qemu"), Some(true))
+        );
+    }
 
     // Another gain table: the first cycle that regulates on a state is the first whose
     // command depends on K, and its replayed dipole is Eq. 10 with the new table.
@@ -279,6 +301,66 @@ fn a_manoeuvre_with_redesigns_and_the_filter_replays_identically() {
         hk["nav_updates"].as_u64().unwrap() > 0,
         "the filter flew: {hk}"
     );
+}
+
+#[test]
+fn a_board_run_logs_what_the_board_flew_and_replays_on_host_and_board() {
+    if !super::board_pil::board_available() {
+        return;
+    }
+    let dir = out_dir("replay-board");
+    let sc = write_scenario(
+        &dir,
+        "board",
+        &far(
+            "lockstep",
+            60.0,
+            "\n[[events]]\nt_s = 20.0\ncommand = \"set-target\"\nrho_m = 0.7002\n\n[[events]]\nt_s = 30.0\ncommand = \"set-target\"\nrho_m = 9.0\n",
+        ),
+    );
+    let run = dir.join("run");
+    let o = Command::new(bin("sil"))
+        .arg("run")
+        .arg(&sc)
+        .arg("--fsw-target")
+        .arg("qemu")
+        .arg("--out")
+        .arg(&run)
+        .env("FLUXPIN_PLANT_SIM_BIN", bin("plant-sim"))
+        .env("FLUXPIN_FSW_BIN", bin("fsw"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let log = flight_log::read(&run.join(flight_log::FILE_NAME)).unwrap();
+    assert_eq!(
+        (log.header.fsw_target.as_str(), log.cycles.len()),
+        ("qemu", 600)
+    );
+    let acks: Vec<bool> = log
+        .cycles
+        .iter()
+        .flat_map(|c| &c.actions)
+        .map(|a| match a {
+            flight_log::Action::Command { ack, .. } => ack.is_accepted(),
+            other => panic!("a lockstep board run has only commands: {other:?}"),
+        })
+        .collect();
+    assert_eq!(acks, [true, false], "the board's own answers are logged");
+    for target in ["host", "qemu"] {
+        let (code, stdout, stderr) = replay(&[
+            run.as_os_str(),
+            "--out".as_ref(),
+            dir.join(target).as_os_str(),
+            "--fsw-target".as_ref(),
+            target.as_ref(),
+            "--no-plot".as_ref(),
+        ]);
+        assert_eq!(
+            (code, stdout.trim()),
+            (0, "identical: 600 cycles"),
+            "{target}: {stderr}"
+        );
+    }
 }
 
 #[test]

@@ -16,6 +16,11 @@
 //! acknowledged. A frame that fails its CRC or framing is counted and dropped; it is
 //! never decoded into a value. [`Kind::End`]: a [`Kind::Report`] and a semihosting exit.
 //!
+//! Replay (`sil replay --fsw-target qemu`): a [`Kind::Replay`] frame is one cycle of a
+//! flight log at the clock reading it carries (a real-time run's clock is in no state),
+//! and [`Kind::Supervise`] does what the host's runner did between steps (a resync, the
+//! SafeHold of a lost plant); ground commands come as [`Kind::Ground`], in log order.
+//!
 //! With `[nav] filter = "kalman"` (the Config frame carries the filter's configuration)
 //! the board flies the host's flight core, `fsw_core::nav::NavStage` in front of the
 //! controller, in f64 whatever the law's scalar: the filter's cost is inside each
@@ -34,11 +39,13 @@ use fsw_core::control::{Controller, ControllerConfig};
 use fsw_core::design::TargetRoot;
 use fsw_core::frame::{
     self, BoardConfig, CommandReply, Deframer, Hello, Kind, LinkCounters, Ready, Report,
+    Supervise,
 };
 use fsw_core::lqr::LqrWeights;
 use fsw_core::nav::{NavRecord, NavStage};
 use fsw_core::ports::{
-    run_cycle, DipoleSink, FlightCore, LockstepClock, NoHousekeeping, StateSource, NO_STATE_SEQ,
+    run_cycle, Clock, DipoleSink, FlightCore, LockstepClock, NoHousekeeping, SetClock,
+    StateSource, NO_STATE_SEQ,
 };
 use fsw_core::interfaces::{DipoleCommand, PlantState};
 use panic_semihosting as _;
@@ -206,8 +213,21 @@ impl Board {
         self.send(Kind::Ready, answers, &b);
     }
 
-    /// One cycle: a state (Some) or a stale tick (None).
+    /// One cycle: a state (Some) or a stale tick (None), at the lockstep clock.
     fn cycle(&mut self, state: Option<PlantState>, answers: u16) {
+        let mut clock = self.clock;
+        self.cycle_on(&mut clock, state, true, answers);
+        self.clock = clock;
+    }
+
+    /// One cycle on `clock`; `stale_answers_nothing`: a stale command carries NO_STATE_SEQ.
+    fn cycle_on<C: Clock>(
+        &mut self,
+        clock: &mut C,
+        state: Option<PlantState>,
+        stale_answers_nothing: bool,
+        answers: u16,
+    ) {
         let Some(core) = self.core.as_mut() else {
             return;
         };
@@ -218,14 +238,14 @@ impl Board {
         let nav = self.nav.as_mut();
         let c = with_core!(&mut *core, c => {
             let mut flight = Flight { ctl: c, nav };
-            run_cycle(&mut flight, &mut self.clock, &mut src, &mut sink, &mut NoHousekeeping).command
+            run_cycle(&mut flight, clock, &mut src, &mut sink, &mut NoHousekeeping).command
         });
         let instructions = icount::instructions_since(t0);
         // The bridge never forwards the plant's end-of-run state: every cycle here steps.
         let Some(mut cmd) = c else {
             return;
         };
-        if state.is_none() {
+        if state.is_none() && stale_answers_nothing {
             cmd.seq = NO_STATE_SEQ;
         }
         let (designed_after, rho_ref_m, mu_ref_am2) = with_core!(&*core, c => (
@@ -251,6 +271,20 @@ impl Board {
         let mut b = [0u8; CommandReply::LEN];
         reply.put(&mut b);
         self.send(Kind::Command, answers, &b);
+    }
+
+    /// What the host's runner did to the core between steps, done here.
+    fn supervise(&mut self, body: &[u8]) {
+        let (Some(core), Some(a)) = (self.core.as_mut(), Supervise::from_u8(body[0])) else {
+            self.rx.malformed += 1;
+            return;
+        };
+        with_core!(core, c => match a {
+            Supervise::Resync => c.resync(),
+            Supervise::EnterSafehold => {
+                c.enter_safehold();
+            }
+        });
     }
 
     fn ground(&mut self, body: &[u8], answers: u16) {
@@ -359,6 +393,12 @@ fn main() -> ! {
                 board.cycle(None, seq);
             }
             Kind::Ground => board.ground(body, seq),
+            Kind::Replay => {
+                let r = frame::Replay::get(body);
+                let mut clock = SetClock::new(r.now_ns, None);
+                board.cycle_on(&mut clock, r.state, r.stale_answers_nothing, seq);
+            }
+            Kind::Supervise => board.supervise(body),
             Kind::End => {
                 board.report(seq);
                 cortex_m_semihosting::debug::exit(cortex_m_semihosting::debug::EXIT_SUCCESS);

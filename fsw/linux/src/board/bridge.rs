@@ -10,6 +10,8 @@ use super::link::{Board, FromBoard};
 use super::outputs::{BoardRow, Record};
 use super::Res;
 use crate::ccsds::link::GroundLink;
+use crate::flight_log::writer::FlightLogWriter;
+use crate::flight_log::Source;
 use crate::ground::RefRow;
 use crate::ground::TimedCommand;
 use crate::process::Failure;
@@ -142,7 +144,7 @@ pub(crate) struct Bridge<P: Plant> {
     period_ns: u64,
     reply_timeout: Duration,
     /// What the run recorded (the outputs).
-    record: Record,
+    pub(crate) record: Record,
     /// Why the board is gone, once it is.
     lost: Option<String>,
     /// Ground commands sent to the board and where they came from (for their ack events).
@@ -153,6 +155,22 @@ pub(crate) struct Bridge<P: Plant> {
     mode: FswMode,
     /// Fsw time of the current state, in ns.
     now_ns: u64,
+    /// The flight log of the board's cycles, when the run writes one.
+    pub(crate) log: Option<FlightLogWriter>,
+    /// Ground commands handed to the board (or refused here) since its last answered
+    /// cycle, in order: logged with their acknowledgements before that cycle.
+    pending: Vec<(GroundCommand, Source, Option<CommandAck>)>,
+    /// Acknowledgements from the board since its last answered cycle.
+    acks_heard: Vec<CommandAck>,
+}
+
+/// The flight log's name of a ground link source.
+fn log_source(source: u8) -> Source {
+    match source {
+        SOURCE_TIMELINE => Source::Timeline,
+        SOURCE_SIL_CMD => Source::SilCmd,
+        _ => Source::Telecommand,
+    }
 }
 
 /// `run.lockstep_timeout_s` as a duration; a negative or non-finite one is a
@@ -210,6 +228,36 @@ impl<P: Plant> Bridge<P> {
             last_state: None,
             mode: FswMode::Standby,
             now_ns: 0,
+            log: None,
+            pending: Vec::new(),
+            acks_heard: Vec::new(),
+        }
+    }
+
+    /// One board cycle to the flight log: the commands it took first (with the acks
+    /// heard so far; the board answers a command before the cycle after it), then it.
+    fn log_cycle(&mut self, state: Option<&PlantState>, cmd: &DipoleCommand) {
+        let Some(l) = self.log.as_mut() else {
+            return;
+        };
+        for (c, source, ack) in self.pending.drain(..) {
+            let executed = ack.is_none();
+            let ack = ack
+                .or_else(|| self.acks_heard.iter().rev().find(|a| a.id == c.id).copied())
+                .unwrap_or_else(|| {
+                    CommandAck::new(c.id, 0, false, "no acknowledgement heard from the board")
+                });
+            l.command(source, executed, &c, &ack);
+        }
+        self.acks_heard.clear();
+        l.cycle(cmd.t_ns, state, cmd);
+    }
+
+    /// A cycle the board may or may not have flown (its answer never came): the log
+    /// cannot say which, so it is marked with a drop and replay refuses it by name.
+    fn log_uncertain(&mut self) {
+        if let Some(l) = self.log.as_mut() {
+            l.mark_lost(1);
         }
     }
 
@@ -313,6 +361,9 @@ impl<P: Plant> Bridge<P> {
     /// and downlinked as the event of the command it answers.
     fn ack(&mut self, a: CommandAck) {
         self.record.host.acks += 1;
+        if self.log.is_some() {
+            self.acks_heard.push(a);
+        }
         if a.is_accepted() {
             self.record.acks_ok += 1;
             tracing::info!("ground command {} accepted on board: {}", a.id, a.reason());
@@ -435,6 +486,9 @@ impl<P: Plant> Bridge<P> {
         self.board.link.send(Kind::Ground, &b, None)?;
         self.record.host.ground_sent += 1;
         self.sent_cmds.push((*cmd, source));
+        if self.log.is_some() {
+            self.pending.push((*cmd, log_source(source), None));
+        }
         Ok(())
     }
 
@@ -464,6 +518,9 @@ impl<P: Plant> Bridge<P> {
                 tracing::warn!("ground command {} rejected: {}", c.id, refused.reason());
                 self.record.acks_bad += 1;
                 self.plant.publish_ack(refused);
+                if self.log.is_some() {
+                    self.pending.push((*c, Source::SilCmd, Some(refused)));
+                }
                 if let Some(tm) = self.tm.as_mut() {
                     tm.ack(
                         SOURCE_SIL_CMD,
@@ -527,12 +584,14 @@ impl<P: Plant> Bridge<P> {
                 rho_ref_m: r.rho_ref_m,
                 mu_ref_am2: r.mu_ref_am2,
             });
+            self.log_cycle(Some(s), &r.cmd);
             self.publish(&r, wait_ns, t0.elapsed().as_nanos() as u64);
             return Ok(());
         }
         if self.lost.is_some() {
             return Ok(());
         }
+        self.log_uncertain();
         // No valid answer by the deadline: the board flies a stale cycle.
         self.record.host.reply_timeouts += 1;
         tracing::warn!(
@@ -550,7 +609,10 @@ impl<P: Plant> Bridge<P> {
         self.record.host.ticks_sent += 1;
         if let Some(r) = self.await_reply(sent) {
             self.record.hk.cycles += 1;
+            self.log_cycle(None, &r.cmd);
             self.publish(&r, 0, t0.elapsed().as_nanos() as u64);
+        } else {
+            self.log_uncertain();
         }
         Ok(())
     }

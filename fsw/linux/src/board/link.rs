@@ -254,7 +254,16 @@ pub(crate) fn connect() -> Res<Board> {
                     .into(),
             )
         })?;
-    let (qemu, stream) = connect_uart(&sock)?;
+    connect_at(None, Some(&sock))
+}
+
+/// The link at the semihosting FIFOs' directory `link_dir`, else the UART socket `sock`.
+pub(crate) fn connect_at(link_dir: Option<&Path>, sock: Option<&Path>) -> Res<Board> {
+    if let Some(dir) = link_dir {
+        return connect_fifos(dir);
+    }
+    let sock = sock.ok_or_else(|| Failure::Config("no board link named".into()))?;
+    let (qemu, stream) = connect_uart(sock)?;
     let rx = stream
         .try_clone()
         .map_err(|e| Failure::Other(format!("the board's UART socket: {e}")))?;

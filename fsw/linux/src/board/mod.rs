@@ -45,9 +45,13 @@ mod bridge;
 mod faults;
 mod link;
 mod outputs;
+mod replay;
 mod setup;
 
+pub use replay::replay_on_board;
+
 use crate::ccsds::link::{GroundLink, LinkConfig};
+use crate::flight_log::writer::FlightLogWriter;
 use crate::process::Failure;
 use bridge::{Bridge, Ending, IpcPlant};
 use faults::FaultPlan;
@@ -58,6 +62,9 @@ use std::ffi::OsString;
 use std::time::Instant;
 
 type Res<T> = Result<T, Failure>;
+
+/// The flight log's `fsw_target` of a board run (`sil replay --fsw-target`'s name).
+pub const FLIGHT_LOG_TARGET: &str = "qemu";
 
 /// The usage line, printed for `--help` and appended to a refused command line.
 pub const USAGE: &str =
@@ -123,11 +130,24 @@ pub fn run(args: &ChildArgs) -> Result<(), Failure> {
         nav,
         estimate_rows,
     );
+    let mut header =
+        crate::process::flight_log_header_for(sc, &args.scenario, None, FLIGHT_LOG_TARGET)?;
+    header.param_hash = sc.formation.hash();
+    header.period_ns = setup.cfg.period_ns;
+    (header.k, header.rho_ref_m, header.mu_bar_am2) = (ready.k, ready.rho_ref_m, ready.mu_bar_am2);
+    br.log = Some(
+        FlightLogWriter::create(&args.out, &header, runtime::writer::Overflow::Block)
+            .map_err(Failure::Other)?,
+    );
     let start = Instant::now();
     let ending = br.fly(sc.run.lockstep_timeout_s)?;
     let wall_s = start.elapsed().as_secs_f64();
     let report = br.final_report();
     br.finish_downlink();
+    let logged = br.log.take().map(FlightLogWriter::finish);
+    if let Some(Ok(r)) = &logged {
+        br.record.flight_log = Some(*r);
+    }
     outputs::write(
         &args.out,
         br.record(),
@@ -138,6 +158,9 @@ pub fn run(args: &ChildArgs) -> Result<(), Failure> {
     )?;
     if let Some(f) = br.lost_failure() {
         return Err(f);
+    }
+    if let Some(Err(e)) = logged {
+        return Err(Failure::Other(e));
     }
     if ending == Ending::Interrupted {
         tracing::info!("fsw-board: interrupted by a signal, stopping");

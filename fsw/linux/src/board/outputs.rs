@@ -77,6 +77,8 @@ pub(crate) struct Record {
     pub(crate) transport: &'static str,
     /// The board flies the navigation filter.
     pub(crate) nav: bool,
+    /// What flight.log came to.
+    pub(crate) flight_log: Option<crate::flight_log::writer::LogReport>,
 }
 
 /// The median and the maximum of `v` (0, 0 when empty).
@@ -185,6 +187,10 @@ fn housekeeping_file(
         wall_s: Some(wall_s),
         ..Default::default()
     };
+    if let Some(l) = rec.flight_log {
+        file.flight_log_cycles = Some(l.cycles);
+        file.flight_log_dropped = Some(l.dropped);
+    }
     if rec.nav {
         let n = report.map(|r| r.nav).unwrap_or_default();
         file.nav_updates = Some(n.updates);

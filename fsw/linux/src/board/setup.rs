@@ -84,6 +84,32 @@ impl Setup {
     }
 }
 
+impl Setup {
+    /// What a replay flies on the board: `sc` (a real-time run's too: the replay gives
+    /// every cycle's clock), no timeline (the log's commands are sent as they were
+    /// taken), no faults, the firmware `elf`.
+    pub(crate) fn for_replay(sc: Scenario, path: &Path, elf: &Path) -> Res<Self> {
+        let in_file =
+            |e: &dyn std::fmt::Display| Failure::Config(format!("{}: {e}", path.display()));
+        let cfg = crate::config::controller_config(&sc).map_err(|e| in_file(&e))?;
+        let nav = crate::config::nav_config(&sc);
+        if let Some(c) = &nav {
+            c.validate().map_err(|e| in_file(&e))?;
+        }
+        let text_bytes =
+            elf_text_bytes(elf).map_err(|e| Failure::Config(format!("{}: {e}", elf.display())))?;
+        Ok(Self {
+            sc,
+            cfg,
+            timeline: Vec::new(),
+            nav,
+            faults: Vec::new(),
+            elf: elf.to_path_buf(),
+            text_bytes,
+        })
+    }
+}
+
 /// Refuses what processor-in-the-loop cannot fly: a real-time run, a gain file (the
 /// board designs its gains).
 fn check_scenario(sc: &Scenario, path: &Path) -> Res<()> {

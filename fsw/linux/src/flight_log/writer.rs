@@ -38,6 +38,8 @@ pub struct FlightLogWriter {
     writer: RecordWriter<Record, LogSink>,
     last: Option<Consts>,
     cycles: u64,
+    /// Inputs the core may have taken that the log cannot hold (see [`Self::mark_lost`]).
+    lost: u64,
     path: PathBuf,
 }
 
@@ -67,6 +69,7 @@ impl FlightLogWriter {
             writer,
             last: None,
             cycles: 0,
+            lost: 0,
             path,
         })
     }
@@ -114,6 +117,12 @@ impl FlightLogWriter {
         self.push(Record::Cycle(c));
     }
 
+    /// Counts `n` inputs the core may have taken that are not in the log (a board whose
+    /// answer was lost may or may not have stepped): the log is then marked with drops.
+    pub fn mark_lost(&mut self, n: u64) {
+        self.lost += n;
+    }
+
     /// Drains the queue and appends the end record; the report, or why the file failed.
     pub fn finish(self) -> Result<LogReport, String> {
         let (mut sink, report) = self.writer.finish();
@@ -123,7 +132,7 @@ impl FlightLogWriter {
         }
         let end = End {
             cycles: self.cycles,
-            dropped: report.dropped,
+            dropped: report.dropped + self.lost,
         };
         sink.out.write_all(&encode_end(&end)).map_err(fail)?;
         sink.out.flush().map_err(fail)?;

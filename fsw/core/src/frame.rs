@@ -556,6 +556,8 @@ pub struct BoardConfig {
     pub max_seq_step: u64,
     /// The navigation filter (`[nav] filter = "kalman"`), if the board flies one.
     pub nav: Option<BoardNav>,
+    /// SafeHold's lost-state grace (Eq. 10 on the prediction), ns.
+    pub safehold_predict_ns: u64,
 }
 
 /// The navigation filter's configuration as the host sends it: every field of
@@ -611,7 +613,7 @@ impl BoardNav {
 
 impl BoardConfig {
     /// Body length.
-    pub const LEN: usize = 8 + 4 + 7 * 8 + 8 * 3 + 4 * 2 + 8 * 3 + 6 * 8 + 4;
+    pub const LEN: usize = 8 + 4 + 7 * 8 + 8 * 3 + 4 * 2 + 8 * 3 + 6 * 8 + 4 + 8;
 
     /// As a body.
     pub fn put(&self, out: &mut [u8; Self::LEN]) {
@@ -656,6 +658,7 @@ impl BoardConfig {
             w.f64(v);
         }
         w.u32(n.restart_after_rejections);
+        w.u64(self.safehold_predict_ns);
     }
 
     /// From a body.
@@ -683,6 +686,7 @@ impl BoardConfig {
             max_future_ns: r.u64(),
             max_seq_step: r.u64(),
             nav: None,
+            safehold_predict_ns: 0,
         };
         let nav = BoardNav {
             period_s: r.f64(),
@@ -694,6 +698,7 @@ impl BoardConfig {
             restart_after_rejections: r.u32(),
         };
         c.nav = (flags & 16 != 0).then_some(nav);
+        c.safehold_predict_ns = r.u64();
         c
     }
 }
@@ -1329,6 +1334,7 @@ mod tests {
             max_future_ns: 50_000_000,
             max_seq_step: 1,
             nav: None,
+            safehold_predict_ns: 12_345_000_000,
         };
         let mut b = [0u8; BoardConfig::LEN];
         cfg.put(&mut b);

@@ -125,16 +125,6 @@ fn check_scenario(sc: &Scenario, path: &Path) -> Res<()> {
             path.display()
         )));
     }
-    // The link's Config frame does not carry the lost-state grace: the board flies the
-    // core's default, so another value would fly differently on the board than here.
-    let predict_s = sc.control.safehold_predict_s;
-    if predict_s != fsw_core::safe::PREDICT_DEFAULT_S {
-        return Err(Failure::Config(format!(
-            "{}: control.safehold_predict_s = {predict_s}: the board flies the default {} s (the link does not carry it yet); fly this scenario with --fsw-target host",
-            path.display(),
-            fsw_core::safe::PREDICT_DEFAULT_S
-        )));
-    }
     Ok(())
 }
 
@@ -204,6 +194,7 @@ fn board_config(s: &Setup) -> BoardConfig {
         max_state_age_ns: cfg.max_state_age_ns,
         max_future_ns: cfg.max_future_ns,
         max_seq_step: cfg.max_seq_step,
+        safehold_predict_ns: cfg.safehold_predict_ns,
         nav: s.nav.as_ref().map(BoardNav::from_config),
     }
 }

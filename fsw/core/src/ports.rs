@@ -79,6 +79,33 @@ pub trait Clock {
     }
 }
 
+/// A source of one state, handed out once: a cycle fed by its caller (a board's link
+/// frame, a flight log's record).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct OnceState(pub Option<PlantState>);
+
+impl StateSource for OnceState {
+    type Error = Infallible;
+    #[inline]
+    fn latest_state(&mut self) -> Result<Option<PlantState>, Self::Error> {
+        Ok(self.0.take())
+    }
+}
+
+/// A sink that keeps the last command, for its caller to send on (after the cycle is
+/// timed, or to compare with a recorded one).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct KeepCommand(pub DipoleCommand);
+
+impl DipoleSink for KeepCommand {
+    type Error = Infallible;
+    #[inline]
+    fn apply(&mut self, cmd: &DipoleCommand) -> Result<(), Self::Error> {
+        self.0 = *cmd;
+        Ok(())
+    }
+}
+
 /// `seq` of a lockstep command sent on a stale cycle: it answers no state, so a
 /// lockstep plant (restarted or late) never takes it for the answer to its state `k`.
 pub const NO_STATE_SEQ: u64 = u64::MAX;

@@ -15,7 +15,7 @@ use fsw_core::commands::{execute, CommandCounters};
 use fsw_core::control::{Controller, Scalar};
 use fsw_core::nav::NavStage;
 use fsw_core::ports::{
-    run_cycle, DipoleSink, FlightCore, NoHousekeeping, SetClock, StateSource, NO_STATE_SEQ,
+    run_cycle, FlightCore, KeepCommand, NoHousekeeping, OnceState, SetClock, NO_STATE_SEQ,
 };
 use interfaces::scenario::{LawScalar, Scenario};
 use interfaces::{DipoleCommand, FswMode, Housekeeping, PlantState};
@@ -135,24 +135,6 @@ impl<S: Scalar> FlightCore for ReplayCore<'_, S> {
     }
 }
 
-/// The logged state, once.
-struct Logged(Option<PlantState>);
-impl StateSource for Logged {
-    type Error = core::convert::Infallible;
-    fn latest_state(&mut self) -> Result<Option<PlantState>, Self::Error> {
-        Ok(self.0.take())
-    }
-}
-
-struct Keep(DipoleCommand);
-impl DipoleSink for Keep {
-    type Error = core::convert::Infallible;
-    fn apply(&mut self, cmd: &DipoleCommand) -> Result<(), Self::Error> {
-        self.0 = *cmd;
-        Ok(())
-    }
-}
-
 fn fly<S: Scalar>(ctl: Controller<S>, nav: Option<NavStage>, log: &FlightLog) -> Vec<Replayed> {
     let mut core = ReplayCore {
         ctl,
@@ -165,11 +147,11 @@ fn fly<S: Scalar>(ctl: Controller<S>, nav: Option<NavStage>, log: &FlightLog) ->
     for c in &log.cycles {
         core.actions = &c.actions;
         let mut clock = SetClock::new(c.record.now_ns, None);
-        let mut sink = Keep(DipoleCommand::default());
+        let mut sink = KeepCommand::default();
         let cycle = run_cycle(
             &mut core,
             &mut clock,
-            &mut Logged(c.record.state),
+            &mut OnceState(c.record.state),
             &mut sink,
             &mut NoHousekeeping,
         );

@@ -44,8 +44,8 @@ use fsw_core::frame::{
 use fsw_core::lqr::LqrWeights;
 use fsw_core::nav::{NavRecord, NavStage};
 use fsw_core::ports::{
-    run_cycle, Clock, DipoleSink, FlightCore, LockstepClock, NoHousekeeping, SetClock,
-    StateSource, NO_STATE_SEQ,
+    run_cycle, Clock, FlightCore, KeepCommand, LockstepClock, NoHousekeeping, OnceState,
+    SetClock, NO_STATE_SEQ,
 };
 use fsw_core::interfaces::{DipoleCommand, PlantState};
 use panic_semihosting as _;
@@ -90,25 +90,6 @@ impl<S: Scalar> FlightCore for Flight<'_, S> {
     }
     fn housekeeping(&self) -> &interfaces::Housekeeping {
         self.ctl.housekeeping()
-    }
-}
-
-/// This cycle's state, handed to run_cycle once.
-struct OneState(Option<PlantState>);
-impl StateSource for OneState {
-    type Error = core::convert::Infallible;
-    fn latest_state(&mut self) -> Result<Option<PlantState>, Self::Error> {
-        Ok(self.0.take())
-    }
-}
-
-/// Keeps the command; the reply frame is sent after the cycle is timed.
-struct Keep(DipoleCommand);
-impl DipoleSink for Keep {
-    type Error = core::convert::Infallible;
-    fn apply(&mut self, cmd: &DipoleCommand) -> Result<(), Self::Error> {
-        self.0 = *cmd;
-        Ok(())
     }
 }
 
@@ -234,8 +215,8 @@ impl Board {
         };
         let designed_before = with_core!(&*core, c => c.reference().designed_at_m);
         let t0 = icount::now();
-        let mut src = OneState(state);
-        let mut sink = Keep(DipoleCommand::default());
+        let mut src = OnceState(state);
+        let mut sink = KeepCommand::default();
         let nav = self.nav.as_mut();
         let c = with_core!(&mut *core, c => {
             let mut flight = Flight { ctl: c, nav };

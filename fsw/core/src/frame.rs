@@ -47,7 +47,7 @@ pub const HEADER_LEN: usize = 5;
 /// Bytes of the CRC.
 pub const CRC_LEN: usize = 4;
 /// The largest body of any kind.
-pub const MAX_BODY: usize = 256;
+pub const MAX_BODY: usize = 320;
 /// The largest payload (header, body, CRC).
 pub const MAX_PAYLOAD: usize = HEADER_LEN + MAX_BODY + CRC_LEN;
 // Every body fits the frame buffers both ends size by MAX_BODY.
@@ -391,6 +391,9 @@ impl W<'_> {
     fn u32(&mut self, v: u32) {
         self.put(&v.to_le_bytes());
     }
+    fn u8(&mut self, v: u8) {
+        self.put(&[v]);
+    }
 }
 
 /// A little-endian reader; reading past the end yields zeros (lengths are checked first).
@@ -416,6 +419,9 @@ impl R<'_> {
     }
     fn u32(&mut self) -> u32 {
         u32::from_le_bytes(self.take())
+    }
+    fn u8(&mut self) -> u8 {
+        self.take::<1>()[0]
     }
 }
 
@@ -1037,6 +1043,80 @@ pub struct Report {
     pub redesign_instructions_max: u64,
     /// The navigation filter's counters (all 0 without one).
     pub nav: NavCounters,
+    /// The safe mode at the end of the run (housekeeping.json's `safehold_*`).
+    pub safe: SafeReport,
+}
+
+/// The safe mode's figures at the end of a run, as the host runner writes them.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SafeReport {
+    /// The phase's name, as `crate::safe::Phase::as_str` gives it (0 off, 1 near_hold,
+    /// 2 predict, 3 capture, 4 done).
+    pub phase: u8,
+    /// The chosen rung's kappa and safe dipole (A m^2), once a capture started.
+    pub rung: Option<(f64, f64)>,
+    /// Its certificate.
+    pub cert: f64,
+    /// It was certified.
+    pub certified: bool,
+    /// The capture's start and end, in ns (end `u64::MAX`: held for good).
+    pub capture_ns: Option<(u64, u64)>,
+}
+
+impl SafeReport {
+    /// Bytes on the wire.
+    pub const LEN: usize = 1 + 1 + 8 * 3 + 1 + 8 * 2;
+    const PHASES: [&'static str; 5] = ["off", "near_hold", "predict", "capture", "done"];
+
+    /// The figures of `s`.
+    pub fn of(s: &crate::safe::SafeHold) -> Self {
+        let name = s.phase.as_str();
+        Self {
+            phase: Self::PHASES.iter().position(|p| *p == name).unwrap_or(0) as u8,
+            rung: s.rung.map(|r| (r.kappa, r.mu_s_am2)),
+            cert: s.cert,
+            certified: s.certified,
+            capture_ns: s.capture_ns,
+        }
+    }
+
+    /// The phase's name.
+    pub fn phase_name(&self) -> &'static str {
+        Self::PHASES
+            .get(usize::from(self.phase))
+            .copied()
+            .unwrap_or("off")
+    }
+
+    fn put(&self, w: &mut W) {
+        w.u8(self.phase);
+        w.u8(u8::from(self.rung.is_some())
+            | u8::from(self.capture_ns.is_some()) << 1
+            | u8::from(self.certified) << 2);
+        let (kappa, mu_s) = self.rung.unwrap_or((0.0, 0.0));
+        w.f64(kappa);
+        w.f64(mu_s);
+        w.f64(self.cert);
+        w.u8(0);
+        let (a, b) = self.capture_ns.unwrap_or((0, 0));
+        w.u64(a);
+        w.u64(b);
+    }
+
+    fn get(r: &mut R) -> Self {
+        let phase = r.u8();
+        let flags = r.u8();
+        let (kappa, mu_s, cert) = (r.f64(), r.f64(), r.f64());
+        let _ = r.u8();
+        let (a, b) = (r.u64(), r.u64());
+        Self {
+            phase,
+            rung: (flags & 1 != 0).then_some((kappa, mu_s)),
+            cert,
+            certified: flags & 4 != 0,
+            capture_ns: (flags & 2 != 0).then_some((a, b)),
+        }
+    }
 }
 
 /// The navigation filter's counters at the end of a run (housekeeping.json's `nav_*`).
@@ -1054,7 +1134,7 @@ pub struct NavCounters {
 
 impl Report {
     /// Body length.
-    pub const LEN: usize = 8 * 8 + 10 * 8 + 8 + 4 + 4 * 8 + 8 + 4 + 4 + 8 + 4 * 8;
+    pub const LEN: usize = 8 * 8 + 10 * 8 + 8 + 4 + 4 * 8 + 8 + 4 + 4 + 8 + 4 * 8 + SafeReport::LEN;
     /// As a body.
     pub fn put(&self, out: &mut [u8; Self::LEN]) {
         let mut w = W { b: out, at: 0 };
@@ -1088,6 +1168,7 @@ impl Report {
         for v in [n.updates, n.rejected, n.restarts, n.prediction_errors] {
             w.u64(v);
         }
+        self.safe.put(&mut w);
     }
     /// From a body; `hk` carries the counters above (other fields default).
     pub fn get(b: &[u8]) -> Self {
@@ -1137,6 +1218,7 @@ impl Report {
                 restarts: r.u64(),
                 prediction_errors: r.u64(),
             },
+            safe: SafeReport::get(&mut r),
         }
     }
 }
@@ -1407,6 +1489,17 @@ mod tests {
         assert_eq!(back.hk.rho_target_m, 0.75);
         assert_eq!((back.link, back.stack_bytes_max), (rep.link, 1234));
         assert_eq!(back.nav, rep.nav);
+        assert_eq!(back.safe, SafeReport::default());
+        rep.safe = SafeReport {
+            phase: 3,
+            rung: Some((0.5, 0.24)),
+            cert: 1.25,
+            certified: true,
+            capture_ns: Some((500_000_000_000, u64::MAX)),
+        };
+        rep.put(&mut b);
+        let back = Report::get(&b);
+        assert_eq!((back.safe, back.safe.phase_name()), (rep.safe, "capture"));
         let mut a = [0u8; ACK_LEN];
         let ack = CommandAck::new(3, 9, true, "pong");
         put_ack(&ack, &mut a);

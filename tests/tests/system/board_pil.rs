@@ -788,6 +788,21 @@ fn far_safehold_on_board_is_bit_identical_to_the_host() {
         assert!(ob.gap_min_m > 0.0 && ob.gap_max_m < 0.2);
         assert!(ob.range_last_1000_m < 1e-3);
         assert_eq!(ob.hk.final_mode.as_deref(), Some("safehold"));
+        // The board reports its own safe mode: the host's keys, the same values.
+        let (hh, hb) = (&oh.hk, &ob.hk);
+        assert!(hb.safehold_phase.is_some(), "{hb}");
+        assert_eq!(hb.safehold_phase, hh.safehold_phase);
+        assert_eq!(
+            hb.safehold_rung_kappa.map(f64::to_bits),
+            hh.safehold_rung_kappa.map(f64::to_bits)
+        );
+        assert_eq!(
+            hb.safehold_mu_s_am2.map(f64::to_bits),
+            hh.safehold_mu_s_am2.map(f64::to_bits)
+        );
+        assert_eq!(hb.safehold_certified, hh.safehold_certified);
+        assert_eq!(hb.safehold_capture_start_s, hh.safehold_capture_start_s);
+        assert_eq!(hb.safehold_capture_end_s, hh.safehold_capture_end_s);
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

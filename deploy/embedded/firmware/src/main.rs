@@ -292,7 +292,13 @@ impl Board {
             .unwrap_or_default();
         let mut link = self.rx;
         link.malformed += u64::from(host_link::overflows());
+        let safe = self
+            .core
+            .as_ref()
+            .map(|core| with_core!(core, c => frame::SafeReport::of(c.safe_hold())))
+            .unwrap_or_default();
         let r = Report {
+            safe,
             hk,
             link,
             stale_ticks: self.stale_ticks,

@@ -187,6 +187,19 @@ fn housekeeping_file(
         wall_s: Some(wall_s),
         ..Default::default()
     };
+    if let Some(r) = report {
+        // The host runner's keys, from the board's own safe mode.
+        let safe = &r.safe;
+        file.safehold_phase = Some(safe.phase_name().into());
+        if let (Some((kappa, mu_s)), Some((start_ns, end_ns))) = (safe.rung, safe.capture_ns) {
+            file.safehold_rung_kappa = Some(kappa);
+            file.safehold_mu_s_am2 = Some(mu_s);
+            file.safehold_certified = Some(safe.certified);
+            file.safehold_cert = Some(safe.cert);
+            file.safehold_capture_start_s = Some(start_ns as f64 * 1e-9);
+            file.safehold_capture_end_s = (end_ns != u64::MAX).then_some(end_ns as f64 * 1e-9);
+        }
+    }
     if let Some(l) = rec.flight_log {
         file.flight_log_cycles = Some(l.cycles);
         file.flight_log_dropped = Some(l.dropped);

@@ -734,8 +734,15 @@ pub fn parse(bytes: &[u8]) -> Result<FlightLog, (Option<(u64, u64)>, String)> {
 }
 
 /// The fsw's build: crate version, and the git commit of the source tree when known
-/// (`FLUXPIN_GIT_COMMIT` at build time, else asked of git at start).
+/// (`FLUXPIN_GIT_COMMIT` at build time, else asked of git once per process: a campaign
+/// flies a log per run in one process, and `git describe --dirty` costs a process start
+/// and a walk of the work tree, far more than a short run).
 pub fn build_id() -> String {
+    static ID: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    ID.get_or_init(ask_build_id).clone()
+}
+
+fn ask_build_id() -> String {
     let version = env!("CARGO_PKG_VERSION");
     let commit = option_env!("FLUXPIN_GIT_COMMIT")
         .map(str::to_string)

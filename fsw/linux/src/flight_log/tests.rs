@@ -197,3 +197,47 @@ fn a_missing_cycle_is_named_as_a_gap() {
     );
     assert!(why.contains("cycle 3 where cycle 2 was due"), "{why}");
 }
+
+/// Feeds `recs` (as [`log_bytes`] made them) to `w` the way the runner does.
+fn feed(w: &mut writer::FlightLogWriter, recs: &[Record]) {
+    for r in recs {
+        match r {
+            Record::Action(a) => w.action(*a),
+            Record::Cycle(c) => w.cycle(c.now_ns, c.state.as_ref(), &c.cmd),
+            // The writer logs the constants itself, when they change.
+            Record::Consts(_) => {}
+        }
+    }
+}
+
+#[test]
+fn a_held_log_is_the_bytes_of_a_queued_one_and_nothing_until_finished() {
+    use runtime::writer::Overflow;
+    let (want, recs) = log_bytes(50, 0);
+    let dir = std::env::temp_dir().join(format!("fluxpin-held-log-{}", std::process::id()));
+    let (queued, held) = (dir.join("queued"), dir.join("held"));
+    for d in [&queued, &held] {
+        std::fs::create_dir_all(d).unwrap();
+    }
+    let mut q = writer::FlightLogWriter::create(&queued, &header(), Overflow::Block).unwrap();
+    let mut h = writer::FlightLogWriter::held(&held, &header(), 4);
+    feed(&mut q, &recs);
+    feed(&mut h, &recs);
+    assert!(
+        !held.join(FILE_NAME).exists(),
+        "a held log is written by finish() only"
+    );
+    let report = (q.finish().unwrap(), h.finish().unwrap());
+    assert_eq!(report.0, report.1);
+    assert_eq!(report.0.cycles, 50);
+    assert_eq!(std::fs::read(queued.join(FILE_NAME)).unwrap(), want);
+    assert_eq!(std::fs::read(held.join(FILE_NAME)).unwrap(), want);
+    // Dropped unfinished: no file at all.
+    let gone = dir.join("dropped");
+    std::fs::create_dir_all(&gone).unwrap();
+    let mut d = writer::FlightLogWriter::held(&gone, &header(), 4);
+    feed(&mut d, &recs);
+    drop(d);
+    assert!(!gone.join(FILE_NAME).exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -4,6 +4,11 @@
 //! Lockstep blocks on a full queue (nothing is lost, the run is deterministic anyway);
 //! real time drops and counts, so the loop never waits on the disk. The header is
 //! written before the loop, the end record (with the drop count) after it.
+//!
+//! A caller that learns only after the run whether its log is wanted (a campaign keeps
+//! the files of its failed runs) holds the records in memory instead
+//! ([`FlightLogWriter::held`]): a copy per record and no thread, and the file, the
+//! same bytes, is framed and written whole by [`FlightLogWriter::finish`], or never.
 
 use super::{consts_of, encode_end, encode_header, encode_record, Action, Consts, CycleRecord};
 use super::{End, Header, Record, Source, FILE_NAME};
@@ -33,9 +38,20 @@ impl RecordSink<Record> for LogSink {
     }
 }
 
-/// What the loop holds: the queue and the constant fields last logged.
+/// Where a writer's records go.
+enum Records {
+    /// To the writer thread, which appends them to the file as they come.
+    Queued(RecordWriter<Record, LogSink>),
+    /// Into memory, until [`FlightLogWriter::finish`] writes the file whole.
+    Held {
+        header: Box<Header>,
+        records: Vec<Record>,
+    },
+}
+
+/// What the loop holds: the queue (or the held records) and the constant fields last logged.
 pub struct FlightLogWriter {
-    writer: RecordWriter<Record, LogSink>,
+    records: Records,
     last: Option<Consts>,
     cycles: u64,
     /// Inputs the core may have taken that the log cannot hold (see [`Self::mark_lost`]).
@@ -66,7 +82,7 @@ impl FlightLogWriter {
         let writer =
             RecordWriter::spawn("flight-log", QUEUE_RECORDS, overflow, sink).map_err(fail)?;
         Ok(Self {
-            writer,
+            records: Records::Queued(writer),
             last: None,
             cycles: 0,
             lost: 0,
@@ -74,9 +90,30 @@ impl FlightLogWriter {
         })
     }
 
+    /// A log of `dir/flight.log` with `header` whose records stay in memory (room for
+    /// `records` reserved now) until [`Self::finish`] writes the file; nothing is
+    /// created before, and nothing at all if the writer is dropped unfinished.
+    pub fn held(dir: &Path, header: &Header, records: usize) -> Self {
+        Self {
+            records: Records::Held {
+                header: Box::new(header.clone()),
+                records: Vec::with_capacity(records),
+            },
+            last: None,
+            cycles: 0,
+            lost: 0,
+            path: dir.join(FILE_NAME),
+        }
+    }
+
     fn push(&mut self, r: Record) {
-        // A sink error is reported once, by finish(); the loop never stops for the log.
-        let _ = self.writer.push(r);
+        match &mut self.records {
+            // A sink error is reported once, by finish(); the loop never stops for the log.
+            Records::Queued(w) => {
+                let _ = w.push(r);
+            }
+            Records::Held { records, .. } => records.push(r),
+        }
     }
 
     /// An action taken before the next step.
@@ -123,19 +160,37 @@ impl FlightLogWriter {
         self.lost += n;
     }
 
-    /// Drains the queue and appends the end record; the report, or why the file failed.
+    /// Drains the queue (or writes the held records) and appends the end record; the
+    /// report, or why the file failed.
     pub fn finish(self) -> Result<LogReport, String> {
-        let (mut sink, report) = self.writer.finish();
         let fail = |e: std::io::Error| format!("cannot write {}: {e}", self.path.display());
-        if let Some(e) = report.error {
-            return Err(fail(e));
-        }
+        let (mut out, dropped) = match self.records {
+            Records::Queued(writer) => {
+                let (sink, report) = writer.finish();
+                if let Some(e) = report.error {
+                    return Err(fail(e));
+                }
+                (sink.out, report.dropped)
+            }
+            Records::Held { header, records } => {
+                let file = File::create(&self.path).map_err(fail)?;
+                let mut sink = LogSink {
+                    out: BufWriter::with_capacity(1 << 16, file),
+                    buf: Vec::with_capacity(512),
+                };
+                sink.out.write_all(&encode_header(&header)).map_err(fail)?;
+                for r in &records {
+                    sink.write(r).map_err(fail)?;
+                }
+                (sink.out, 0)
+            }
+        };
         let end = End {
             cycles: self.cycles,
-            dropped: report.dropped + self.lost,
+            dropped: dropped + self.lost,
         };
-        sink.out.write_all(&encode_end(&end)).map_err(fail)?;
-        sink.out.flush().map_err(fail)?;
+        out.write_all(&encode_end(&end)).map_err(fail)?;
+        out.flush().map_err(fail)?;
         Ok(LogReport {
             cycles: end.cycles,
             dropped: end.dropped,

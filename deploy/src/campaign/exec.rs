@@ -160,7 +160,10 @@ pub fn execute(
         Keep::None => false,
     };
     let mut row = if how == FlightLoop::InProcess && inproc::flies_in_process(&run.scenario) {
-        match inproc::fly(&run.scenario, &path) {
+        // Whether a run is kept is known after it flew (its judge): a run that may be
+        // kept holds its flight log, which Flight::write writes with the run's files.
+        let log_dir = (keep != Keep::None).then_some(dir);
+        match inproc::fly(&run.scenario, &path, log_dir) {
             Ok(f) => {
                 let tel = Telemetry::from_rows(&f.rows);
                 let nav = match &f.estimates {
@@ -174,7 +177,7 @@ pub fn execute(
                 }
                 row
             }
-            // Nothing was written: no telemetry to judge.
+            // No telemetry to judge (the flight log, if any, up to where it stopped).
             Err(e) => died(c, &run, e.to_string()),
         }
     } else {

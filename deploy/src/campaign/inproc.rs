@@ -14,13 +14,24 @@
 //! plant-sim's [`TelemetryWriter`], the same bytes, and the fsw's reports). What it
 //! leaves out is what only the processes make: the logs, `tm.ccsds`, `plant.json`.
 //!
+//! A kept run also gets its `flight.log`, the bytes the fsw process would write (the
+//! same header and records; [`fsw_linux::process::flight_log_header`]), so that it is
+//! re-flown alone by `sil replay`. Whether a run is kept is known only after it flew
+//! (the judge), so the log is held in memory while it flies
+//! ([`FlightLogWriter::held`]: a copy per record, no thread, nothing encoded) and framed
+//! and written by [`Flight::write`]; a run that is not kept drops it unwritten. Measured
+//! on far-200 (every run passes; 50 runs on one worker, 6 alternated with no log, loaded
+//! 2-core machine): written as it flies (the fsw's writer thread and file, deleted with
+//! a passing run's directory) it took 1.49x the CPU time; held, 1.07x.
+//!
 //! What it saves: two process starts, two iceoryx2 nodes and 30 000 round trips of
 //! a far run, each a wake-up of a blocked process on a machine where every core has
 //! a run of its own.
 
 use fsw_core::control::{Controller, Scalar};
 use fsw_core::ports::{LastCommand, OneState};
-use fsw_linux::process::{controller_for, runner_for, Failure};
+use fsw_linux::flight_log::writer::FlightLogWriter;
+use fsw_linux::process::{controller_for, flight_log_header, runner_for, Failure};
 use fsw_linux::runner::{CycleOutcome, Runner};
 use interfaces::files::estimate;
 use interfaces::files::telemetry::{Row, TelemetryWriter};
@@ -45,12 +56,13 @@ pub struct Flight {
     /// The filter's estimate rows, with `[nav] filter = "kalman"`.
     pub estimates: Option<Vec<estimate::Row>>,
     /// Writes the fsw's reports (housekeeping.json, timing.csv, reference.csv,
-    /// estimate.csv) into a directory.
+    /// estimate.csv) into a directory, and the held flight log into its own.
     reports: Reports,
 }
 
 impl Flight {
-    /// Writes the run's files into `dir`: `telemetry.csv` and the fsw's reports.
+    /// Writes the run's files into `dir`: `telemetry.csv` and the fsw's reports; and
+    /// `flight.log` into the directory [`fly`] was given for it, if any.
     pub fn write(self, dir: &Path) -> Result<(), NotFlown> {
         let path = dir.join("telemetry.csv");
         let cannot = |e: std::io::Error| NotFlown(format!("cannot write {}: {e}", path.display()));
@@ -86,12 +98,23 @@ pub fn flies_in_process(s: &Scenario) -> bool {
 }
 
 /// Flies `scenario` (read from `scenario_path`) in lockstep in this thread; nothing
-/// is written until [`Flight::write`].
-pub fn fly(scenario: &Scenario, scenario_path: &Path) -> Result<Flight, NotFlown> {
+/// is written until [`Flight::write`]. With `log_dir` the flight log is held for
+/// `log_dir/flight.log`; a run that cannot be flown to its end (the pair would have
+/// died) writes it at once, up to where it stopped, as the fsw process would.
+pub fn fly(
+    scenario: &Scenario,
+    scenario_path: &Path,
+    log_dir: Option<&Path>,
+) -> Result<Flight, NotFlown> {
     let controller = controller_for(scenario, scenario_path, None).map_err(refused)?;
     match scenario.control.law_scalar {
-        LawScalar::F64 => fly_with(controller, scenario, scenario_path),
-        LawScalar::F32 => fly_with(controller.into_law::<f32>(), scenario, scenario_path),
+        LawScalar::F64 => fly_with(controller, scenario, scenario_path, log_dir),
+        LawScalar::F32 => fly_with(
+            controller.into_law::<f32>(),
+            scenario,
+            scenario_path,
+            log_dir,
+        ),
     }
 }
 
@@ -104,20 +127,59 @@ fn fly_with<S: Scalar + 'static>(
     controller: Controller<S>,
     scenario: &Scenario,
     scenario_path: &Path,
+    log_dir: Option<&Path>,
 ) -> Result<Flight, NotFlown> {
     let mut runner =
         runner_for(controller, scenario, scenario_path, None, None).map_err(refused)?;
     let (cycle, _rho0_m) = PlantCycle::setup(scenario)
         .map_err(|e| NotFlown(format!("plant-sim: {}: {e}", scenario_path.display())))?;
+    let n = (scenario.run.duration_s * scenario.control.rate_hz).round() as usize;
+    if let Some(dir) = log_dir {
+        // The header the fsw process writes: the same target, since the same core flies.
+        let header = flight_log_header(runner.controller(), scenario, scenario_path, None, "host")
+            .map_err(refused)?;
+        // A record per cycle, and a few more for the constants and actions between.
+        runner.core.log = Some(FlightLogWriter::held(dir, &header, n + 64));
+    }
+    let started = Instant::now();
+    let flown = fly_cycles(&mut runner, cycle, n as u64);
+    let wall_s = started.elapsed().as_secs_f64();
+    let (rows, early) = match flown {
+        Ok(f) => f,
+        // A run that died is kept whenever its log is held: written now, up to the stop.
+        Err(e) => {
+            return Err(match runner.finish_log() {
+                Ok(()) => e,
+                Err(l) => NotFlown(format!("{e}; fsw: {l}")),
+            })
+        }
+    };
+    Ok(Flight {
+        early,
+        rows,
+        estimates: runner.nav().map(|_| runner.estimates().to_vec()),
+        // The log first: housekeeping.json says what it came to.
+        reports: Box::new(move |dir| {
+            runner.finish_log()?;
+            runner.write_reports(dir, wall_s)
+        }),
+    })
+}
+
+/// The run's `n` cycles, then the end-of-run state: the rows and why the truth model
+/// ended the run early, if it did.
+fn fly_cycles<S: Scalar>(
+    runner: &mut Runner<S>,
+    cycle: PlantCycle,
+    n: u64,
+) -> Result<(Vec<Row>, Option<String>), NotFlown> {
     // Any epoch: the fsw only checks that it stays the same within the run.
     let mut cycle = cycle.with_epoch(1);
-    let n = (scenario.run.duration_s * scenario.control.rate_hz).round() as u64;
     let mut rows = Vec::with_capacity(n as usize);
-    let started = Instant::now();
     let mut early = None;
     for k in 0..n {
         let done = cycle
-            .step(k, |s| answer(&mut runner, s, k))
+            .step(k, |s| answer(runner, s, k))
             .map_err(|e| match e {
                 CycleError::Answer(m) => NotFlown(m),
                 CycleError::ParamMismatch(m) => NotFlown(format!("fsw: {m}")),
@@ -136,13 +198,7 @@ fn fly_with<S: Scalar + 'static>(
         PlantState::FLAG_END_OF_RUN,
     );
     let _ = runner.lockstep_cycle(&mut OneState(Some(end_state)), &mut LastCommand(None));
-    let wall_s = started.elapsed().as_secs_f64();
-    Ok(Flight {
-        early,
-        rows,
-        estimates: runner.nav().map(|_| runner.estimates().to_vec()),
-        reports: Box::new(move |dir| runner.write_reports(dir, wall_s)),
-    })
+    Ok((rows, early))
 }
 
 /// The fsw's answer to state `s` (cycle `k`): one runner cycle on it.

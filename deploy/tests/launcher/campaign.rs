@@ -291,6 +291,87 @@ initial.d_rho_m = { dist = "uniform", min = -0.003, max = 0.003 }
     }
 }
 
+/// A campaign keeps the flight log of every run it keeps (by default the failed ones),
+/// in both loops, and `sil replay` re-flies such a run alone from it: identical, every
+/// cycle of its telemetry. A passing run leaves no directory. A run that touched
+/// (ended early) is in the set, so a log shorter than the run is replayed too.
+#[test]
+fn a_failed_run_keeps_its_flight_log_and_replays_identical() {
+    let lim = Duration::from_secs(120);
+    let t = tempfile::tempdir().unwrap();
+    let d = t.path();
+    // keep = "failed" by default; these draws give ok, not_settled and contact runs.
+    let c = campaign_file(
+        d,
+        r#"runs = 6
+master_seed = 5
+[success]
+settle_band_m = 1.0e-3
+settle_window_s = 50.0
+[base.run]
+duration_s = 150.0
+[dispersions]
+initial.d_rho_m = { dist = "uniform", min = -0.003, max = 0.003 }
+initial.d_u1_m_s = { dist = "uniform", min = -0.005, max = 0.001 }
+"#,
+    );
+    let c = c.to_str().unwrap();
+    for how in ["in-process", "ipc"] {
+        ok(
+            &sil(d, &["campaign", c, "--out", how, "--loop", how], &[], lim),
+            how,
+        );
+        let runs = String::from_utf8(read(&d.join(how).join("runs.csv"))).unwrap();
+        let header: Vec<&str> = runs.lines().next().unwrap().split(',').collect();
+        let at = header.iter().position(|h| *h == "outcome").unwrap();
+        let mut outcomes = Vec::new();
+        for l in runs.lines().skip(1) {
+            let cols: Vec<&str> = l.split(',').collect();
+            let (index, outcome): (u64, &str) = (cols[0].parse().unwrap(), cols[at]);
+            outcomes.push(outcome.to_string());
+            let run = d.join(how).join("runs").join(format!("{index:06}"));
+            if outcome == "ok" {
+                assert!(!run.exists(), "{how}: run {index} passed and was kept");
+                continue;
+            }
+            assert!(
+                run.join("flight.log").is_file(),
+                "{how}: run {index} ({outcome}) has no flight.log"
+            );
+            let rows = String::from_utf8(read(&run.join("telemetry.csv")))
+                .unwrap()
+                .lines()
+                .count()
+                - 1;
+            let out = d.join(format!("replay-{how}-{index}"));
+            let o = sil(
+                d,
+                &[
+                    "replay",
+                    run.to_str().unwrap(),
+                    "--out",
+                    out.to_str().unwrap(),
+                    "--no-plot",
+                ],
+                &[],
+                lim,
+            );
+            ok(&o, &format!("{how}: replay of run {index} ({outcome})"));
+            let said = String::from_utf8_lossy(&o.stdout);
+            assert!(
+                said.contains(&format!("identical: {rows} cycles")),
+                "{how}: run {index} ({outcome}), {rows} telemetry rows: {said}"
+            );
+        }
+        for o in ["ok", "not_settled", "contact"] {
+            assert!(
+                outcomes.iter().any(|x| x == o),
+                "{how}: no {o} run: {outcomes:?}"
+            );
+        }
+    }
+}
+
 /// A fake fsw: run 0 hangs (sleeps), run 1 dies at once; both write their pid.
 const FAKE_FSW: &str = r#"#!/bin/bash
 while [ $# -gt 0 ]; do

@@ -11,14 +11,16 @@
 //!    parallel campaign on 2 cores sees).
 //! 4. The real `plant-sim` and `fsw` binaries on the far scenario (sim_speed_x),
 //!    busy-polling and with event waits; 4b the whole `sil run`; 4c the whole `sil run`
-//!    on the frozen-image truth beside the default model (`sim_speed_frozen_image_x`).
+//!    on the frozen-image truth beside the default model (`sim_speed_frozen_image_x`);
+//!    4d the whole `sil replay --no-plot` of the far scenario's flight log beside
+//!    `sil --version` (`replay_speed_x`, `replay_wall_ms`).
 //! 5. Real time: the real binaries at 100 Hz and 1 kHz, fsw wake-up lateness
 //!    and overruns from its timing.csv.
 //! 6. The scipy baseline (`deploy/bench/scipy_baseline.py`), if python3 and scipy are there.
 //!
 //! One file per section: [`machine`] (the host, first), [`in_process`] (1), [`pairs`]
 //! (2, 3), [`floors`] (2b), [`binaries`] (4), [`default_run`] (4b), [`frozen_image`] (4c),
-//! [`realtime`] (5, 5b),
+//! [`replay`] (4d), [`realtime`] (5, 5b),
 //! [`python`] (6); this file holds the options, the order and the summary.
 //!
 //! No figure is checked against a target here: a slow machine prints slow numbers.
@@ -37,6 +39,7 @@ mod machine;
 mod pairs;
 mod python;
 mod realtime;
+mod replay;
 
 use crate::launcher::error::{Error, FileOp, IoContext, Result};
 use crate::launcher::instance::instance_id_with;
@@ -73,8 +76,9 @@ pub const USAGE: &str = "\
 sil bench [--quick] [--cycles N] [--rt-seconds S] [--no-python] [--out DIR]
         Benchmarks: controller step, gain design, lockstep cycle over iceoryx2
         (busy-poll and event) against its ping-pong floor and Unix/UDP socket
-        loops, contention, sim speed of the real binaries, real-time jitter at
-        100 Hz and 1 kHz, and the scipy baseline. A few minutes; --quick: seconds.
+        loops, contention, sim speed of the real binaries, the replay of a
+        flight log, real-time jitter at 100 Hz and 1 kHz, and the scipy
+        baseline. A few minutes; --quick: seconds.
         The last line of output is one JSON object with every figure.
 ";
 
@@ -249,6 +253,7 @@ fn bench(opts: &BenchOpts) -> Result<()> {
         binaries::binaries(&mut cx);
         default_run::default_run(&mut cx);
         frozen_image::frozen_image(&mut cx);
+        replay::replay(&mut cx);
         realtime::realtime(&mut cx);
         python::python(&mut cx);
         Ok::<(), Error>(())
@@ -338,6 +343,13 @@ fn summary(cx: &mut Ctx) {
         dr,
         |v| v >= 10_000.0,
         format!("{:.0} x", dr.unwrap_or(f64::NAN)),
+    );
+    let rw = f("replay_wall_ms");
+    line(
+        "sil replay far-controlled --no-plot <= 100 ms",
+        rw,
+        |v| v <= 100.0,
+        format!("{:.1} ms", rw.unwrap_or(f64::NAN)),
     );
     let hb = match (f("sim_speed_default_x"), f("sim_speed_x")) {
         (Some(h), Some(b)) if b > 0.0 => Some(h / b),

@@ -7,7 +7,7 @@ use std::process::Command;
 const SIL: &str = env!("CARGO_BIN_EXE_sil");
 
 /// The keys `sil bench` promises on its last line (a contract tools read).
-const KEYS: [&str; 7] = [
+const KEYS: [&str; 9] = [
     "cycle_ns_median",
     "floor_ns_median",
     "socket_cycle_ns_median",
@@ -15,6 +15,8 @@ const KEYS: [&str; 7] = [
     "design_us_median",
     "sim_speed_x",
     "rt1k_jitter_p99_us",
+    "replay_speed_x",
+    "replay_wall_ms",
 ];
 
 #[test]

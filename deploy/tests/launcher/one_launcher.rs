@@ -60,6 +60,16 @@ const ALLOWED: &[(&str, &str, &str)] = &[
         "sil itself, the front door",
     ),
     (
+        "tests/tests/system/replay.rs",
+        "bin(\"sil\")",
+        "sil itself, the front door (sil run, sil replay)",
+    ),
+    (
+        "fsw/linux/src/flight_log/mod.rs",
+        "\"git\"",
+        "git describe, once per process: the build id in the flight log's header",
+    ),
+    (
         "deploy/src/ground/mod.rs",
         "\"bash\"",
         "deploy/ground/yamcs-ctl.sh, which starts and stops Yamcs (a ground server, no child of a pair)",

@@ -154,13 +154,11 @@ fn a_realtime_run_with_a_command_and_a_stall_replays_identically_and_other_gains
         ),
     );
     let gains = dir.join("r4.gains.toml");
-    let o = Command::new(bin("fsw-design"))
-        .arg(&design)
-        .arg("--gains")
-        .arg(&gains)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (status, _, err) = fluxpin_tests::procs::run_to_end(
+        "fsw-design",
+        &[design.as_os_str(), "--gains".as_ref(), gains.as_os_str()],
+    );
+    assert!(status.success(), "{err}");
     let out2 = dir.join("replayed-r4");
     let csv2 = dir.join("dump-r4.csv");
     let (code, stdout, stderr) = replay(&[

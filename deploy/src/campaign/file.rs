@@ -21,20 +21,40 @@ pub enum Keep {
     All,
 }
 
+/// What a run must do to succeed (`[success] criterion`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Criterion {
+    /// Settle within `settle_band_m` of the nominal target for the last `settle_window_s`
+    /// (the default: a controller holding its target).
+    Settle,
+    /// The safe mode's outcome: the surface separation stays below `safe_gap_max_m` (and
+    /// above 0, as always), and rho moves by at most `settle_band_m` over the last
+    /// `settle_window_s`, wherever it came to rest (a SafeHold captures the far
+    /// formation into the near equilibrium).
+    Safe,
+}
+
 /// The success criteria (`[success]`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Success {
-    /// Band around the nominal target separation, in metres.
+    /// Settle (default) or safe.
+    pub criterion: Criterion,
+    /// Band around the nominal target separation (settle), or the largest range of rho
+    /// (safe), in metres.
     pub settle_band_m: f64,
     /// The band must hold for at least the last this-many seconds of the run.
     pub settle_window_s: f64,
+    /// Safe: the largest surface separation allowed, in metres.
+    pub safe_gap_max_m: f64,
 }
 
 impl Default for Success {
     fn default() -> Self {
         Self {
+            criterion: Criterion::Settle,
             settle_band_m: 1.0e-3,
             settle_window_s: 1000.0,
+            safe_gap_max_m: 0.2,
         }
     }
 }
@@ -123,7 +143,12 @@ const CAMPAIGN_KEYS: [&str; 6] = [
     "wall_timeout_s",
     "keep",
 ];
-const SUCCESS_KEYS: [&str; 2] = ["settle_band_m", "settle_window_s"];
+const SUCCESS_KEYS: [&str; 4] = [
+    "settle_band_m",
+    "settle_window_s",
+    "criterion",
+    "safe_gap_max_m",
+];
 
 fn int(t: &Table, k: &str, what: &str) -> Result<Option<i64>> {
     match t.get(k) {
@@ -243,10 +268,33 @@ impl Campaign {
         let s = sect("success")?;
         known_keys(s, "success", &SUCCESS_KEYS)?;
         let d = Success::default();
+        let criterion = match s.get("criterion") {
+            None => d.criterion,
+            Some(Value::String(v)) if v == "settle" => Criterion::Settle,
+            Some(Value::String(v)) if v == "safe" => Criterion::Safe,
+            Some(v) => {
+                return Err(Error::value(
+                    "",
+                    "success.criterion",
+                    v,
+                    "\"settle\" or \"safe\"",
+                ))
+            }
+        };
         let success = Success {
+            criterion,
             settle_band_m: float(s, "settle_band_m", "success")?.unwrap_or(d.settle_band_m),
             settle_window_s: float(s, "settle_window_s", "success")?.unwrap_or(d.settle_window_s),
+            safe_gap_max_m: float(s, "safe_gap_max_m", "success")?.unwrap_or(d.safe_gap_max_m),
         };
+        if !(success.safe_gap_max_m > 0.0 && success.safe_gap_max_m.is_finite()) {
+            return Err(Error::value(
+                "",
+                "success.safe_gap_max_m",
+                success.safe_gap_max_m,
+                "> 0",
+            ));
+        }
         if !(success.settle_band_m > 0.0 && success.settle_band_m.is_finite()) {
             return Err(Error::value(
                 "",
@@ -411,6 +459,21 @@ impl Campaign {
         })
     }
 
+    /// `[success]` as JSON: the settle keys, and the safe criterion's only when chosen
+    /// (so a settle campaign's files keep their bytes).
+    fn success_json(&self) -> serde_json::Value {
+        let s = &self.success;
+        let mut j = serde_json::json!({
+            "settle_band_m": s.settle_band_m,
+            "settle_window_s": s.settle_window_s,
+        });
+        if s.criterion == Criterion::Safe {
+            j["criterion"] = "safe".into();
+            j["safe_gap_max_m"] = s.safe_gap_max_m.into();
+        }
+        j
+    }
+
     /// The campaign's identity and settings as JSON (campaign.json and summary.json).
     pub fn meta(&self) -> serde_json::Value {
         let disp: serde_json::Map<String, serde_json::Value> = self
@@ -427,10 +490,7 @@ impl Campaign {
             "runs": self.runs,
             "master_seed": self.master_seed,
             "digest": format!("{:016x}", self.digest),
-            "success": {
-                "settle_band_m": self.success.settle_band_m,
-                "settle_window_s": self.success.settle_window_s,
-            },
+            "success": self.success_json(),
             "nominal": {
                 "target": match self.nominal.control.target { Target::Near => "near", Target::Far => "far" },
                 "rho_target_m": super::rows::json_num(self.target_rho_m()),

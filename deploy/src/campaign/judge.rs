@@ -17,7 +17,7 @@
 //! models agree to about 1e-12 m on every formation a campaign can draw, and
 //! that agreement is a test (`truth_and_design_models_agree`), not an assumption.
 
-use super::file::{Campaign, DrawnRun};
+use super::file::{Campaign, Criterion, DrawnRun};
 use super::rows::RunRow;
 use crate::report::nav::NavFigures;
 use crate::report::telemetry::Telemetry;
@@ -144,6 +144,8 @@ pub fn judge_flight(
                 st.t_last_s, s.run.duration_s
             ),
         )
+    } else if c.success.criterion == Criterion::Safe {
+        safe_outcome(c, t, rho, st.t_last_s, row.max_surface_separation_m)
     } else if !(row.settle_time_s.is_finite()
         && st.t_last_s - row.settle_time_s >= c.success.settle_window_s)
     {
@@ -162,10 +164,104 @@ pub fn judge_flight(
     row
 }
 
+/// The safe criterion's verdict on a complete run without contact: the largest surface
+/// separation below `safe_gap_max_m`, and rho's range over the last `settle_window_s`
+/// within `settle_band_m`.
+fn safe_outcome(
+    c: &Campaign,
+    t: &[f64],
+    rho: &[f64],
+    t_last_s: f64,
+    max_gap_m: f64,
+) -> (&'static str, String) {
+    let s = &c.success;
+    // A NaN gap is no evidence of safety.
+    if max_gap_m.is_nan() || max_gap_m >= s.safe_gap_max_m {
+        return (
+            "not_settled",
+            format!(
+                "surface separation reached {max_gap_m} m (safe_gap_max_m {} m)",
+                s.safe_gap_max_m
+            ),
+        );
+    }
+    let from_s = t_last_s - s.settle_window_s;
+    let last: Vec<f64> = t
+        .iter()
+        .zip(rho)
+        .filter(|(t, _)| **t >= from_s)
+        .map(|(_, &r)| r)
+        .collect();
+    // A non-finite sample is never at rest (f64::min would pass over it).
+    let range = if last.iter().all(|r| r.is_finite()) {
+        let hi = last.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let lo = last.iter().copied().fold(f64::INFINITY, f64::min);
+        hi - lo
+    } else {
+        f64::NAN
+    };
+    if range <= s.settle_band_m {
+        ("ok", String::new())
+    } else {
+        (
+            "not_settled",
+            format!(
+                "rho moved by {range} m over the last {} s (settle_band_m {} m)",
+                s.settle_window_s, s.settle_band_m
+            ),
+        )
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::campaign::file::design_target_rho_m;
+
+    fn safe_campaign(extra: &str) -> Campaign {
+        let text = format!(
+            "[campaign]\nruns = 1\nmaster_seed = 1\n[success]\ncriterion = \"safe\"\nsettle_window_s = 100.0\n{extra}"
+        );
+        Campaign::from_str(&text, Path::new("safe.toml")).unwrap()
+    }
+
+    #[test]
+    fn the_safe_criterion_judges_the_gap_and_the_rest_wherever_it_is() {
+        let c = safe_campaign("");
+        let t: Vec<f64> = (0..=300).map(f64::from).collect();
+        // Falls from 0.70 to rest at 0.62 m by t = 150 s, then moves by 0.5 mm at most.
+        let rho: Vec<f64> = t
+            .iter()
+            .map(|&t| {
+                if t < 150.0 {
+                    0.70 - 0.08 * t / 150.0
+                } else {
+                    0.62 + 5e-4 * (t / 300.0)
+                }
+            })
+            .collect();
+        assert_eq!(safe_outcome(&c, &t, &rho, 300.0, 0.1).0, "ok");
+        let (o, why) = safe_outcome(&c, &t, &rho, 300.0, 0.25);
+        assert_eq!(o, "not_settled");
+        assert!(why.contains("surface separation reached 0.25 m"), "{why}");
+        // Still moving 2 mm in the window: not at rest.
+        let moving: Vec<f64> = t.iter().map(|&t| 0.62 + 2e-5 * t).collect();
+        let (o, why) = safe_outcome(&c, &t, &moving, 300.0, 0.1);
+        assert_eq!(o, "not_settled");
+        assert!(why.contains("over the last 100 s"), "{why}");
+        let mut nan = rho.clone();
+        nan[250] = f64::NAN;
+        assert_eq!(safe_outcome(&c, &t, &nan, 300.0, 0.1).0, "not_settled");
+        // The settle criterion's own keys stay as they were; a bad criterion is named.
+        assert_eq!(c.success.criterion, Criterion::Safe);
+        let e = Campaign::from_str(
+            "[campaign]\nruns = 1\nmaster_seed = 1\n[success]\ncriterion = \"calm\"\n",
+            Path::new("bad.toml"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("success.criterion"), "{e}");
+    }
 
     /// The truth model (plant-sim) and the design model (fsw) are written
     /// independently; their equilibria must agree on dispersed formations.

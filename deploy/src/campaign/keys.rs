@@ -84,11 +84,13 @@ const COIL_KEYS: [&str; 11] = [
     "watchdog_ramp_am2_s",
     "safe_dipole_am2",
 ];
-const SENSOR_KEYS: [&str; 4] = [
+const SENSOR_KEYS: [&str; 5] = [
     "angle_noise_rad",
     "rho_noise_m",
     "velocity_noise_m_s",
     "dipole_noise_am2",
+    // The lost-state time: a safe-mode envelope disperses when the state is lost.
+    "fail_after_s",
 ];
 
 /// Where a dispersed key goes in the run's scenario (section, field), or why it may not be dispersed.

@@ -440,6 +440,59 @@ fn a_hung_run_times_out_a_dead_one_is_recorded_and_the_campaign_goes_on() {
     assert!(!alive, "the hung fsw {pid} is still running");
 }
 
+/// A shard of the shipped far-SafeHold envelope (the state lost at a dispersed time):
+/// every run captured without contact and at rest; and the same judge fails a run
+/// whose SafeHold is only mu_bar at the far root (no capture: the formation leaves).
+#[test]
+fn the_far_safehold_envelope_shard_is_safe_and_the_judge_can_fail() {
+    let dir = std::env::temp_dir().join(format!("fluxpin-envelope-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = repo().join("deploy/campaigns/far-safehold-envelope.toml");
+    let out = dir.join("env");
+    let o = sil(
+        &dir,
+        &[
+            "campaign",
+            file.to_str().unwrap(),
+            "--shard",
+            "0/20",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &[],
+        Duration::from_secs(300),
+    );
+    ok(&o, "envelope shard");
+    let s: serde_json::Value = serde_json::from_slice(&read(&out.join("summary.json"))).unwrap();
+    let runs = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    assert_eq!(runs.lines().count(), 11, "10 runs: {runs}");
+    assert!(runs.lines().skip(1).all(|l| l.contains(",ok,")), "{runs}");
+    assert_eq!(s["campaign"]["success"]["criterion"], "safe", "{s}");
+    // The uncontrolled far root under the same criterion drifts away: not safe.
+    let bad = campaign_on(
+        &dir,
+        "far-uncontrolled.toml",
+        "runs = 2\nmaster_seed = 5\n[success]\ncriterion = \"safe\"\n[base.run]\nduration_s = 6000.0\n[base.initial]\nd_rho_m = 0.0002\n",
+    );
+    let out = dir.join("bad");
+    let o = sil(
+        &dir,
+        &[
+            "campaign",
+            bad.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &[],
+        Duration::from_secs(300),
+    );
+    ok(&o, "uncontrolled far under the safe criterion");
+    let runs = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    assert!(!runs.contains(",ok,"), "{runs}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn every_shipped_campaign_parses_and_draws() {
     let dir = repo().join("deploy/campaigns");

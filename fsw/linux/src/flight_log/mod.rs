@@ -309,18 +309,11 @@ pub fn encode_header(h: &Header) -> Vec<u8> {
 fn put_state(b: &mut Put, s: &PlantState) {
     b.u64(s.seq);
     b.u64(s.t_ns);
-    for v in [
-        s.theta1_rad,
-        s.theta2_rad,
-        s.rho_m,
-        s.u1_m_s,
-        s.u2_m_s,
-        s.u3_m_s,
-        s.mu_measured_am2,
-        s.coil_current_a,
-    ] {
+    for v in s.state_array() {
         b.f64(v);
     }
+    b.f64(s.mu_measured_am2);
+    b.f64(s.coil_current_a);
     b.u32(s.flags);
 }
 

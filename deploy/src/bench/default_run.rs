@@ -1,8 +1,7 @@
 //! [4b] the README's main job as `sil run` runs it, the whole command.
 
-use crate::launcher::launch::{self, Output, Program};
 use serde_json::{json, Value};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use super::*;
 
@@ -26,33 +25,23 @@ pub(super) fn default_run(cx: &mut Ctx) {
     let mut walls = Vec::new();
     for i in 0..runs {
         let out = cx.dir.join(format!("default-run-{i}"));
-        let p = Program::new("sil", &exe)
-            .arg("run")
-            .arg(&cx.far_path)
-            .arg("--out")
-            .arg(&out)
-            .env_remove("FLUXPIN_WAIT")
-            .stdout(Output::Null)
-            .stderr(Output::Null);
-        let t0 = Instant::now();
-        let status = match launch::spawn(&p) {
-            Ok(mut c) => {
-                let st = c.wait_for(Duration::from_secs(120));
-                let st = st.unwrap_or_else(|| c.kill());
-                c.reap();
-                st
-            }
-            Err(e) => {
+        let args = [
+            "run".as_ref(),
+            cx.far_path.as_os_str(),
+            "--out".as_ref(),
+            out.as_os_str(),
+        ];
+        match sil_wall_s(&exe, &args, Duration::from_secs(120)) {
+            Ok(wall) => walls.push(wall),
+            Err(SilFailed::Spawn(e)) => {
                 say(&format!("  skipped: cannot start sil: {e}"));
                 break;
             }
-        };
-        let wall = t0.elapsed().as_secs_f64();
-        if !status.success() {
-            say(&format!("  run {i}: sil run failed ({status})"));
-            break;
+            Err(SilFailed::Exit(status)) => {
+                say(&format!("  run {i}: sil run failed ({status})"));
+                break;
+            }
         }
-        walls.push(wall);
     }
     if walls.is_empty() {
         cx.put("default_run_speed_x", Value::Null);

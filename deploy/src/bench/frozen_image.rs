@@ -1,10 +1,9 @@
 //! [4c] the richer truth's price: `sil run` of the far scenario on the frozen-image
 //! truth (free attitudes, J2, drag), the whole command, beside the default model.
 
-use crate::launcher::launch::{self, Output, Program};
 use serde_json::{json, Value};
 use std::path::Path;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use super::*;
 
@@ -18,25 +17,16 @@ fn frozen_image_far() -> String {
 
 /// One `sil run` of `scenario` into `out`, the whole command: its wall time, or why not.
 fn one_run(exe: &Path, scenario: &Path, out: &Path) -> std::result::Result<f64, String> {
-    let p = Program::new("sil", exe)
-        .arg("run")
-        .arg(scenario)
-        .arg("--out")
-        .arg(out)
-        .env_remove("FLUXPIN_WAIT")
-        .stdout(Output::Null)
-        .stderr(Output::Null);
-    let t0 = Instant::now();
-    let mut c = launch::spawn(&p).map_err(|e| format!("cannot start sil: {e}"))?;
-    let st = c.wait_for(Duration::from_secs(300));
-    let st = st.unwrap_or_else(|| c.kill());
-    c.reap();
-    let wall = t0.elapsed().as_secs_f64();
-    if st.success() {
-        Ok(wall)
-    } else {
-        Err(format!("sil run failed ({st})"))
-    }
+    let args = [
+        "run".as_ref(),
+        scenario.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ];
+    sil_wall_s(exe, &args, Duration::from_secs(300)).map_err(|e| match e {
+        SilFailed::Spawn(e) => format!("cannot start sil: {e}"),
+        SilFailed::Exit(st) => format!("sil run failed ({st})"),
+    })
 }
 
 /// [4c] `sil run` of the far scenario on the frozen-image truth (free, fixed, J2, drag)

@@ -215,6 +215,40 @@ pub fn main_with_opts(opts: &BenchOpts) -> i32 {
     }
 }
 
+/// Why a timed `sil` command gave no figure.
+enum SilFailed {
+    /// It could not be started.
+    Spawn(String),
+    /// It exited unsuccessfully (or was killed after its limit).
+    Exit(std::process::ExitStatus),
+}
+
+/// `sil ARGS` from `exe`, the whole command from spawn to reap, killed after `limit`:
+/// its wall time in s. The launcher polls the child every 2 ms, so a figure is late by
+/// at most that much (on both sides of an alternation).
+fn sil_wall_s(
+    exe: &std::path::Path,
+    args: &[&std::ffi::OsStr],
+    limit: std::time::Duration,
+) -> std::result::Result<f64, SilFailed> {
+    use crate::launcher::launch::{self, Output, Program};
+    let p = Program::new("sil", exe)
+        .args(args.iter().copied())
+        .env_remove("FLUXPIN_WAIT")
+        .stdout(Output::Null)
+        .stderr(Output::Null);
+    let t0 = Instant::now();
+    let mut c = launch::spawn(&p).map_err(|e| SilFailed::Spawn(e.to_string()))?;
+    let st = c.wait_for(limit).unwrap_or_else(|| c.kill());
+    c.reap();
+    let wall = t0.elapsed().as_secs_f64();
+    if st.success() {
+        Ok(wall)
+    } else {
+        Err(SilFailed::Exit(st))
+    }
+}
+
 fn say(s: &str) {
     let mut out = std::io::stdout().lock();
     let _ = writeln!(out, "{s}");

@@ -1,39 +1,22 @@
 //! [4d] `sil replay` of the far scenario's 3000 s flight log, the whole command,
 //! alternated with `sil --version` (the process start alone, the floor of any command).
 
-use crate::launcher::launch::{self, Output, Program};
 use serde_json::{json, Value};
 use std::ffi::OsStr;
 use std::path::Path;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use super::*;
 
 /// The keys this section puts (null when it is skipped).
 const KEYS: [&str; 3] = ["replay_speed_x", "replay_wall_ms", "replay_start_wall_ms"];
 
-/// `sil ARGS`, the whole command from spawn to reap: its wall time in s, or why not. The
-/// launcher polls the child every 2 ms, so a figure is late by at most that much (on
-/// both sides of the alternation).
+/// `sil ARGS`, the whole command: its wall time in s, or why not.
 fn timed(exe: &Path, args: &[&OsStr]) -> std::result::Result<f64, String> {
-    let mut p = Program::new("sil", exe)
-        .env_remove("FLUXPIN_WAIT")
-        .stdout(Output::Null)
-        .stderr(Output::Null);
-    for a in args {
-        p = p.arg(*a);
-    }
-    let t0 = Instant::now();
-    let mut c = launch::spawn(&p).map_err(|e| format!("cannot start sil: {e}"))?;
-    let st = c.wait_for(Duration::from_secs(120));
-    let st = st.unwrap_or_else(|| c.kill());
-    c.reap();
-    let wall = t0.elapsed().as_secs_f64();
-    if st.success() {
-        Ok(wall)
-    } else {
-        Err(format!("exit {st}"))
-    }
+    sil_wall_s(exe, args, Duration::from_secs(120)).map_err(|e| match e {
+        SilFailed::Spawn(e) => format!("cannot start sil: {e}"),
+        SilFailed::Exit(st) => format!("exit {st}"),
+    })
 }
 
 /// [4d] the far scenario flown once by `sil run` for its `flight.log`, then `sil replay

@@ -387,18 +387,18 @@ pub enum ReplayStop {
     CouldNotRun(String),
 }
 
-/// Replays `log` (read from `log_file`) on the firmware under QEMU: the firmware built
-/// for its formation when missing or stale, QEMU started on a fresh link as for a run
-/// (QEMU's output to `out/board.log`), the cycles fed by `fsw_linux::board`. Returns the
-/// board's command of every cycle.
+/// Replays `log` on the firmware under QEMU, flying `sc` (the scenario
+/// `fsw_linux::replay::scenario_checked` gave for it): the firmware built for its
+/// formation when missing or stale, QEMU started on a fresh link as for a run (QEMU's
+/// output to `out/board.log`), the cycles fed by `fsw_linux::board`. Returns the board's
+/// command of every cycle.
 pub fn replay_on_board(
     log: &fsw_linux::flight_log::FlightLog,
-    log_file: &Path,
+    sc: Scenario,
     o: &fsw_linux::replay::Overrides,
     out: &Path,
 ) -> std::result::Result<Vec<interfaces::DipoleCommand>, ReplayStop> {
     use crate::launcher::launch;
-    let sc = fsw_linux::replay::scenario_of(log, log_file, o).map_err(ReplayStop::Unusable)?;
     if o.gains.is_some() || !log.header.gain_text.is_empty() {
         return Err(ReplayStop::Unusable(
             "--fsw-target qemu: the board designs its gains from the scenario; a gain file (--gains, or the run's own) replays on the host only".into(),

@@ -162,8 +162,8 @@ fn replay(a: &ReplayArgs) -> Result<Verdict, Stop> {
         crate::launcher::board::FswTarget::Qemu => {
             use crate::launcher::board::ReplayStop;
             // The core must build from the log on the host before QEMU is worth starting.
-            replay_host(&log, &file, &o).map_err(unusable)?;
-            let cmds = crate::launcher::board::replay_on_board(&log, &file, &o, &out).map_err(
+            let sc = fsw_linux::replay::scenario_checked(&log, &file, &o).map_err(unusable)?;
+            let cmds = crate::launcher::board::replay_on_board(&log, sc, &o, &out).map_err(
                 |e| match e {
                     ReplayStop::Unusable(m) => unusable(m),
                     ReplayStop::CouldNotRun(m) => Stop(EXIT_COULD_NOT_RUN, m),

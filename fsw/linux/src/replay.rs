@@ -162,6 +162,32 @@ fn fly<S: Scalar>(ctl: Controller<S>, nav: Option<NavStage>, log: &FlightLog) ->
     out
 }
 
+/// The scenario, controller and filter a replay of `log` (read from `log_file`) flies,
+/// with `o`'s replacements. The error names what could not be used.
+fn core_of(
+    log: &FlightLog,
+    log_file: &Path,
+    o: &Overrides,
+) -> Result<(Scenario, Controller<f64>, Option<NavStage>), String> {
+    let s = scenario_of(log, log_file, o)?;
+    let ctl = controller_of(log, log_file, &s, o)?;
+    let nav = match crate::config::nav_config(&s) {
+        Some(cfg) => Some(NavStage::new(&cfg).map_err(|e| format!("navigation: {e}"))?),
+        None => None,
+    };
+    Ok((s, ctl, nav))
+}
+
+/// Checks that the core of `log` builds as [`replay_host`] builds it, without flying it,
+/// and returns its scenario: what a board replay checks before QEMU is started.
+pub fn scenario_checked(
+    log: &FlightLog,
+    log_file: &Path,
+    o: &Overrides,
+) -> Result<Scenario, String> {
+    core_of(log, log_file, o).map(|(s, _, _)| s)
+}
+
 /// Flies the core of `log` (read from `log_file`) on the host, with `o`'s replacements.
 /// The error names what could not be used.
 pub fn replay_host(
@@ -169,12 +195,7 @@ pub fn replay_host(
     log_file: &Path,
     o: &Overrides,
 ) -> Result<Vec<Replayed>, String> {
-    let s = scenario_of(log, log_file, o)?;
-    let ctl = controller_of(log, log_file, &s, o)?;
-    let nav = match crate::config::nav_config(&s) {
-        Some(cfg) => Some(NavStage::new(&cfg).map_err(|e| format!("navigation: {e}"))?),
-        None => None,
-    };
+    let (s, ctl, nav) = core_of(log, log_file, o)?;
     Ok(match s.control.law_scalar {
         LawScalar::F64 => fly(ctl, nav, log),
         LawScalar::F32 => fly(ctl.into_law::<f32>(), nav, log),

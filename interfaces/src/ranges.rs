@@ -199,6 +199,11 @@ table! {
         /// Lost-state grace of SafeHold: Eq. 10 on the prediction this long before the
         /// capture, in s (beyond a minute the prediction is off by millimetres).
         SAFEHOLD_PREDICT_S = Range::closed("control.safehold_predict_s", 0.0, 60.0);
+        /// Time constant of the integral trim on rho on the design model, in s: above a
+        /// second (ten cycles at the default rate), at most a day.
+        INTEGRAL_TIME_S = Range::closed("control.integral_time_s", 1.0, 86_400.0);
+        /// Largest |trim| the integral adds to Eq. 10, in A m^2.
+        INTEGRAL_LIMIT_AM2 = Range::above("control.integral_limit_am2", 0.0, 1e4);
     }
     /// `[initial]`: offsets from the target equilibrium.
     initial {

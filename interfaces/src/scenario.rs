@@ -224,6 +224,14 @@ pub struct ControlConfig {
     /// SafeHold entered without a good state first flies Eq. 10 on the prediction of the
     /// last good state for this long before it captures the formation, in seconds.
     pub safehold_predict_s: f64,
+    /// Integral trim on rho added to Eq. 10 (absent: none, the paper's law): the time
+    /// constant its integrator pole has on the design model, in seconds. It removes the
+    /// steady offset a truth other than the design model leaves (a field-cooled dipole
+    /// other than mu_bar, a dispersed d0).
+    pub integral_time_s: Option<f64>,
+    /// Largest |trim| the integral may add, in A m^2 (absent: half of mu_bar_am2); needs
+    /// `integral_time_s`.
+    pub integral_limit_am2: Option<f64>,
 }
 
 impl Default for ControlConfig {
@@ -240,6 +248,8 @@ impl Default for ControlConfig {
             gain_file: None,
             law_scalar: LawScalar::F64,
             safehold_predict_s: 30.0,
+            integral_time_s: None,
+            integral_limit_am2: None,
         }
     }
 }
@@ -917,6 +927,18 @@ impl ControlConfig {
         r::MU_MAX_AM2.check(self.mu_max_am2)?;
         r::SAFEHOLD_AFTER_BAD_CYCLES.check_int(u64::from(self.safehold_after_bad_cycles))?;
         r::SAFEHOLD_PREDICT_S.check(self.safehold_predict_s)?;
+        if let Some(t) = self.integral_time_s {
+            r::INTEGRAL_TIME_S.check(t)?;
+        }
+        if let Some(l) = self.integral_limit_am2 {
+            r::INTEGRAL_LIMIT_AM2.check(l)?;
+            if self.integral_time_s.is_none() {
+                return Err(ParamError::Required {
+                    key: "control.integral_time_s",
+                    why: "with control.integral_limit_am2 (the limit of the integral trim)",
+                });
+            }
+        }
         Ok(())
     }
 

@@ -60,7 +60,9 @@
 //! # Ok::<(), fsw_core::control::ConfigError>(())
 //! ```
 
-use crate::design::{gain_point, target_equilibrium, DesignError, TargetRoot};
+use crate::design::{
+    gain_point, integral_design, target_equilibrium, DesignError, IntegralDesign, TargetRoot,
+};
 use crate::lqr::LqrWeights;
 use crate::model::{mu_bar_am2, omega_rad_s};
 pub use crate::scalar::Scalar;
@@ -100,6 +102,17 @@ pub struct ControllerConfig {
     /// A SafeHold entered without a good state flies Eq. 10 on the prediction of the last
     /// good state this long before the capture, in ns (0: capture at once).
     pub safehold_predict_ns: u64,
+    /// The integral trim on rho (`None`: Eq. 10 alone, the paper's law).
+    pub integral: Option<IntegralConfig>,
+}
+
+/// The integral trim's configuration (`[control] integral_time_s`, `integral_limit_am2`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IntegralConfig {
+    /// The integrator pole's time constant on the design model, in s.
+    pub time_s: f64,
+    /// Largest |trim| added to Eq. 10, in A m^2.
+    pub limit_am2: f64,
 }
 
 impl ControllerConfig {
@@ -119,6 +132,7 @@ impl ControllerConfig {
             max_future_ns: 1_000_000,
             max_seq_step: 1,
             safehold_predict_ns: (crate::safe::PREDICT_DEFAULT_S * 1e9) as u64,
+            integral: None,
         }
     }
 
@@ -163,6 +177,10 @@ impl ControllerConfig {
         if let Some(w) = &self.weights {
             w.validate()
                 .map_err(|e| ConfigError::Design(DesignError::Lqr(e)))?;
+        }
+        if let Some(i) = &self.integral {
+            interfaces::ranges::control::INTEGRAL_TIME_S.check(i.time_s)?;
+            interfaces::ranges::control::INTEGRAL_LIMIT_AM2.check(i.limit_am2)?;
         }
         Ok(())
     }
@@ -351,6 +369,22 @@ fn safe_design_for(cfg: &ControllerConfig) -> Result<Option<crate::safe::SafeDes
     }
 }
 
+/// The integral trim's design about `g` when `cfg` asks for one (about g's own point:
+/// rho_ref, u2 and the feedforward dipole).
+fn integral_for(
+    cfg: &ControllerConfig,
+    g: &GainSet,
+) -> Result<Option<IntegralDesign>, ConfigError> {
+    let Some(i) = cfg.integral else {
+        return Ok(None);
+    };
+    let lin = crate::linear::linearize(&cfg.params, g.rho_ref_m, g.x_bar[4], g.mu_bar_am2)
+        .map_err(|e| ConfigError::Design(DesignError::Model(e)))?;
+    Ok(Some(
+        integral_design(&lin, &g.k, i.time_s).map_err(ConfigError::Design)?,
+    ))
+}
+
 /// Where the law forms the state error x - x_bar before Eq. 10 (see [`crate::scalar`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum ErrorIn {
@@ -399,6 +433,10 @@ pub struct Controller<S: Scalar = f64> {
     safe_pending: Option<crate::safe::Cause>,
     /// The last good state and its stamp, in ns.
     last_good: Option<(crate::model::State, u64)>,
+    /// The integral trim's design about the gain set in use (None: no integral).
+    integral: Option<IntegralDesign>,
+    /// The trim the integral adds to Eq. 10 in Regulate, in A m^2, in the law's scalar.
+    trim_am2: S,
 }
 
 impl Controller<f64> {
@@ -433,7 +471,10 @@ impl<S: Scalar> Controller<S> {
             ..Housekeeping::default()
         };
         let safe_design = safe_design_for(cfg)?;
+        let integral = integral_for(cfg, &gains)?;
         Ok(Self {
+            integral,
+            trim_am2: S::from_f64(0.0),
             safe_design,
             safe: crate::safe::SafeHold::default(),
             safe_pending: None,
@@ -481,6 +522,8 @@ impl<S: Scalar> Controller<S> {
             safe: self.safe,
             safe_pending: self.safe_pending,
             last_good: self.last_good,
+            integral: self.integral,
+            trim_am2: T::from_f64(self.trim_am2.to_f64()),
         }
     }
 
@@ -493,6 +536,16 @@ impl<S: Scalar> Controller<S> {
     /// The scalar the law runs in: "f64" or "f32".
     pub fn law_scalar(&self) -> &'static str {
         S::NAME
+    }
+
+    /// The integral trim added to Eq. 10 now, in A m^2 (0 without an integral).
+    pub fn integral_trim_am2(&self) -> f64 {
+        self.trim_am2.to_f64()
+    }
+
+    /// The integral trim's design in use (None: Eq. 10 alone).
+    pub fn integral_design(&self) -> Option<&IntegralDesign> {
+        self.integral.as_ref()
     }
 
     /// The last command, in A m^2 (as the law computed it, widened to f64).
@@ -678,6 +731,10 @@ impl<S: Scalar> Controller<S> {
             .unwrap_or(crate::design::paper_weights(self.cfg.target));
         let g = GainSet::design_at(p, rho_m, mu, &w)?;
         g.validate_for(p)?;
+        // Where the trim cannot be designed (the near root, where SafeHold's capture ends:
+        // it would undamp the libration pair) the law flies Eq. 10 alone.
+        self.integral = integral_for(&self.cfg, &g).unwrap_or(None);
+        self.trim_am2 = S::from_f64(0.0);
         self.gains = g;
         self.hk.rho_target_m = rho_m;
         let schedule = self.reference.schedule_gains;
@@ -774,6 +831,7 @@ impl<S: Scalar> Controller<S> {
                 why: "the table's feedforward dipole is outside mu_min_am2 ..= mu_max_am2",
             });
         }
+        integral_for(&self.cfg, &g)?;
         self.staged = Some(g);
         Ok(())
     }
@@ -793,6 +851,11 @@ impl<S: Scalar> Controller<S> {
         self.activate_staged = false;
         if let Some(g) = self.staged.take() {
             self.staged = Some(self.gains);
+            // Designed once already when the table was staged: it cannot fail here, and
+            // if it did the design in use would stay.
+            if let Ok(i) = integral_for(&self.cfg, &g) {
+                self.integral = i;
+            }
             self.gains = g;
             let schedule = self.reference.schedule_gains;
             self.reference = crate::manoeuvre::Reference::at_rest(g.rho_ref_m);
@@ -833,6 +896,7 @@ impl<S: Scalar> Controller<S> {
             self.hk.mode_changes += 1;
             self.hk.set_mode(mode);
             self.good_streak = 0;
+            self.trim_am2 = S::from_f64(0.0);
         }
         Ok(())
     }
@@ -934,6 +998,9 @@ impl<S: Scalar> Controller<S> {
             }
             self.mode = next_mode;
             self.hk.mode_changes += 1;
+            // A trim learned before a Standby or a SafeHold belongs to another state of
+            // affairs: every Regulate starts from Eq. 10 alone.
+            self.trim_am2 = S::from_f64(0.0);
         }
         if self.mode == FswMode::SafeHold {
             if let Some(cause) = self.safe_pending.take() {
@@ -951,7 +1018,10 @@ impl<S: Scalar> Controller<S> {
             self.catch_up_prediction(now_ns);
         }
         let mu = match (self.mode, good) {
-            (FswMode::Regulate, Some(s)) => self.law(&s.state_array()),
+            (FswMode::Regulate, Some(s)) => match self.integral {
+                None => self.law(&s.state_array()),
+                Some(_) => self.law(&s.state_array()) + self.trim_am2,
+            },
             (FswMode::Regulate, None) => self.last_mu_am2,
             (FswMode::SafeHold, _) => match &self.safe_design {
                 None => mu_bar,
@@ -965,6 +1035,13 @@ impl<S: Scalar> Controller<S> {
         let (mu, saturated) = self.clamp(mu);
         if saturated {
             flags |= DipoleCommand::FLAG_SATURATED;
+        }
+        if let (FswMode::Regulate, Some(s), Some(d), false) =
+            (self.mode, good, self.integral, saturated)
+        {
+            // Integrated only while the command is not clamped: a saturated coil cannot
+            // deliver more, and winding the trim up there would overshoot after.
+            self.integrate(&d, s.rho_m);
         }
         self.last_mu_am2 = mu;
         let mu = mu.to_f64();
@@ -1036,6 +1113,26 @@ impl<S: Scalar> Controller<S> {
         };
         let kx: S = (0..6).map(|i| S::from_f64(g.k[i]) * dx[i]).sum();
         S::from_f64(g.mu_bar_am2) - kx
+    }
+
+    /// One period of the integral trim on the error rho - rho_ref, held within its limit.
+    fn integrate(&mut self, d: &IntegralDesign, rho_m: f64) {
+        let Some(cfg) = self.cfg.integral else {
+            return;
+        };
+        let e = S::from_f64(rho_m - self.law_gains().x_bar[2]);
+        let gain = S::from_f64(d.k_i_am2_per_m_s * self.cfg.period_ns as f64 * 1e-9);
+        let t = self.trim_am2 - gain * e;
+        let lim = S::from_f64(cfg.limit_am2);
+        self.trim_am2 = if !t.is_finite() {
+            self.trim_am2
+        } else if t > lim {
+            lim
+        } else if t < -lim {
+            -lim
+        } else {
+            t
+        };
     }
 
     /// Clamps to [mu_min, mu_max] (in `S`); a non-finite value becomes mu_bar. True when

@@ -15,10 +15,14 @@
 //! ```
 
 use crate::linear::{linearize, linearize_equilibrium, Linear};
-use crate::lqr::{eigenvalues6, is_stable, lqr_in_plane, Eigenvalues6, Gain, LqrError, LqrWeights};
+use crate::lqr::{
+    eigenvalues5, eigenvalues6, is_stable, lqr_in_plane, Eigenvalues6, Gain, LqrError, LqrWeights,
+    IN_PLANE,
+};
 use crate::model::{equilibria, omega_rad_s, Equilibrium, ModelError};
 use core::fmt;
 use interfaces::FormationParams;
+use nalgebra::{Complex, SMatrix, SVector};
 
 /// Which root of Fig. 4 to design about: the scenario's own `control.target` type
 /// (one enum from the file to the design, no conversions), named for the design here.
@@ -34,6 +38,16 @@ pub enum DesignError {
     Lqr(LqrError),
     /// The eigenvalue iteration did not converge.
     Eigenvalues,
+    /// A constant dipole offset does not move rho in the closed loop, so no integral
+    /// trim on rho can act.
+    IntegralNoAuthority,
+    /// The integral trim at this time constant leaves the closed loop unstable.
+    IntegralUnstable {
+        /// The time constant asked for, in s.
+        time_s: f64,
+        /// The largest real part of the closed loop's eigenvalues, in 1/s.
+        max_re_per_s: f64,
+    },
 }
 
 impl fmt::Display for DesignError {
@@ -42,6 +56,14 @@ impl fmt::Display for DesignError {
             DesignError::Model(e) => write!(f, "{e}"),
             DesignError::Lqr(e) => write!(f, "{e}"),
             DesignError::Eigenvalues => write!(f, "the eigenvalue iteration did not converge"),
+            DesignError::IntegralNoAuthority => write!(
+                f,
+                "control.integral_time_s: a constant dipole offset does not move rho in the closed loop, no integral trim can act"
+            ),
+            DesignError::IntegralUnstable { time_s, max_re_per_s } => write!(
+                f,
+                "control.integral_time_s = {time_s} s leaves the closed loop unstable (largest real part {max_re_per_s:.3e} 1/s): choose a slower integral"
+            ),
         }
     }
 }
@@ -215,4 +237,72 @@ pub fn design_paper_point(
 ) -> Result<PointDesign, DesignError> {
     let rho = paper_rho_m(eq);
     design_point(p, rho, omega_rad_s(p) * rho, p.mu_bar_am2, w)
+}
+
+/// The integral trim on rho about one design point: Eq. 10 keeps its K, and a slow
+/// integrator adds `trim`, with `d(trim)/dt = -k_i (rho - rho_ref)`.
+///
+/// Eq. 10 is proportional: when the truth's equilibrium dipole at rho_ref differs from the
+/// design's mu_bar (a field-cooled dipole other than mu_bar, a dispersed d0), the law
+/// settles where its feedback supplies the difference, off rho_ref by that difference
+/// times the closed loop's DC gain. The integrator supplies it instead. k_i puts the
+/// integrator's pole at `-1 / time_s` in the slow limit (k_i = 1 / (time_s G0), G0 the DC
+/// gain); the design then checks the whole loop, not the limit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IntegralDesign {
+    /// The closed loop's (in-plane A - BK) steady rho per constant dipole offset, in m
+    /// per A m^2.
+    pub dc_gain_m_per_am2: f64,
+    /// The integral gain k_i, in A m^2 per (m s).
+    pub k_i_am2_per_m_s: f64,
+    /// The 5-state closed loop's eigenvalues (in-plane states and the trim), in 1/s.
+    pub eig: [Complex<f64>; 5],
+}
+
+/// Designs the integral trim for gain `k` on `lin` at time constant `time_s`; refuses a
+/// loop it would leave unstable.
+pub fn integral_design(
+    lin: &Linear,
+    k: &[f64; 6],
+    time_s: f64,
+) -> Result<IntegralDesign, DesignError> {
+    let mut acl = SMatrix::<f64, 4, 4>::zeros();
+    let mut b4 = SVector::<f64, 4>::zeros();
+    for (i, &ii) in IN_PLANE.iter().enumerate() {
+        b4[i] = lin.b[ii];
+        for (j, &jj) in IN_PLANE.iter().enumerate() {
+            acl[(i, j)] = lin.a[(ii, jj)] - lin.b[ii] * k[jj];
+        }
+    }
+    // Steady state of x' = Acl x + B d: x = -Acl^-1 B d; rho is the second in-plane state.
+    let y = acl
+        .lu()
+        .solve(&b4)
+        .ok_or(DesignError::IntegralNoAuthority)?;
+    let g0 = -y[1];
+    if !g0.is_finite() || g0 == 0.0 {
+        return Err(DesignError::IntegralNoAuthority);
+    }
+    let k_i = 1.0 / (time_s * g0);
+    let mut m = SMatrix::<f64, 5, 5>::zeros();
+    for i in 0..4 {
+        for j in 0..4 {
+            m[(i, j)] = acl[(i, j)];
+        }
+        m[(i, 4)] = b4[i];
+    }
+    m[(4, 1)] = -k_i;
+    let eig = eigenvalues5(&m).ok_or(DesignError::Eigenvalues)?;
+    if !is_stable(&eig) {
+        let max_re_per_s = eig.iter().map(|c| c.re).fold(f64::NEG_INFINITY, f64::max);
+        return Err(DesignError::IntegralUnstable {
+            time_s,
+            max_re_per_s,
+        });
+    }
+    Ok(IntegralDesign {
+        dc_gain_m_per_am2: g0,
+        k_i_am2_per_m_s: k_i,
+        eig,
+    })
 }

@@ -625,6 +625,8 @@ pub struct BoardConfig {
     pub nav: Option<BoardNav>,
     /// SafeHold's lost-state grace (Eq. 10 on the prediction), ns.
     pub safehold_predict_ns: u64,
+    /// The integral trim on rho (`None`: Eq. 10 alone).
+    pub integral: Option<crate::control::IntegralConfig>,
 }
 
 /// The navigation filter's configuration as the host sends it: every field of
@@ -680,7 +682,7 @@ impl BoardNav {
 
 impl BoardConfig {
     /// Body length.
-    pub const LEN: usize = 8 + 4 + 7 * 8 + 8 * 3 + 4 * 2 + 8 * 3 + 6 * 8 + 4 + 8;
+    pub const LEN: usize = 8 + 4 + 7 * 8 + 8 * 3 + 4 * 2 + 8 * 3 + 6 * 8 + 4 + 8 + 2 * 8;
 
     /// As a body.
     pub fn put(&self, out: &mut [u8; Self::LEN]) {
@@ -690,7 +692,8 @@ impl BoardConfig {
             | u32::from(self.target_far) << 1
             | u32::from(self.law_f32) << 2
             | u32::from(self.weights.is_some()) << 3
-            | u32::from(self.nav.is_some()) << 4;
+            | u32::from(self.nav.is_some()) << 4
+            | u32::from(self.integral.is_some()) << 5;
         w.u32(flags);
         let (q, r) = self.weights.unwrap_or(([0.0; 6], 0.0));
         for v in q {
@@ -726,6 +729,12 @@ impl BoardConfig {
         }
         w.u32(n.restart_after_rejections);
         w.u64(self.safehold_predict_ns);
+        let i = self.integral.unwrap_or(crate::control::IntegralConfig {
+            time_s: 0.0,
+            limit_am2: 0.0,
+        });
+        w.f64(i.time_s);
+        w.f64(i.limit_am2);
     }
 
     /// From a body.
@@ -754,6 +763,7 @@ impl BoardConfig {
             max_seq_step: r.u64(),
             nav: None,
             safehold_predict_ns: 0,
+            integral: None,
         };
         let nav = BoardNav {
             period_s: r.f64(),
@@ -766,6 +776,11 @@ impl BoardConfig {
         };
         c.nav = (flags & 16 != 0).then_some(nav);
         c.safehold_predict_ns = r.u64();
+        let i = crate::control::IntegralConfig {
+            time_s: r.f64(),
+            limit_am2: r.f64(),
+        };
+        c.integral = (flags & 32 != 0).then_some(i);
         c
     }
 }
@@ -850,7 +865,7 @@ pub struct Hello {
 }
 
 /// The link protocol version: bump on any change of a body.
-pub const PROTOCOL_VERSION: u32 = 4;
+pub const PROTOCOL_VERSION: u32 = 5;
 
 impl Hello {
     /// Body length.
@@ -1478,10 +1493,20 @@ mod tests {
             max_seq_step: 1,
             nav: None,
             safehold_predict_ns: 12_345_000_000,
+            integral: None,
         };
         let mut b = [0u8; BoardConfig::LEN];
         cfg.put(&mut b);
         assert_eq!(BoardConfig::get(&b), cfg);
+        let with_integral = BoardConfig {
+            integral: Some(crate::control::IntegralConfig {
+                time_s: 100.0,
+                limit_am2: 0.1106,
+            }),
+            ..cfg
+        };
+        with_integral.put(&mut b);
+        assert_eq!(BoardConfig::get(&b), with_integral);
         let nav =
             crate::nav_config::NavConfig::new(FormationParams::default(), 0.1, 1e-5, 2e-6, 3e-7);
         let cfg = BoardConfig {

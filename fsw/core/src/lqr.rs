@@ -371,6 +371,7 @@ macro_rules! eigenvalues_n {
     };
 }
 eigenvalues_n!(eigenvalues4, 4);
+eigenvalues_n!(eigenvalues5, 5);
 eigenvalues_n!(eigenvalues_6x6, 6);
 
 /// |z| of a complex number.

@@ -2,7 +2,7 @@
 //! `[nav]`, `[sensor]` and `[run]` sections become the core's `ControllerConfig` and
 //! `NavConfig` (the core itself never sees a scenario: it has no TOML, no std).
 
-use fsw_core::control::{ConfigError, ControllerConfig};
+use fsw_core::control::{ConfigError, ControllerConfig, IntegralConfig};
 use fsw_core::lqr::LqrWeights;
 use fsw_core::nav::NavConfig;
 use interfaces::scenario::{NavFilterKind, RunMode, Scenario};
@@ -32,6 +32,10 @@ pub fn controller_config(s: &Scenario) -> Result<ControllerConfig, ConfigError> 
         // Real time: the plant publishes at its sensor rate, faster than we read.
         max_seq_step: if lockstep { 1 } else { u64::MAX },
         safehold_predict_ns: libm::round(c.safehold_predict_s * 1e9) as u64,
+        integral: c.integral_time_s.map(|time_s| IntegralConfig {
+            time_s,
+            limit_am2: c.integral_limit_am2.unwrap_or(0.5 * s.formation.mu_bar_am2),
+        }),
     };
     cfg.validate()?;
     Ok(cfg)

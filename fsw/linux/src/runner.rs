@@ -676,6 +676,8 @@ impl<S: Scalar> Runner<S> {
             file.flight_log_cycles = Some(r.cycles);
             file.flight_log_dropped = Some(r.dropped);
         }
+        let c = &self.core.controller;
+        file.integral_trim_am2 = c.integral_design().map(|_| c.integral_trim_am2());
         let safe = self.core.controller.safe_hold();
         file.safehold_phase = Some(safe.phase.as_str().into());
         if let (Some(r), Some((start_ns, end_ns))) = (safe.rung, safe.capture_ns) {

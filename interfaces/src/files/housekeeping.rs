@@ -67,6 +67,10 @@ pub struct HousekeepingFile {
     /// Ground commands rejected.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ground_commands_rejected: Option<u64>,
+    /// The integral trim added to Eq. 10 at the end, in A m^2 (only with `[control]
+    /// integral_time_s`, and from the host fsw only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub integral_trim_am2: Option<f64>,
     /// The gain K in force at the end, order [theta1, theta2, rho, u1, u2, u3].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub k: Option<[f64; 6]>,

@@ -881,3 +881,34 @@ fn time_tagged_commands_run_on_the_board_at_the_same_cycle_as_on_the_host() {
     assert!(stdout.contains("identical"), "{stdout}{stderr}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The design for the rung Eq. 10 alone misses (a field-cooled dipole of 0.20 A m^2 on the
+/// frozen-image truth) on the board: the integral trim is core code, so the firmware flies
+/// it bit for bit as the host does, and the trim moves the command off Eq. 10's.
+#[test]
+fn the_integral_trim_flies_on_the_board_as_on_the_host() {
+    if !board_available() {
+        return;
+    }
+    let dir = out_dir("pil-integral");
+    let base = scenario(&dir, "base", "far-controlled.toml", "", Some(1000.0));
+    let text = std::fs::read_to_string(&base).unwrap().replace(
+        "mu_max_am2 = 10.0\n",
+        "mu_max_am2 = 10.0\nintegral_time_s = 200.0\n",
+    )
+        + "\n[truth]\nmodel = \"frozen-image\"\nfrozen_dipole = \"fixed\"\nmu_fc_am2 = 0.20\n";
+    assert!(text.contains("integral_time_s"));
+    let sc = write_scenario(&dir, "integral", &text);
+    let (host, qemu) = fly_both(&sc, &dir);
+    let n = assert_bit_identical(&host, &qemu, None);
+    assert_eq!(n, 10_000, "1000 s at 10 Hz");
+    let trim = housekeeping(&host)
+        .integral_trim_am2
+        .expect("the host's trim");
+    // By 1000 s the trim carries most of the ~0.03 A m^2 the weaker image needs.
+    assert!(trim > 0.01, "{trim}");
+    eprintln!(
+        "integral trim on board and host: {n} rows bit-identical, host trim {trim:+.6} A m^2"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -136,6 +136,58 @@ fn free_fixed_frozen_image_with_j2_and_drag_runs_and_the_attitudes_move() {
     assert!(s["environment"]["drag"]["density_kg_m3"].as_f64() == Some(1e-12));
 }
 
+/// The rung Eq. 10 alone misses: a field-cooled dipole of 0.20 A m^2 (the dispersed
+/// campaign's low end, mu_bar 0.2212) moves the truth's far root, and the proportional law
+/// settles more than 1 mm off its target. With `[control] integral_time_s` the same fsw,
+/// same gain, same seam, holds it to a fraction of that.
+#[test]
+fn the_integral_trim_holds_the_far_root_where_a_field_cooled_dipole_moves_it() {
+    let dir = out_dir("truth-integral");
+    let truth = "model = \"frozen-image\"\nattitude = \"free\"\nfrozen_dipole = \"fixed\"\nmu_fc_am2 = 0.20";
+    let plain = far_controlled_with(truth);
+    let trimmed = plain.replace(
+        "mu_max_am2 = 10.0\n",
+        "mu_max_am2 = 10.0\nintegral_time_s = 200.0\n",
+    );
+    assert_ne!(plain, trimmed);
+    let worst_last_1000_s = |name: &str, text: &str| -> (f64, serde_json::Value) {
+        let sc = write_scenario(&dir, name, text);
+        let out = dir.join(format!("out-{name}"));
+        sil_run(&sc, &out);
+        let t = Telemetry::read(&out);
+        assert_eq!(t.rows, 30_000);
+        let rho0 = serde_json::from_str::<serde_json::Value>(
+            &std::fs::read_to_string(out.join("summary.json")).unwrap(),
+        )
+        .unwrap()["rho0_m"]
+            .as_f64()
+            .unwrap();
+        let hk: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("housekeeping.json")).unwrap())
+                .unwrap();
+        let rho = t.col("rho_m");
+        let worst = rho[rho.len() - 10_000..]
+            .iter()
+            .map(|r| (r - rho0).abs())
+            .fold(0.0, f64::max);
+        (worst, hk)
+    };
+    let (alone, hk_alone) = worst_last_1000_s("alone", &plain);
+    let (with, hk_with) = worst_last_1000_s("integral", &trimmed);
+    let trim = hk_with["integral_trim_am2"].as_f64().unwrap();
+    println!(
+        "MEASURED free/fixed, mu_fc 0.20 A m^2, last 1000 s: max |rho - rho0| = {alone:.3e} m with Eq. 10 alone, {with:.3e} m with the integral trim (200 s; trim at the end {trim:+.6} A m^2)"
+    );
+    assert!(hk_alone["integral_trim_am2"].is_null(), "{hk_alone}");
+    assert!(
+        alone > 1e-3,
+        "Eq. 10 alone was expected to miss the 1 mm band: {alone}"
+    );
+    assert!(with < 1e-4, "{with}");
+    // The trim supplies the dipole the truth lacks: more attraction for a weaker image.
+    assert!(trim > 0.0, "{trim}");
+}
+
 /// Bad input for the new keys: each refused by `fsw`, `plant-sim` and `sil` alike with
 /// exit 2 and the library's one line, naming the key; nothing starts.
 #[test]

@@ -147,6 +147,7 @@ impl Board {
         cfg.max_future_ns = c.max_future_ns;
         cfg.max_seq_step = c.max_seq_step;
         cfg.safehold_predict_ns = c.safehold_predict_ns;
+        cfg.integral = c.integral;
         let nav = c.nav.map(|n| NavStage::new(&n.config(FORMATION)));
         if let Some(Err(e)) = &nav {
             ready.status = 1;

@@ -5,6 +5,7 @@
 
 mod controller;
 mod equilibria;
+mod integral;
 mod nav;
 mod paper;
 mod safe;

@@ -101,7 +101,27 @@ fn run() -> Result<(), String> {
             .map(|r| (0..6).map(|c| d.at_root.lin.a[(r, c)]).collect())
             .collect();
         let b: Vec<f64> = d.at_root.lin.b.iter().copied().collect();
+        // The integral trim the scenario asks for, designed about this root's K (the fsw
+        // flies it about its target only).
+        let integral = scenario.control.integral_time_s.map(|time_s| {
+            (
+                time_s,
+                fsw_core::design::integral_design(&d.at_root.lin, &d.at_root.gain.k, time_s),
+            )
+        });
+        let integral_json = match &integral {
+            None => Value::Null,
+            Some((time_s, Ok(i))) => json!({
+                "time_s": time_s,
+                "dc_gain_m_per_am2": i.dc_gain_m_per_am2,
+                "k_i_am2_per_m_s": i.k_i_am2_per_m_s,
+                "eig": Value::Array(i.eig.iter().map(|c| json!([c.re, c.im])).collect()),
+                "error": Value::Null,
+            }),
+            Some((time_s, Err(e))) => json!({ "time_s": time_s, "error": e.to_string() }),
+        };
         entries.push(json!({
+            "integral": integral_json,
             "rho_m": eq.rho_m,
             "s_m": eq.s_m,
             "u2_m_s": eq.u2_m_s,
@@ -179,6 +199,22 @@ fn run() -> Result<(), String> {
             pp.gain.k.iter().map(|v| format!("{v:.6}")).collect::<Vec<_>>().join(", "),
             fmt_eig(&pp.eig_a_bk)
         );
+        match &integral {
+            None => {}
+            Some((time_s, Ok(i))) => {
+                report += &format!(
+                    "  integral trim, time constant {time_s} s: DC gain {:.6e} m/(A m^2), k_i = {:.6e} A m^2/(m s)\n    eig = {}\n",
+                    i.dc_gain_m_per_am2,
+                    i.k_i_am2_per_m_s,
+                    i.eig
+                        .iter()
+                        .map(|c| format!("{:+.4e} {:+.4e}i", c.re, c.im))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )
+            }
+            Some((_, Err(e))) => report += &format!("  integral trim: {e}\n"),
+        }
     }
     if let Some(dir) = &args.plot {
         std::fs::create_dir_all(dir)

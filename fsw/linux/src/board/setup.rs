@@ -195,6 +195,7 @@ fn board_config(s: &Setup) -> BoardConfig {
         max_future_ns: cfg.max_future_ns,
         max_seq_step: cfg.max_seq_step,
         safehold_predict_ns: cfg.safehold_predict_ns,
+        integral: cfg.integral,
         nav: s.nav.as_ref().map(BoardNav::from_config),
     }
 }

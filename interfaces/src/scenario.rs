@@ -1427,6 +1427,27 @@ mod tests {
         );
     }
 
+    #[test]
+    fn the_integral_trim_keys_are_ranged_and_the_limit_needs_the_time() {
+        let s = Scenario::from_toml_str("[control]\nintegral_time_s = 200.0\n", "x").unwrap();
+        assert_eq!(
+            (s.control.integral_time_s, s.control.integral_limit_am2),
+            (Some(200.0), None)
+        );
+        let e = Scenario::from_toml_str("[control]\nintegral_limit_am2 = 0.1\n", "x")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("control.integral_time_s is required")
+                && e.contains("control.integral_limit_am2"),
+            "{e}"
+        );
+        let e = Scenario::from_toml_str("[control]\nintegral_time_s = 0.5\n", "x")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("control.integral_time_s") && e.contains("0.5"), "{e}");
+    }
+
     /// A paper scenario serializes as it did before the frozen-image keys existed: no
     /// `model`, no `[environment]`, no frozen-image key (campaign files are made so).
     #[test]

@@ -32,6 +32,8 @@ fn full_scenario() -> toml::Table {
     s.control.q_diag = Some([0.0, 0.0, 1e3, 0.0, 0.0, 0.0]);
     s.coil.safe_dipole_am2 = Some(0.2212);
     s.sensor.fail_after_s = Some(100.0);
+    s.control.integral_time_s = Some(200.0);
+    s.control.integral_limit_am2 = Some(0.1);
     let f = s.formation;
     s.truth.m1_kg = Some(f.m1_kg);
     s.truth.m2_kg = Some(f.m2_kg);
@@ -215,6 +217,9 @@ fn context(key: &str) -> Vec<(&'static str, &'static str)> {
     }
     if key == "truth.mu_fc_am2" {
         c.push(("truth.frozen_dipole", "\"fixed\""));
+    }
+    if key == "control.integral_limit_am2" {
+        c.push(("control.integral_time_s", "200.0"));
     }
     if DRAG_ONLY.contains(&key) {
         c.push(("environment.drag", "true"));

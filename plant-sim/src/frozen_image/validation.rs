@@ -1,7 +1,8 @@
 //! Whole-trajectory checks of the frozen-image truth (tests only): the reduction to
 //! the paper's model, conservation in free space, J2 against its secular theory
-//! and its potential, drag against its power, eccentricity against Kepler, and the
-//! cost of one right-hand side.
+//! and its potential, drag against its power (inertial, and against the turning air),
+//! eccentricity against Kepler, J2 and drag against Basilisk, and the cost of one
+//! right-hand side.
 
 use super::environment::{DragConfig, EnvironmentConfig};
 use super::geom::{cross, dot, norm, sub, V3};
@@ -351,6 +352,122 @@ fn drag_energy_loss_matches_its_power() {
     assert!(rel.abs() < 1e-7, "{rel:e}");
 }
 
+/// Drag against the turning air, from the conventions rather than through the model's
+/// drag function: with a potential symmetric about z (central and J2), E - omega_E L_z of
+/// the two craft is conserved without drag and with drag changes at
+/// sum m_i a_i . v_rel,i = -sum 1/2 rho(|r_i| - R) Cd_i A_i |v_rel,i|^3, the power spent
+/// against the air (v_rel = v - omega_E z x r), integrated alongside as a 27th state over
+/// one orbit of e = 0.01 with unlike craft (Cd 2.2 on pi 0.3^2 m^2, Cd 1.5 on 0.5 m^2), pin
+/// off (measured 3.8e-8 relative). A still atmosphere's figure, -sum 1/2 rho Cd A |v|^3,
+/// is printed beside it: 13 % away, so the bound (1e-7) sees the frame drag is taken in.
+#[test]
+fn drag_dissipates_against_the_turning_air() {
+    let p = FormationParams::default();
+    let (cd, area_m2) = ([2.2, 1.5], [core::f64::consts::PI * 0.09, 0.5]);
+    let (rho_ref_kg_m3, h_ref_m, scale_m) = (1e-11, p.altitude_m, 70e3);
+    let drag = DragConfig {
+        cd1: cd[0],
+        cd2: cd[1],
+        area1_m2: Some(area_m2[0]),
+        area2_m2: Some(area_m2[1]),
+        ref_altitude_m: Some(h_ref_m),
+        scale_height_m: scale_m,
+        ..DragConfig::with_density(rho_ref_kg_m3)
+    };
+    let env = EnvironmentConfig {
+        j2: true,
+        eccentricity: 0.01,
+        drag: Some(drag),
+        ..Default::default()
+    };
+    let cfg = FrozenImageConfig {
+        flux_pinning: false,
+        attitude: AttitudeMode::Locked,
+        ..Default::default()
+    };
+    let fi = FrozenImageTruth::new(p, &cfg, &env).unwrap();
+    let y0 = fi
+        .initial_state(
+            &fi.equilibrium_relative_state(0.7, &[0.0; 6]),
+            &AttitudeOffsets::default(),
+        )
+        .unwrap();
+    let env_r = *fi.environment();
+    let (a, b) = (p.m1_kg / p.total_mass_kg(), p.m2_kg / p.total_mass_kg());
+    let masses = [p.m1_kg, p.m2_kg];
+    let w_e = super::environment::EARTH_RATE_RAD_S;
+    // Each craft's inertial position and velocity from the centre of mass and rho.
+    let craft = |y: &[f64]| -> [(V3, V3); 2] {
+        let (rel, relv, com, comv) = (
+            v3(y, idx::REL),
+            v3(y, idx::REL_V),
+            v3(y, idx::COM),
+            v3(y, idx::COM_V),
+        );
+        let at = |f: f64| {
+            (
+                [
+                    com[0] + f * rel[0],
+                    com[1] + f * rel[1],
+                    com[2] + f * rel[2],
+                ],
+                [
+                    comv[0] + f * relv[0],
+                    comv[1] + f * relv[1],
+                    comv[2] + f * relv[2],
+                ],
+            )
+        };
+        [at(-b), at(a)]
+    };
+    let jacobi_j = |y: &[f64]| -> f64 {
+        craft(y)
+            .iter()
+            .zip(masses)
+            .map(|((r, v), m)| {
+                m * (0.5 * dot(*v, *v) + env_r.potential_j_kg(*r) - w_e * cross(*r, *v)[2])
+            })
+            .sum()
+    };
+    // -1/2 rho Cd A |u|^3 summed, u the velocity relative to air turning at `w` about z.
+    let power_w = |y: &[f64], w: f64| -> f64 {
+        craft(y)
+            .iter()
+            .enumerate()
+            .map(|(k, (r, v))| {
+                let rho =
+                    rho_ref_kg_m3 * libm::exp(-(norm(*r) - p.r_central_m - h_ref_m) / scale_m);
+                let u = norm([v[0] + w * r[1], v[1] - w * r[0], v[2]]);
+                -0.5 * rho * cd[k] * area_m2[k] * u * u * u
+            })
+            .sum()
+    };
+    let mut w = [0.0; STATE_LEN + 2];
+    w[..STATE_LEN].copy_from_slice(&y0);
+    let rhs = |_t: f64, w: &[f64; STATE_LEN + 2]| {
+        let mut y = [0.0; STATE_LEN];
+        y.copy_from_slice(&w[..STATE_LEN]);
+        let dy = fi.deriv(&y, MU)?;
+        let mut out = [0.0; STATE_LEN + 2];
+        out[..STATE_LEN].copy_from_slice(&dy);
+        out[STATE_LEN] = power_w(&y, w_e);
+        out[STATE_LEN + 1] = power_w(&y, 0.0);
+        Ok(out)
+    };
+    let mut integ = Integrator::<{ STATE_LEN + 2 }>::new(1e-12, 1e-15).unwrap();
+    integ.advance(&mut w, 0.0, 5900.0, rhs).unwrap();
+    let d_jacobi = jacobi_j(&w[..STATE_LEN]) - jacobi_j(&y0);
+    let (work_air, work_still) = (w[STATE_LEN], w[STATE_LEN + 1]);
+    let rel = (d_jacobi - work_air) / work_air;
+    println!(
+        "drag against the turning air over 5900 s, e = 0.01: Delta (E - omega_E L_z) = {d_jacobi:.9e} J, -integral 1/2 rho Cd A |v_rel|^3 = {work_air:.9e} J ({rel:.2e} relative); a still atmosphere's figure {work_still:.6e} J ({:.2e} relative)",
+        (work_still - work_air) / work_air
+    );
+    assert!(work_air < 0.0);
+    assert!(rel.abs() < 1e-7, "{rel:e}");
+    assert!(((work_still - work_air) / work_air).abs() > 1e-2);
+}
+
 /// An eccentric start: the centre of mass (formation pinned, central gravity only)
 /// against the Kepler ellipse from the same perigee, over 1.5 orbits.
 #[test]
@@ -406,33 +523,27 @@ fn eccentric_centre_of_mass_follows_kepler() {
     assert!(worst < 1e-3, "{worst:e}");
 }
 
-/// The environment against a propagator no one here wrote: Basilisk 2.12 (PyPI `bsk`,
-/// RKF78 at rtol 1e-13, a J2-only spherical-harmonics field written by
-/// `deploy/analysis/basilisk/j2_orbit.py`, which made the golden file) flies the centre
-/// of mass from perigee with e = 0.001, i = 51.6 deg, J2, no drag, for 3000 s. The
-/// frozen-image truth with the pin off flies the same start; its centre of mass must
-/// follow Basilisk's to 0.1 mm in position and 0.1 um/s in velocity (measured 2.9e-6 m
-/// and 5.0e-9 m/s; J2 alone moves the orbit 39 km from Kepler's in that time, so the
-/// bound would see a J2 wrong in its ninth digit).
-#[test]
-fn basilisk_j2_orbit_agrees() {
-    let golden = include_str!("testdata/basilisk_j2_e0.001.csv");
-    let rows: Vec<[f64; 7]> = golden
-        .lines()
+/// A golden centre-of-mass trajectory: rows of t_s, x_m, y_m, z_m, vx_m_s, vy_m_s, vz_m_s.
+fn golden_rows(csv: &str) -> Vec<[f64; 7]> {
+    csv.lines()
         .skip(1)
         .map(|l| {
             let v: Vec<f64> = l.split(',').map(|c| c.parse().unwrap()).collect();
             core::array::from_fn(|i| v[i])
         })
-        .collect();
-    assert_eq!(rows.len(), 51);
+        .collect()
+}
+
+/// Flies the centre of mass (pin off, attitude locked) under `env` against the golden
+/// `rows` from the same start, and under `without` (the same case less the perturbation
+/// checked) beside it. Returns max |R - R_golden| in m, max |V - V_golden| in m/s, and
+/// the perturbation's effect: max |R_without - R_golden| in m.
+fn fly_against_golden(
+    rows: &[[f64; 7]],
+    env: EnvironmentConfig,
+    without: EnvironmentConfig,
+) -> (f64, f64, f64) {
     let p = FormationParams::default();
-    let env = EnvironmentConfig {
-        j2: true,
-        eccentricity: 1e-3,
-        inclination_deg: 51.6,
-        ..Default::default()
-    };
     let cfg = FrozenImageConfig {
         flux_pinning: false,
         attitude: AttitudeMode::Locked,
@@ -445,35 +556,103 @@ fn basilisk_j2_orbit_agrees() {
             &AttitudeOffsets::default(),
         )
         .unwrap();
-    // The same start to the bit (the file's first row is Basilisk's initial state).
+    // The same start to rounding (the file's first row is the reference's initial state;
+    // it forms the perigee speed in another order, so they may differ in the last bits).
     for i in 0..3 {
         assert!((y[idx::COM + i] - rows[0][1 + i]).abs() <= 1e-9, "{i}");
-        assert!((y[idx::COM_V + i] - rows[0][4 + i]).abs() <= 1e-12, "{i}");
+        assert!((y[idx::COM_V + i] - rows[0][4 + i]).abs() <= 1e-11, "{i}");
     }
-    let kepler = FrozenImageTruth::new(p, &cfg, &EnvironmentConfig { j2: false, ..env }).unwrap();
-    let mut yk = y;
+    let other = FrozenImageTruth::new(p, &cfg, &without).unwrap();
+    let mut yo = y;
     let mut integ = Integrator::<STATE_LEN>::new(1e-14, 1e-15).unwrap();
-    let mut integ_k = integ;
-    let (mut dr, mut dv, mut j2_effect) = (0.0f64, 0.0f64, 0.0f64);
+    let mut integ_o = integ;
+    let (mut dr, mut dv, mut effect) = (0.0f64, 0.0f64, 0.0f64);
     for w in rows.windows(2) {
         let (t0, t1) = (w[0][0], w[1][0]);
         integ
             .advance(&mut y, t0, t1, |_t, y| fi.deriv(y, MU))
             .unwrap();
-        integ_k
-            .advance(&mut yk, t0, t1, |_t, y| kepler.deriv(y, MU))
+        integ_o
+            .advance(&mut yo, t0, t1, |_t, y| other.deriv(y, MU))
             .unwrap();
-        let r_b = [w[1][1], w[1][2], w[1][3]];
-        let v_b = [w[1][4], w[1][5], w[1][6]];
-        dr = dr.max(norm(sub(v3(&y, idx::COM), r_b)));
-        dv = dv.max(norm(sub(v3(&y, idx::COM_V), v_b)));
-        j2_effect = j2_effect.max(norm(sub(v3(&yk, idx::COM), r_b)));
+        let r_g = [w[1][1], w[1][2], w[1][3]];
+        let v_g = [w[1][4], w[1][5], w[1][6]];
+        dr = dr.max(norm(sub(v3(&y, idx::COM), r_g)));
+        dv = dv.max(norm(sub(v3(&y, idx::COM_V), v_g)));
+        effect = effect.max(norm(sub(v3(&yo, idx::COM), r_g)));
     }
+    (dr, dv, effect)
+}
+
+/// The environment against a propagator no one here wrote: Basilisk 2.12 (PyPI `bsk`,
+/// RKF78 at rtol 1e-13, a J2-only spherical-harmonics field written by
+/// `deploy/analysis/basilisk/j2_orbit.py`, which made the golden file) flies the centre
+/// of mass from perigee with e = 0.001, i = 51.6 deg, J2, no drag, for 3000 s. The
+/// frozen-image truth with the pin off flies the same start; its centre of mass must
+/// follow Basilisk's to 0.1 mm in position and 0.1 um/s in velocity (measured 2.9e-6 m
+/// and 5.0e-9 m/s; J2 alone moves the orbit 39 km from Kepler's in that time, so the
+/// bound would see a J2 wrong in its ninth digit).
+#[test]
+fn basilisk_j2_orbit_agrees() {
+    let rows = golden_rows(include_str!("testdata/basilisk_j2_e0.001.csv"));
+    assert_eq!(rows.len(), 51);
+    let env = EnvironmentConfig {
+        j2: true,
+        eccentricity: 1e-3,
+        inclination_deg: 51.6,
+        ..Default::default()
+    };
+    let (dr, dv, j2_effect) =
+        fly_against_golden(&rows, env, EnvironmentConfig { j2: false, ..env });
     println!(
         "Basilisk 2.12 (RKF78, J2 only), e = 0.001, i = 51.6 deg, 3000 s: max |R - R_bsk| = {dr:.3e} m, |V - V_bsk| = {dv:.3e} m/s; without J2 the centre of mass is {j2_effect:.3e} m from Basilisk's"
     );
     assert!(j2_effect > 1e4, "J2 moves the orbit: {j2_effect:e}");
     assert!(dr < 1e-4 && dv < 1e-7, "{dr:e} m, {dv:e} m/s");
+}
+
+/// Drag (with J2) against Basilisk 2.12: `deploy/analysis/basilisk/drag_orbit.py` flies
+/// the centre of mass with Basilisk's dragDynamicEffector, exponentialAtmosphere and
+/// zeroWindModel (the air turning at 7.2921159e-5 rad/s about z), J2 as above, the two
+/// default spheres as one body (their summed Cd A on their summed mass: for identical
+/// craft what the mass-weighted mean of their accelerations gives, to (|rho| / H)^2,
+/// below 1e-8 of the drag here),
+/// 1e-11 kg/m^3 at 600 km, H 70 km, i = 51.6 deg, from perigee with e = 0 and e = 0.01
+/// (apogee 740 km: the density falls 6.4 times, so the exponential and the spherical
+/// altitude are exercised), 3000 s. Basilisk holds the density and the air velocity over
+/// each task step (0.025 s) where plant-sim evaluates them continuously: a first-order
+/// error, which the script measures by doubling the step (1.8e-5 m and 6.0e-5 m) and
+/// against a second formulation of its own (scipy DOP853, rtol 1e-12, drag continuous:
+/// 1.1e-5 m, 1.5e-8 m/s and 6.7e-5 m, 8.5e-8 m/s; plant-sim flown against that
+/// formulation's own trajectory is 8.7e-6 m from it in both cases, its rtol at 7e6 m).
+/// The bounds, 0.2 mm and 0.3 um/s,
+/// cover that error 3 times (measured here 2.0e-5 m, 2.5e-8 m/s and 5.8e-5 m,
+/// 7.5e-8 m/s). Drag moves the orbit 15 m and 11 m in that time (the same run without
+/// drag) and a still atmosphere instead of a turning one 1.3 m and 1.0 m (the script),
+/// so the bound sees drag wrong by 2e-5 of itself, off, or in the wrong frame.
+#[test]
+fn basilisk_drag_orbit_agrees() {
+    for (ecc, csv) in [
+        (0.0, include_str!("testdata/basilisk_drag_e0.csv")),
+        (0.01, include_str!("testdata/basilisk_drag_e0.01.csv")),
+    ] {
+        let rows = golden_rows(csv);
+        assert_eq!(rows.len(), 51);
+        let env = EnvironmentConfig {
+            j2: true,
+            eccentricity: ecc,
+            inclination_deg: 51.6,
+            drag: Some(DragConfig::with_density(1e-11)),
+            ..Default::default()
+        };
+        let (dr, dv, drag_effect) =
+            fly_against_golden(&rows, env, EnvironmentConfig { drag: None, ..env });
+        println!(
+            "Basilisk 2.12 (RKF78, J2 and drag, turning exponential atmosphere), e = {ecc}, i = 51.6 deg, 3000 s: max |R - R_bsk| = {dr:.3e} m, |V - V_bsk| = {dv:.3e} m/s; without drag the centre of mass is {drag_effect:.3e} m from Basilisk's"
+        );
+        assert!(drag_effect > 5.0, "drag moves the orbit: {drag_effect:e}");
+        assert!(dr < 2e-4 && dv < 3e-7, "e = {ecc}: {dr:e} m, {dv:e} m/s");
+    }
 }
 
 /// The cost of one right-hand side of the full model (free attitude, fixed frozen

@@ -333,6 +333,12 @@ table! {
         /// entry's check.
         EXEC_TIME_S = Range::closed("events.exec_time_s", 0.0, 1e7);
     }
+    /// `[board]`: the MCU of `--fsw-target qemu`.
+    board {
+        /// The MCU's clock, in Hz: the step budget is the control period at this clock.
+        /// From 1 kHz (a budget no step meets, for tests of the overrun path) to 10 GHz.
+        MCU_CLOCK_HZ = Range::closed("board.mcu_clock_hz", 1e3, 1e10);
+    }
     /// `[ground]`: the CCSDS link.
     ground {
         /// `fsw_state` decimation: one packet every N control cycles.

@@ -450,6 +450,35 @@ impl Default for GroundConfig {
     }
 }
 
+/// `[board]`: the microcontroller `sil run --fsw-target qemu` flies the core on.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BoardSection {
+    /// The MCU's clock, in Hz: the board judges each step (its guest instructions at one
+    /// a cycle, a lower bound of a real part's time) against the control period at this
+    /// clock, and reports an overrun when it does not fit. Default 168 MHz (an STM32F405).
+    pub mcu_clock_hz: f64,
+}
+
+impl Default for BoardSection {
+    fn default() -> Self {
+        Self {
+            mcu_clock_hz: 168e6,
+        }
+    }
+}
+
+impl BoardSection {
+    fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// Checks `[board]` against [`ranges::board`](crate::ranges::board).
+    pub fn validate(&self) -> Result<(), ParamError> {
+        crate::ranges::board::MCU_CLOCK_HZ.check(self.mcu_clock_hz)
+    }
+}
+
 impl GroundConfig {
     /// Checks `[ground]` against [`ranges::ground`](crate::ranges::ground).
     pub fn validate(&self) -> Result<(), ParamError> {
@@ -715,6 +744,9 @@ pub struct Scenario {
     pub run: RunConfig,
     /// `[ground]`.
     pub ground: GroundConfig,
+    /// `[board]`: the MCU of `--fsw-target qemu` (the host fsw ignores it).
+    #[serde(skip_serializing_if = "BoardSection::is_default")]
+    pub board: BoardSection,
     /// `[[events]]`: ground commands at times of the run, in file order.
     pub events: Vec<TimedEvent>,
 }
@@ -731,6 +763,8 @@ pub enum EventCommand {
     SetMode,
     /// `activate-gains`: switch to the gain table loaded at start.
     ActivateGains,
+    /// `schedule-list`: answer with the on-board schedule (the `schedule` packet).
+    ScheduleList,
 }
 
 /// The mode a `set-mode` entry asks for (the names of
@@ -1192,6 +1226,7 @@ impl Scenario {
             }
         }
         self.ground.validate()?;
+        self.board.validate()?;
         self.environment.validate()?;
         self.validate_truth_rules()?;
         Ok(())

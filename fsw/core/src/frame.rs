@@ -21,6 +21,7 @@
 //! odd number of flipped bits in frames this short.
 
 use core::fmt;
+use crate::schedule::{Listing, Slot, SCHEDULE_LEN};
 use interfaces::{CommandAck, DipoleCommand, GroundCommand, Housekeeping, PlantState};
 
 /// Where the launcher (`sil run --fsw-target qemu`, deploy/src/launcher/board.rs) and the
@@ -46,8 +47,8 @@ pub mod transport {
 pub const HEADER_LEN: usize = 5;
 /// Bytes of the CRC.
 pub const CRC_LEN: usize = 4;
-/// The largest body of any kind.
-pub const MAX_BODY: usize = 320;
+/// The largest body of any kind (the schedule's listing, [`LISTING_LEN`], is the largest).
+pub const MAX_BODY: usize = 360;
 /// The largest payload (header, body, CRC).
 pub const MAX_PAYLOAD: usize = HEADER_LEN + MAX_BODY + CRC_LEN;
 // Every body fits the frame buffers both ends size by MAX_BODY.
@@ -60,6 +61,7 @@ const _: () = assert!(
         && GROUND_LEN <= MAX_BODY
         && ACK_LEN <= MAX_BODY
         && Replay::LEN <= MAX_BODY
+        && LISTING_LEN <= MAX_BODY
 );
 /// The largest frame on the wire: COBS adds one byte per 254 and the delimiter.
 pub const MAX_FRAME: usize = MAX_PAYLOAD + MAX_PAYLOAD / 254 + 2;
@@ -94,6 +96,9 @@ pub enum Kind {
     Ack = 0x84,
     /// Board -> host: final counters ([`Report`]).
     Report = 0x85,
+    /// Board -> host: the schedule's slots ([`Listing`]), after the [`Kind::Ack`] of a
+    /// `schedule_list` (run now or from the schedule), answering what that ack answers.
+    Schedule = 0x86,
 }
 
 impl Kind {
@@ -112,6 +117,7 @@ impl Kind {
             0x83 => Kind::Command,
             0x84 => Kind::Ack,
             0x85 => Kind::Report,
+            0x86 => Kind::Schedule,
             _ => return None,
         })
     }
@@ -130,6 +136,7 @@ impl Kind {
             Kind::Command => CommandReply::LEN,
             Kind::Ack => ACK_LEN,
             Kind::Report => Report::LEN,
+            Kind::Schedule => LISTING_LEN,
         }
     }
 }
@@ -465,6 +472,38 @@ impl ScheduleNote {
     pub const DELETED: u8 = 3;
 }
 
+/// Body length of a [`Kind::Schedule`] frame: the count, then every slot (id u16,
+/// exec_time_s f64, cmd_kind u8).
+pub const LISTING_LEN: usize = 1 + SCHEDULE_LEN * (2 + 8 + 1);
+
+/// The schedule's listing as a body.
+pub fn put_listing(l: &Listing, out: &mut [u8; LISTING_LEN]) {
+    let mut w = W { b: out, at: 0 };
+    w.u8(l.count);
+    for s in &l.slots {
+        w.u16(s.id);
+        w.f64(s.exec_time_s);
+        w.u8(s.cmd_kind);
+    }
+}
+
+/// The schedule's listing from a body (its length was checked by [`decode`]).
+pub fn get_listing(b: &[u8]) -> Listing {
+    let mut r = R { b, at: 0 };
+    let mut l = Listing {
+        count: r.u8(),
+        ..Listing::default()
+    };
+    for s in l.slots.iter_mut() {
+        *s = Slot {
+            id: r.u16(),
+            exec_time_s: r.f64(),
+            cmd_kind: r.u8(),
+        };
+    }
+    l
+}
+
 /// A plant state as a body.
 pub fn put_state(s: &PlantState, out: &mut [u8; STATE_LEN]) {
     let mut w = W { b: out, at: 0 };
@@ -625,6 +664,9 @@ pub struct BoardConfig {
     pub nav: Option<BoardNav>,
     /// SafeHold's lost-state grace (Eq. 10 on the prediction), ns.
     pub safehold_predict_ns: u64,
+    /// The MCU's clock, Hz (`[board] mcu_clock_hz`): a step's instructions at one a cycle
+    /// are judged against the control period at this clock ([`crate::rate`]).
+    pub mcu_clock_hz: u64,
 }
 
 /// The navigation filter's configuration as the host sends it: every field of
@@ -680,7 +722,7 @@ impl BoardNav {
 
 impl BoardConfig {
     /// Body length.
-    pub const LEN: usize = 8 + 4 + 7 * 8 + 8 * 3 + 4 * 2 + 8 * 3 + 6 * 8 + 4 + 8;
+    pub const LEN: usize = 8 + 4 + 7 * 8 + 8 * 3 + 4 * 2 + 8 * 3 + 6 * 8 + 4 + 8 + 8;
 
     /// As a body.
     pub fn put(&self, out: &mut [u8; Self::LEN]) {
@@ -726,6 +768,7 @@ impl BoardConfig {
         }
         w.u32(n.restart_after_rejections);
         w.u64(self.safehold_predict_ns);
+        w.u64(self.mcu_clock_hz);
     }
 
     /// From a body.
@@ -754,6 +797,7 @@ impl BoardConfig {
             max_seq_step: r.u64(),
             nav: None,
             safehold_predict_ns: 0,
+            mcu_clock_hz: 0,
         };
         let nav = BoardNav {
             period_s: r.f64(),
@@ -766,6 +810,7 @@ impl BoardConfig {
         };
         c.nav = (flags & 16 != 0).then_some(nav);
         c.safehold_predict_ns = r.u64();
+        c.mcu_clock_hz = r.u64();
         c
     }
 }
@@ -850,7 +895,7 @@ pub struct Hello {
 }
 
 /// The link protocol version: bump on any change of a body.
-pub const PROTOCOL_VERSION: u32 = 4;
+pub const PROTOCOL_VERSION: u32 = 5;
 
 impl Hello {
     /// Body length.
@@ -971,11 +1016,17 @@ impl Ready {
 pub struct CommandReply {
     /// The command, as the fsw would publish it.
     pub cmd: DipoleCommand,
-    /// Guest instructions of this cycle's ground commands, step and reply encoding
-    /// (QEMU `-icount`; instructions, not cycles), resolution 40.
+    /// Guest instructions of this cycle's step (`run_cycle`; QEMU `-icount`:
+    /// instructions, not cycles), resolution 40.
     pub instructions: u64,
     /// The step included a gain re-design (a manoeuvre's scheduled K).
     pub redesigned: bool,
+    /// The step's time at the MCU's clock (`instructions` at one a cycle), in ns: what
+    /// housekeeping's step figures carry.
+    pub step_ns: u64,
+    /// The board judged the step an overrun of its budget, the control period
+    /// ([`crate::rate::judge`]), and counted it in its housekeeping.
+    pub overran: bool,
     /// rho_ref flown this cycle, m (for reference.csv).
     pub rho_ref_m: f64,
     /// mu_bar(rho_ref) flown this cycle, A m^2.
@@ -987,7 +1038,7 @@ pub struct CommandReply {
 
 impl CommandReply {
     /// Body length.
-    pub const LEN: usize = 40 + 8 + 4 + 8 + 8 + (4 + 8 + 8 + 6 * 8 + 8 + 8 + 8 + 8);
+    pub const LEN: usize = 40 + 8 + 4 + 8 + 8 + 8 + (4 + 8 + 8 + 6 * 8 + 8 + 8 + 8 + 8);
     /// As a body.
     pub fn put(&self, out: &mut [u8; Self::LEN]) {
         let mut w = W { b: out, at: 0 };
@@ -999,7 +1050,8 @@ impl CommandReply {
         w.u32(c.mode);
         w.u32(c.flags);
         w.u64(self.instructions);
-        w.u32(u32::from(self.redesigned));
+        w.u32(u32::from(self.redesigned) | u32::from(self.overran) << 1);
+        w.u64(self.step_ns);
         w.f64(self.rho_ref_m);
         w.f64(self.mu_ref_am2);
         let n = &self.nav;
@@ -1017,17 +1069,22 @@ impl CommandReply {
     /// From a body.
     pub fn get(b: &[u8]) -> Self {
         let mut r = R { b, at: 0 };
+        let cmd = DipoleCommand {
+            seq: r.u64(),
+            t_ns: r.u64(),
+            mu_fp_am2: r.f64(),
+            param_hash: r.u64(),
+            mode: r.u32(),
+            flags: r.u32(),
+        };
+        let instructions = r.u64();
+        let flags = r.u32();
         Self {
-            cmd: DipoleCommand {
-                seq: r.u64(),
-                t_ns: r.u64(),
-                mu_fp_am2: r.f64(),
-                param_hash: r.u64(),
-                mode: r.u32(),
-                flags: r.u32(),
-            },
-            instructions: r.u64(),
-            redesigned: r.u32() != 0,
+            cmd,
+            instructions,
+            redesigned: flags & 1 != 0,
+            overran: flags & 2 != 0,
+            step_ns: r.u64(),
             rho_ref_m: r.f64(),
             mu_ref_am2: r.f64(),
             nav: {
@@ -1478,6 +1535,7 @@ mod tests {
             max_seq_step: 1,
             nav: None,
             safehold_predict_ns: 12_345_000_000,
+            mcu_clock_hz: 168_000_000,
         };
         let mut b = [0u8; BoardConfig::LEN];
         cfg.put(&mut b);
@@ -1507,6 +1565,8 @@ mod tests {
             },
             instructions: 2320,
             redesigned: true,
+            step_ns: 13_810,
+            overran: false,
             rho_ref_m: 0.7,
             mu_ref_am2: 0.3,
             nav: crate::nav_config::NavRecord::default(),
@@ -1514,6 +1574,14 @@ mod tests {
         let mut b = [0u8; CommandReply::LEN];
         r.put(&mut b);
         assert_eq!(CommandReply::get(&b), r);
+        let slow = CommandReply {
+            redesigned: false,
+            step_ns: 116_000_000,
+            overran: true,
+            ..r
+        };
+        slow.put(&mut b);
+        assert_eq!(CommandReply::get(&b), slow);
         for nis in [None, Some(2.5)] {
             let r = CommandReply {
                 nav: crate::nav_config::NavRecord {
@@ -1584,5 +1652,40 @@ mod tests {
         };
         put_ground(&gc, 7_000_000_000, &mut g);
         assert_eq!(get_ground(&g), (gc, 7_000_000_000));
+    }
+
+    #[test]
+    fn a_full_schedule_listing_round_trips_in_the_largest_body() {
+        let mut l = Listing {
+            count: 32,
+            ..Listing::default()
+        };
+        for (i, s) in l.slots.iter_mut().enumerate() {
+            *s = Slot {
+                id: 0xFF00 + i as u16,
+                exec_time_s: 15.0 + i as f64 * 0.1,
+                cmd_kind: (i % 7) as u8,
+            };
+        }
+        l.slots[31].cmd_kind = 255;
+        let mut b = [0u8; LISTING_LEN];
+        put_listing(&l, &mut b);
+        let (mut f, n) = frame(Kind::Schedule, &b);
+        assert!(n <= MAX_FRAME);
+        let d = decode(&mut f[..n - 1]).unwrap();
+        assert_eq!((d.kind, d.body.len()), (Kind::Schedule, LISTING_LEN));
+        assert_eq!(get_listing(d.body), l);
+        assert_eq!(Kind::from_u8(0x86), Some(Kind::Schedule));
+        // Every frame a deframer can hold: the listing is the largest body. (`decode`
+        // worked in place above: a fresh copy of the frame.)
+        let (f, n) = frame(Kind::Schedule, &b);
+        let mut d = Deframer::new();
+        let mut got = None;
+        for &byte in &f[..n] {
+            if let Ok(Some(len)) = d.push(byte) {
+                got = Some(get_listing(decode(d.block_mut(len)).unwrap().body));
+            }
+        }
+        assert_eq!(got, Some(l));
     }
 }

@@ -22,6 +22,8 @@
 //! - [`schedule`]: the on-board schedule of time-tagged commands, and the one entry point
 //!   every command takes.
 //! - [`manoeuvre`]: re-targeting between equilibria with on-board re-designs.
+//! - [`rate`]: rate-group health: a cycle judged against its budget (the Linux real-time
+//!   loop's wall clock and the board's measured step alike).
 //! - [`safe`]: the SafeHold that is safe at both equilibria (near-hold or capture).
 #![deny(missing_docs)]
 
@@ -41,6 +43,7 @@ pub mod nav;
 pub mod nav_config;
 pub mod ports;
 pub mod ports_sim;
+pub mod rate;
 pub mod safe;
 pub mod scalar;
 pub mod schedule;

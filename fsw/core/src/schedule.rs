@@ -74,6 +74,38 @@ pub struct Entry {
     pub origin: Origin,
 }
 
+/// One slot of a [`Listing`]: what the `schedule` packet says of an entry.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Slot {
+    /// The entry's schedule id (0: an empty slot).
+    pub id: u16,
+    /// When it runs, fsw time in seconds (0 in an empty slot).
+    pub exec_time_s: f64,
+    /// Its command's kind (`CommandKind` as a byte; 255 for a kind beyond a byte).
+    pub cmd_kind: u8,
+}
+
+/// The schedule as the answer to `schedule_list` gives it: the queued entries in
+/// execution order in the first `count` slots, the rest empty. A board sends this over
+/// its link (the entries' commands stay on board), and the host builds the same
+/// `schedule` packet from it as the Linux fsw builds from its own schedule.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Listing {
+    /// Entries queued.
+    pub count: u8,
+    /// Every slot, in execution order.
+    pub slots: [Slot; SCHEDULE_LEN],
+}
+
+impl Default for Listing {
+    fn default() -> Self {
+        Self {
+            count: 0,
+            slots: [Slot::default(); SCHEDULE_LEN],
+        }
+    }
+}
+
 /// Why the schedule refused a command.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[non_exhaustive]
@@ -200,6 +232,23 @@ impl Schedule {
     /// The queued commands, in execution order.
     pub fn entries(&self) -> &[Entry] {
         &self.entries
+    }
+
+    /// The answer to `schedule_list`: every slot, in execution order.
+    pub fn listing(&self) -> Listing {
+        let mut l = Listing {
+            // At most SCHEDULE_LEN (32) entries: always a byte.
+            count: u8::try_from(self.entries.len()).unwrap_or(u8::MAX),
+            ..Listing::default()
+        };
+        for (slot, e) in l.slots.iter_mut().zip(self.entries.iter()) {
+            *slot = Slot {
+                id: e.id,
+                exec_time_s: e.exec_time_s,
+                cmd_kind: u8::try_from(e.cmd.kind).unwrap_or(u8::MAX),
+            };
+        }
+        l
     }
 
     /// How many commands are queued.

@@ -76,6 +76,7 @@ pub fn parse_timeline(events: &[TimedEvent]) -> Result<Vec<TimedCommand>, String
             match e.command {
                 EventCommand::Ping => cmd.kind = CommandKind::Ping as u32,
                 EventCommand::ActivateGains => cmd.kind = CommandKind::ActivateGains as u32,
+                EventCommand::ScheduleList => cmd.kind = CommandKind::ScheduleList as u32,
                 EventCommand::SetTarget => {
                     cmd.kind = CommandKind::SetTarget as u32;
                     cmd.target_rho_m = e.rho_m.unwrap_or(f64::NAN);
@@ -431,7 +432,7 @@ impl Ground {
             l.schedule_event(kind, &e, &o.ack, at.now_ns, c.mode());
         }
         if o.happened == Happened::Listed {
-            l.schedule_list(&self.schedule, at.now_ns);
+            l.schedule_list(&self.schedule.listing(), at.now_ns);
         }
     }
 

@@ -770,17 +770,9 @@ pub fn percentiles(values: impl Iterator<Item = u64>) -> (u64, u64, u64) {
     (at(0.5), at(0.99), v[v.len() - 1])
 }
 
-/// Real time: the index of the deadline after cycle `k` (deadlines at `t0_ns + i *
-/// period_ns`) that ended at `done_ns`. `k + 1` while that one is still ahead; else the
-/// first one not yet passed, so that a stall skips the deadlines it missed (counted by
-/// the caller) instead of running them back to back on the same state, as cyclictest
-/// skips them too.
-pub fn next_deadline(k: u64, t0_ns: u64, period_ns: u64, done_ns: u64) -> u64 {
-    done_ns
-        .saturating_sub(t0_ns)
-        .div_ceil(period_ns.max(1))
-        .max(k + 1)
-}
+/// Real time: the deadline a loop goes on at after a cycle (the core's one rule, which
+/// the board's step judging shares).
+pub use fsw_core::rate::next_deadline;
 
 pub use runtime::rt::monotonic_ns;
 

@@ -98,7 +98,7 @@ fn sil_command(scenario: &Path, out: &Path, env: &[(&str, &str)], extra: &[&str]
     c
 }
 
-fn sil(scenario: &Path, out: &Path, target: &str, env: &[(&str, &str)]) -> Output {
+pub(super) fn sil(scenario: &Path, out: &Path, target: &str, env: &[(&str, &str)]) -> Output {
     sil_command(scenario, out, env, &["--fsw-target", target])
         // The board designs for seconds at boot: with the short lockstep timeouts of the
         // fault runs the plant would give up on it (10 timeouts) before its first answer.
@@ -109,7 +109,7 @@ fn sil(scenario: &Path, out: &Path, target: &str, env: &[(&str, &str)]) -> Outpu
 
 /// `sc` flown on the host into `dir/host` and on the board into `dir/qemu`, both must
 /// complete; returns the two run directories.
-fn fly_both(sc: &Path, dir: &Path) -> (PathBuf, PathBuf) {
+pub(super) fn fly_both(sc: &Path, dir: &Path) -> (PathBuf, PathBuf) {
     let host = dir.join("host");
     let qemu = dir.join("qemu");
     ok(sil(sc, &host, "host", &[]), "host run");
@@ -117,7 +117,7 @@ fn fly_both(sc: &Path, dir: &Path) -> (PathBuf, PathBuf) {
     (host, qemu)
 }
 
-fn ok(o: Output, what: &str) -> Output {
+pub(super) fn ok(o: Output, what: &str) -> Output {
     assert!(
         o.status.success(),
         "{what} failed ({}):\nstdout:\n{}\nstderr:\n{}",

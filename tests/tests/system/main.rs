@@ -4,6 +4,7 @@
 //! One test binary: each file here is a module (the cold build links the workspace once per
 //! binary, not once per file).
 
+mod board_ops;
 mod board_pil;
 mod embedded_f32;
 mod embedded_port;

@@ -45,6 +45,8 @@ fn full_scenario() -> toml::Table {
     s.nav.rho_noise_m = Some(1e-5);
     s.nav.accel_noise_m_s2 = Some(1e-6);
     s.nav.gate_nis = Some(25.0);
+    // Not the default, so that the section is written (it is skipped when default).
+    s.board.mcu_clock_hz = 100e6;
     s.events = vec![TimedEvent {
         t_s: 1.0,
         command: EventCommand::SetMode,

@@ -17,8 +17,15 @@
 //! entry point, judged at the fsw time the frame carries) and acknowledged; a
 //! time-tagged one waits in the board's schedule and runs before the step of the first
 //! cycle at or after its time (`Schedule::run_due`, not on a stale lockstep cycle, as on
-//! the host), acknowledged again then (an [`Kind::Ack`] answering no frame). The
-//! schedule is empty at every boot. A frame that fails its CRC or framing is counted and dropped; it is
+//! the host), acknowledged again then (an [`Kind::Ack`] answering no frame). A
+//! `schedule_list` is answered with its [`Kind::Ack`] and then a [`Kind::Schedule`] frame
+//! (every slot), from which the host builds the Linux fsw's `schedule` packet. The
+//! schedule is empty at every boot.
+//!
+//! Each step is measured (the instruction counter) and judged against its budget, the
+//! control period at the MCU's clock the Config frame names (`fsw_core::rate`, the
+//! Linux real-time loop's rule): the step's time and an overrun go into the core's
+//! housekeeping and into the Command frame, from which the host sends overrun events. A frame that fails its CRC or framing is counted and dropped; it is
 //! never decoded into a value. [`Kind::End`]: a [`Kind::Report`] and a semihosting exit.
 //!
 //! Replay (`sil replay --fsw-target qemu`): a [`Kind::Replay`] frame is one cycle of a
@@ -40,7 +47,8 @@ use cortex_m_rt::{entry, exception};
 use fluxpin_board::{host_link, icount, stack, uart, FORMATION};
 use fsw_core::commands::CommandCounters;
 use fsw_core::interfaces::CommandAck;
-use fsw_core::schedule::{Happened, Origin, Schedule, SCHEDULE_LEN};
+use fsw_core::rate;
+use fsw_core::schedule::{Happened, Listing, Origin, Schedule};
 use fsw_core::control::Scalar;
 use fsw_core::control::{Controller, ControllerConfig};
 use fsw_core::design::TargetRoot;
@@ -115,15 +123,45 @@ struct Board {
     schedule: Schedule,
     /// A replay of a real-time log: the first cycle's clock, the origin of run time.
     rt_start_ns: Option<u64>,
+    /// The control period, ns: a step's budget.
+    period_ns: u64,
+    /// The MCU clock the step is judged at, Hz (the Config frame's).
+    mcu_clock_hz: u64,
+}
+
+/// Sends one frame with the next link sequence of `tx_seq` (a free function, so that a
+/// frame goes out while the schedule and the controller are borrowed).
+fn send_frame(tx_seq: &mut u16, kind: Kind, answers: u16, body: &[u8]) {
+    let mut out = [0u8; frame::MAX_FRAME];
+    if let Some(n) = frame::encode(kind, *tx_seq, answers, body, &mut out) {
+        host_link::write(&out[..n]);
+        *tx_seq = tx_seq.wrapping_add(1);
+    }
+}
+
+/// A command's acknowledgement with its schedule note, then, for a `schedule_list`, the
+/// schedule's slots (the host builds the `schedule` packet from them), both answering
+/// `answers`.
+fn send_ack(
+    tx_seq: &mut u16,
+    answers: u16,
+    ack: &CommandAck,
+    note: &ScheduleNote,
+    listing: Option<&Listing>,
+) {
+    let mut b = [0u8; frame::ACK_LEN];
+    frame::put_ack_noted(ack, note, &mut b);
+    send_frame(tx_seq, Kind::Ack, answers, &b);
+    if let Some(l) = listing {
+        let mut b = [0u8; frame::LISTING_LEN];
+        frame::put_listing(l, &mut b);
+        send_frame(tx_seq, Kind::Schedule, answers, &b);
+    }
 }
 
 impl Board {
     fn send(&mut self, kind: Kind, answers: u16, body: &[u8]) {
-        let mut out = [0u8; frame::MAX_FRAME];
-        if let Some(n) = frame::encode(kind, self.tx_seq, answers, body, &mut out) {
-            host_link::write(&out[..n]);
-            self.tx_seq = self.tx_seq.wrapping_add(1);
-        }
+        send_frame(&mut self.tx_seq, kind, answers, body);
     }
 
     fn configure(&mut self, c: &BoardConfig, answers: u16) {
@@ -147,6 +185,8 @@ impl Board {
         cfg.max_future_ns = c.max_future_ns;
         cfg.max_seq_step = c.max_seq_step;
         cfg.safehold_predict_ns = c.safehold_predict_ns;
+        self.period_ns = c.period_ns;
+        self.mcu_clock_hz = c.mcu_clock_hz;
         let nav = c.nav.map(|n| NavStage::new(&n.config(FORMATION)));
         if let Some(Err(e)) = &nav {
             ready.status = 1;
@@ -224,8 +264,6 @@ impl Board {
         let (Some(t_ns), Some(core)) = (t_ns, self.core.as_mut()) else {
             return;
         };
-        let mut acks: heapless::Vec<(CommandAck, ScheduleNote), SCHEDULE_LEN> =
-            heapless::Vec::new();
         with_core!(core, c => {
             let cycle = c.housekeeping().cycles;
             while let Some(o) = self.schedule.run_due(c, t_ns, cycle, &mut self.commands) {
@@ -234,14 +272,11 @@ impl Board {
                     schedule_id: e.id,
                     exec_time_s: e.exec_time_s,
                 });
-                let _ = acks.push((o.ack, note));
+                // The listing as it stands when the scheduled schedule_list runs.
+                let listing = (o.happened == Happened::Listed).then(|| self.schedule.listing());
+                send_ack(&mut self.tx_seq, 0, &o.ack, &note, listing.as_ref());
             }
         });
-        for (a, note) in &acks {
-            let mut b = [0u8; frame::ACK_LEN];
-            frame::put_ack_noted(a, note, &mut b);
-            self.send(Kind::Ack, 0, &b);
-        }
     }
 
     /// One cycle on `clock`; `stale_answers_nothing`: a stale command carries NO_STATE_SEQ.
@@ -265,6 +300,17 @@ impl Board {
             run_cycle(&mut flight, clock, &mut src, &mut sink, &mut NoHousekeeping).command
         });
         let instructions = icount::instructions_since(t0);
+        // The step against its budget, the control period at the MCU's clock: the core's
+        // rule, which the Linux fsw's real-time loop judges by the wall clock. The step
+        // starts at its tick (lockstep has no wall deadline), so it is due at 0.
+        let step_ns = rate::cycles_to_ns(instructions, self.mcu_clock_hz);
+        let overran = rate::judge(0, step_ns, self.period_ns).is_some();
+        with_core!(&mut *core, c => {
+            c.record_step_time(step_ns);
+            if overran {
+                c.record_overrun();
+            }
+        });
         // The bridge never forwards the plant's end-of-run state: every cycle here steps.
         let Some(mut cmd) = c else {
             return;
@@ -285,6 +331,8 @@ impl Board {
             cmd,
             instructions,
             redesigned,
+            step_ns,
+            overran,
             rho_ref_m,
             mu_ref_am2,
             nav: self
@@ -334,9 +382,8 @@ impl Board {
             },
             Happened::Nothing | Happened::Listed => ScheduleNote::default(),
         };
-        let mut b = [0u8; frame::ACK_LEN];
-        frame::put_ack_noted(&o.ack, &note, &mut b);
-        self.send(Kind::Ack, answers, &b);
+        let listing = (o.happened == Happened::Listed).then(|| self.schedule.listing());
+        send_ack(&mut self.tx_seq, answers, &o.ack, &note, listing.as_ref());
     }
 
     fn report(&mut self, answers: u16) {
@@ -394,6 +441,9 @@ fn main() -> ! {
         redesign_max: 0,
         schedule: Schedule::new(),
         rt_start_ns: None,
+        period_ns: 100_000_000,
+        // Until the Config frame names one: the clock the guide's figures assume.
+        mcu_clock_hz: 168_000_000,
     };
     // Read once so that the linker keeps the mark the host checks in the ELF.
     // SAFETY: a read of an initialised static.

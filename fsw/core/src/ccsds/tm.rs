@@ -6,6 +6,8 @@
 
 use super::codec::{encode, PacketError, Value};
 use super::table::{EVENT, FSW_STATE, HOUSEKEEPING, MAX_TM_FIELDS, SCHEDULE};
+use crate::schedule::Listing;
+#[cfg(doc)]
 use crate::schedule::Schedule;
 use interfaces::{FswMode, Housekeeping};
 
@@ -358,29 +360,28 @@ impl TmBuilder {
         )
     }
 
-    /// `schedule` (the answer to `schedule_list`) of `s` at fsw time `t_ns`, generated at
-    /// `time_unix_ms`, into `buf`: the queued commands in the first slots, in execution
-    /// order, the rest zero.
+    /// `schedule` (the answer to `schedule_list`) of the listing `l` at fsw time `t_ns`,
+    /// generated at `time_unix_ms`, into `buf`: the queued commands in the first slots, in
+    /// execution order, the rest zero. The Linux fsw lists its own schedule
+    /// ([`Schedule::listing`]); the board bridge the listing the board sent.
     pub fn schedule(
         &mut self,
         time_unix_ms: u64,
         t_ns: u64,
-        s: &Schedule,
+        l: &Listing,
         buf: &mut [u8],
     ) -> Result<usize, PacketError> {
         let n = self.next_count(3);
         let mut v = [Value::U8(0); MAX_TM_FIELDS];
         v[0] = Value::U64(time_unix_ms);
         v[1] = Value::U64(t_ns);
-        v[2] = Value::U8(s.len() as u8);
-        for slot in 0..crate::schedule::SCHEDULE_LEN {
-            let e = s.entries().get(slot);
+        v[2] = Value::U8(l.count);
+        for (slot, e) in l.slots.iter().enumerate() {
             let at = 3 + 3 * slot;
-            v[at] = Value::U16(e.map_or(0, |e| e.id));
-            v[at + 1] = Value::F64(e.map_or(0.0, |e| e.exec_time_s));
+            v[at] = Value::U16(e.id);
+            v[at + 1] = Value::F64(e.exec_time_s);
             // A kind the table does not list goes down as "unknown" (255).
-            let kind = e.map_or(0, |e| u8::try_from(e.cmd.kind).unwrap_or(255));
-            v[at + 2] = Value::U8(if kind <= 6 { kind } else { 255 });
+            v[at + 2] = Value::U8(if e.cmd_kind <= 6 { e.cmd_kind } else { 255 });
         }
         encode(&SCHEDULE, n, &v[..SCHEDULE.fields.len()], buf)
     }
@@ -485,7 +486,7 @@ mod tests {
                 crate::design::TargetRoot::Near,
             ))
             .unwrap();
-        let mut s = Schedule::new();
+        let mut s = crate::schedule::Schedule::new();
         let mut n = CommandCounters::default();
         for (id, kind, at) in [
             (1, CommandKind::Ping, 40.0),
@@ -501,7 +502,7 @@ mod tests {
         }
         let mut b = TmBuilder::new(1);
         let mut buf = [0u8; MAX_TM_LEN];
-        let n = b.schedule(5, 7_000, &s, &mut buf).unwrap();
+        let n = b.schedule(5, 7_000, &s.listing(), &mut buf).unwrap();
         assert_eq!(n, SCHEDULE.packet_len());
         let d = decode::<MAX_TM_FIELDS>(Direction::Tm, &buf[..n]).unwrap();
         assert_eq!(d.def.name, "schedule");

@@ -216,12 +216,13 @@ fn realtime<S: Scalar>(
         // state. cyclictest does the same, so its lateness and ours count a stall once.
         let done = monotonic_ns();
         let next = next_deadline(k, t0, period_ns, done);
-        if done > deadline + period_ns {
+        // The core's rule, which the board's measured step is judged by too.
+        if let Some(o) = fsw_core::rate::judge(deadline, done, period_ns) {
             runner.controller_mut().record_overrun();
             runner.rate_event(
                 RateEvent::Overrun {
-                    took_ns: done - deadline,
-                    period_ns,
+                    took_ns: o.took_ns,
+                    period_ns: o.budget_ns,
                 },
                 now,
             );

@@ -9,7 +9,7 @@ use super::faults::{self, FaultPlan};
 use super::link::{Board, FromBoard};
 use super::outputs::{BoardRow, Record};
 use super::Res;
-use crate::ccsds::link::GroundLink;
+use crate::ccsds::link::{GroundLink, RateEvent};
 use crate::flight_log::writer::FlightLogWriter;
 use crate::flight_log::{Action, ScheduleWhat, Source};
 use crate::ground::RefRow;
@@ -399,6 +399,13 @@ impl<P: Plant> Bridge<P> {
                 self.lost.get_or_insert(why);
             }
             FromBoard::Command { reply, .. } => self.publish(&reply, 0, 0),
+            // After its schedule_list's ack (whose event is already down): the packet the
+            // Linux fsw sends from its own schedule, at the same fsw time.
+            FromBoard::Schedule(l) => {
+                if let Some(tm) = self.tm.as_mut() {
+                    tm.schedule_list(&l, self.now_ns);
+                }
+            }
             FromBoard::Hello(_) | FromBoard::Ready(_) | FromBoard::Report(_) => {}
         }
     }
@@ -478,7 +485,25 @@ impl<P: Plant> Bridge<P> {
         if r.cmd.seq == NO_STATE_SEQ {
             self.record.host.stale_commands += 1;
         }
+        // The step as the board measured and judged it (fsw_core::rate), into housekeeping
+        // before the downlink reads it, as the Linux fsw records its step before its TM.
+        let hk = &mut self.record.hk;
+        hk.last_step_ns = r.step_ns;
+        hk.worst_step_ns = hk.worst_step_ns.max(r.step_ns);
+        if r.overran {
+            hk.overruns += 1;
+        }
         self.downlink(r);
+        if r.overran {
+            let (cycle, mode) = (self.record.hk.cycles, self.mode);
+            if let Some(tm) = self.tm.as_mut() {
+                let e = RateEvent::Overrun {
+                    took_ns: r.step_ns,
+                    period_ns: self.period_ns,
+                };
+                tm.rate_event(e, r.cmd.t_ns, cycle, mode);
+            }
+        }
         // Every board cycle the host hears of, as the Linux runner keeps every cycle's.
         let n = &r.nav;
         if n.valid {

@@ -40,6 +40,8 @@ pub(crate) enum FromBoard {
     Ack(CommandAck, frame::ScheduleNote),
     /// The board's final counters, after an End frame.
     Report(Box<Report>),
+    /// The board's schedule, after the acknowledgement of a `schedule_list`.
+    Schedule(Box<fsw_core::schedule::Listing>),
     /// A frame that did not decode (or of a kind the board does not send).
     Refused(FrameError),
     /// The link closed or failed: the board is gone.
@@ -102,6 +104,7 @@ fn message(block: &mut [u8]) -> FromBoard {
         },
         Kind::Ack => FromBoard::Ack(frame::get_ack(f.body), frame::get_ack_note(f.body)),
         Kind::Report => FromBoard::Report(Box::new(Report::get(f.body))),
+        Kind::Schedule => FromBoard::Schedule(Box::new(frame::get_listing(f.body))),
         // A host-to-board kind coming back is no message of the board's.
         other => FromBoard::Refused(FrameError::UnknownKind(other as u8)),
     }

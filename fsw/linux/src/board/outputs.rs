@@ -172,7 +172,9 @@ fn housekeeping_file(
         rejects: Some(reject_map(&hk.rejects)),
         rejects_total: Some(hk.rejects.total()),
         mode_changes: Some(hk.mode_changes),
+        // The board's own judging of its steps at the MCU clock (fsw_core::rate).
         overruns: Some(hk.overruns),
+        worst_step_ns: Some(hk.worst_step_ns),
         rho_target_m: Some(hk.rho_target_m),
         mu_bar_am2: Some(ready.mu_bar_am2),
         k: Some(ready.k),

@@ -196,6 +196,8 @@ fn board_config(s: &Setup) -> BoardConfig {
         max_seq_step: cfg.max_seq_step,
         safehold_predict_ns: cfg.safehold_predict_ns,
         nav: s.nav.as_ref().map(BoardNav::from_config),
+        // Whole Hz: the range table keeps it within 1 kHz ..= 10 GHz.
+        mcu_clock_hz: s.sc.board.mcu_clock_hz.round() as u64,
     }
 }
 

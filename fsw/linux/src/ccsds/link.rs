@@ -29,7 +29,7 @@ use fsw_core::ccsds::table::{
 };
 use fsw_core::ccsds::tc::{count_drop, decode_tc, peek_header, ReplayGuard, TcError, Telecommand};
 use fsw_core::ccsds::tm::{CycleOutput, Event, HkReport, TcCounters, TmBuilder, TmCounters};
-use fsw_core::schedule::{Entry, Schedule};
+use fsw_core::schedule::{Entry, Listing};
 use interfaces::{CommandAck, FswMode, GroundCommand, Housekeeping};
 
 /// The table's command kind of `cmd` (255: not one it lists).
@@ -527,10 +527,11 @@ impl GroundLink {
         });
     }
 
-    /// The `schedule` packet of `s` at fsw time `t_ns` (the answer to `schedule_list`).
-    pub fn schedule_list(&mut self, s: &Schedule, t_ns: u64) {
+    /// The `schedule` packet of the listing `l` at fsw time `t_ns` (the answer to
+    /// `schedule_list`: the Linux fsw's own schedule, or the one a board sent).
+    pub fn schedule_list(&mut self, l: &Listing, t_ns: u64) {
         let t = self.time.unix_ms(t_ns);
-        if let Ok(n) = self.tm.schedule(t, t_ns, s, &mut self.buf) {
+        if let Ok(n) = self.tm.schedule(t, t_ns, l, &mut self.buf) {
             self.emit(n);
         }
     }

@@ -3,6 +3,8 @@
 //!
 //! - a state round-trips bit for bit through encode/decode on the board;
 //! - every single-bit flip and every truncation of a state frame is refused;
+//! - a full schedule listing (the link's largest body) round-trips, and the step budget's
+//!   arithmetic (`fsw_core::rate`, u128 on a 32-bit core) gives the host's figures;
 //! - the CMSDK-timer instruction counter reads 40 x the ticks of a loop of known length
 //!   within 1 % (a calibration: a broken -icount setting or timer fails it).
 #![no_std]
@@ -11,7 +13,12 @@
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
 use fluxpin_board::icount;
-use fsw_core::frame::{decode, encode, get_state, put_state, Kind, MAX_FRAME, STATE_LEN};
+use fsw_core::frame::{
+    decode, encode, get_listing, get_state, put_listing, put_state, Kind, LISTING_LEN, MAX_FRAME,
+    STATE_LEN,
+};
+use fsw_core::rate;
+use fsw_core::schedule::{Listing, Slot};
 use fsw_core::interfaces::PlantState;
 use panic_semihosting as _;
 
@@ -68,6 +75,32 @@ fn main() -> ! {
         &mut failed,
     );
 
+    let mut l = Listing {
+        count: 32,
+        ..Listing::default()
+    };
+    for (i, slot) in l.slots.iter_mut().enumerate() {
+        *slot = Slot {
+            id: 0xFF00 + i as u16,
+            exec_time_s: 15.0 + i as f64 * 0.1,
+            cmd_kind: (i % 7) as u8,
+        };
+    }
+    let mut lb = [0u8; LISTING_LEN];
+    put_listing(&l, &mut lb);
+    let mut f = [0u8; MAX_FRAME];
+    let n = encode(Kind::Schedule, 10, 9, &lb, &mut f).unwrap_or(0);
+    let round = decode(&mut f[..n.saturating_sub(1)]).map(|d| get_listing(d.body));
+    let budget_ok = rate::cycles_to_ns(2_800, 168_000_000) == 16_667
+        && rate::cycles_to_ns(2_800, 20_000) == 140_000_000
+        && rate::judge(0, 140_000_000, 100_000_000).is_some()
+        && rate::judge(0, 100_000_000, 100_000_000).is_none();
+    check(
+        round == Ok(l) && budget_ok,
+        "a full schedule listing round-trips; the step budget as on the host",
+        &mut failed,
+    );
+
     // A loop of 200 000 iterations of a known 5-instruction body (nop x3, subs, bne).
     let t0 = icount::now();
     // SAFETY: a register-only delay loop.
@@ -88,10 +121,10 @@ fn main() -> ! {
     );
 
     if failed == 0 {
-        hprintln!("link_on_target: 3 passed, 0 failed");
+        hprintln!("link_on_target: 4 passed, 0 failed");
         debug::exit(debug::EXIT_SUCCESS);
     } else {
-        hprintln!("link_on_target: {} passed, {} failed", 3 - failed, failed);
+        hprintln!("link_on_target: {} passed, {} failed", 4 - failed, failed);
         debug::exit(debug::EXIT_FAILURE);
     }
     loop {}

@@ -20,8 +20,8 @@
 //! it and treats the cycle as stale. CRC-32 detects every burst up to 32 bits and every
 //! odd number of flipped bits in frames this short.
 
-use core::fmt;
 use crate::schedule::{Listing, Slot, SCHEDULE_LEN};
+use core::fmt;
 use interfaces::{CommandAck, DipoleCommand, GroundCommand, Housekeeping, PlantState};
 
 /// Where the launcher (`sil run --fsw-target qemu`, deploy/src/launcher/board.rs) and the

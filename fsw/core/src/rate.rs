@@ -94,9 +94,17 @@ mod tests {
         // Deadlines at 1000 + 100 i; cycle 3's deadline is 1300.
         let next = |done| next_deadline(3, 1000, 100, done);
         assert_eq!(next(1350), 4, "in time: the next deadline");
-        assert_eq!(next(1400), 4, "ending on deadline 4 itself: run it, late by 0");
+        assert_eq!(
+            next(1400),
+            4,
+            "ending on deadline 4 itself: run it, late by 0"
+        );
         assert_eq!(next(1401), 5, "1 ns past it: deadline 4 is skipped");
         assert_eq!(next(1750), 8);
-        assert_eq!(next_deadline(0, 5, 0, 10), 5, "a zero period divides by 1 ns");
+        assert_eq!(
+            next_deadline(0, 5, 0, 10),
+            5,
+            "a zero period divides by 1 ns"
+        );
     }
 }

@@ -47,7 +47,11 @@ fn schedule_packets(dir: &Path) -> Vec<Vec<(String, u64)>> {
         .iter()
         .map(|s| {
             let mut v = vec![("seq_count".to_string(), u64::from(s.seq_count))];
-            for f in SCHEDULE.fields.iter().filter(|f| f.name != "sched_time_unix_ms") {
+            for f in SCHEDULE
+                .fields
+                .iter()
+                .filter(|f| f.name != "sched_time_unix_ms")
+            {
                 let x = if f.name.ends_with("_exec_time_s") {
                     s.bits(f.name)
                 } else {
@@ -77,7 +81,11 @@ fn the_board_answers_schedule_list_with_the_hosts_schedule_packet() {
     let (host, qemu) = fly_both(&sc, &dir);
     let (ph, pq) = (schedule_packets(&host), schedule_packets(&qemu));
     assert_eq!(ph.len(), 4, "four schedule_list answers on the host");
-    assert_eq!(pq.len(), ph.len(), "as many schedule packets from the board");
+    assert_eq!(
+        pq.len(),
+        ph.len(),
+        "as many schedule packets from the board"
+    );
     for (k, (h, q)) in ph.iter().zip(&pq).enumerate() {
         for ((name, a), (_, b)) in h.iter().zip(q) {
             assert_eq!(a, b, "schedule packet {k}: {name} host {a} board {b}");
@@ -154,8 +162,14 @@ fn check_rate_group(dir: &Path, clock_hz: u64) -> (usize, u64) {
         .filter(|e| e.u("event_kind") == u64::from(EVENT_OVERRUN))
         .collect();
     // One event per step over its budget, at that step's fsw time, saying so.
-    let event_seqs: Vec<u64> = events.iter().map(|e| e.u("event_t_ns") / PERIOD_NS).collect();
-    assert_eq!(event_seqs, over, "overrun events at exactly the steps over budget");
+    let event_seqs: Vec<u64> = events
+        .iter()
+        .map(|e| e.u("event_t_ns") / PERIOD_NS)
+        .collect();
+    assert_eq!(
+        event_seqs, over,
+        "overrun events at exactly the steps over budget"
+    );
     for e in &events {
         let why = e.text("event_reason");
         assert!(
@@ -213,7 +227,10 @@ fn board_steps_over_their_budget_at_the_mcu_clock_go_down_as_overruns() {
     );
     let default = write_scenario(&dir, "default", &rate_scenario(""));
     let default_dir = dir.join("default");
-    ok(sil(&default, &default_dir, "qemu", &[]), "board run at the default clock");
+    ok(
+        sil(&default, &default_dir, "qemu", &[]),
+        "board run at the default clock",
+    );
     let (n_default, worst_default) = check_rate_group(&default_dir, 168_000_000);
     assert_eq!(n_default, 0, "no overrun at 168 MHz");
     assert!(worst_default > 0, "the step max is measured");

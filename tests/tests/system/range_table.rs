@@ -454,7 +454,13 @@ const NAMED: &[(&str, &[&str])] = &[
     ("truth.attitude", &["free", "locked"]),
     (
         "events.command",
-        &["ping", "set-target", "set-mode", "activate-gains"],
+        &[
+            "ping",
+            "set-target",
+            "set-mode",
+            "activate-gains",
+            "schedule-list",
+        ],
     ),
     ("events.mode", &["standby", "regulate", "safehold"]),
 ];

@@ -460,6 +460,35 @@ impl Default for GroundConfig {
     }
 }
 
+/// `[board]`: the microcontroller `sil run --fsw-target qemu` flies the core on.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BoardSection {
+    /// The MCU's clock, in Hz: the board judges each step (its guest instructions at one
+    /// a cycle, a lower bound of a real part's time) against the control period at this
+    /// clock, and reports an overrun when it does not fit. Default 168 MHz (an STM32F405).
+    pub mcu_clock_hz: f64,
+}
+
+impl Default for BoardSection {
+    fn default() -> Self {
+        Self {
+            mcu_clock_hz: 168e6,
+        }
+    }
+}
+
+impl BoardSection {
+    fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// Checks `[board]` against [`ranges::board`](crate::ranges::board).
+    pub fn validate(&self) -> Result<(), ParamError> {
+        crate::ranges::board::MCU_CLOCK_HZ.check(self.mcu_clock_hz)
+    }
+}
+
 impl GroundConfig {
     /// Checks `[ground]` against [`ranges::ground`](crate::ranges::ground).
     pub fn validate(&self) -> Result<(), ParamError> {
@@ -725,6 +754,9 @@ pub struct Scenario {
     pub run: RunConfig,
     /// `[ground]`.
     pub ground: GroundConfig,
+    /// `[board]`: the MCU of `--fsw-target qemu` (the host fsw ignores it).
+    #[serde(skip_serializing_if = "BoardSection::is_default")]
+    pub board: BoardSection,
     /// `[[events]]`: ground commands at times of the run, in file order.
     pub events: Vec<TimedEvent>,
 }
@@ -741,6 +773,8 @@ pub enum EventCommand {
     SetMode,
     /// `activate-gains`: switch to the gain table loaded at start.
     ActivateGains,
+    /// `schedule-list`: answer with the on-board schedule (the `schedule` packet).
+    ScheduleList,
 }
 
 /// The mode a `set-mode` entry asks for (the names of
@@ -1214,6 +1248,7 @@ impl Scenario {
             }
         }
         self.ground.validate()?;
+        self.board.validate()?;
         self.environment.validate()?;
         self.validate_truth_rules()?;
         Ok(())
@@ -1445,7 +1480,10 @@ mod tests {
         let e = Scenario::from_toml_str("[control]\nintegral_time_s = 0.5\n", "x")
             .unwrap_err()
             .to_string();
-        assert!(e.contains("control.integral_time_s") && e.contains("0.5"), "{e}");
+        assert!(
+            e.contains("control.integral_time_s") && e.contains("0.5"),
+            "{e}"
+        );
     }
 
     /// A paper scenario serializes as it did before the frozen-image keys existed: no

@@ -197,6 +197,8 @@ fn board_config(s: &Setup) -> BoardConfig {
         safehold_predict_ns: cfg.safehold_predict_ns,
         integral: cfg.integral,
         nav: s.nav.as_ref().map(BoardNav::from_config),
+        // Whole Hz: the range table keeps it within 1 kHz ..= 10 GHz.
+        mcu_clock_hz: s.sc.board.mcu_clock_hz.round() as u64,
     }
 }
 

@@ -345,14 +345,25 @@ impl<const N: usize> Integrator<N> {
     where
         F: FnMut(f64, &[f64; N]) -> Result<[f64; N], PlantError>,
     {
+        // Stage by stage over the whole state (the inner loop runs along contiguous
+        // memory and vectorizes), each element summed in the order j = 0, 1, ..: the
+        // same operations in the same order as element by element, so the same bits. A
+        // zero coefficient (half of DOP853's tableau) is skipped: adding its product,
+        // +-0 for the finite stages the model returns, changes no sum.
         for s in 1..12 {
-            let mut xs = *x;
-            for (i, xi) in xs.iter_mut().enumerate() {
-                let mut acc = 0.0;
-                for (j, kj) in k.iter().enumerate().take(s) {
-                    acc += A[s][j] * kj[i];
+            let mut acc = [0.0; N];
+            for (j, kj) in k.iter().enumerate().take(s) {
+                let a = A[s][j];
+                if a == 0.0 {
+                    continue;
                 }
-                *xi += h_s * acc;
+                for (ai, kji) in acc.iter_mut().zip(kj) {
+                    *ai += a * kji;
+                }
+            }
+            let mut xs = *x;
+            for (xi, ai) in xs.iter_mut().zip(&acc) {
+                *xi += h_s * ai;
             }
             stats.evaluations += 1;
             let ks = rhs(t + C[s] * h_s, &xs)?;
@@ -361,13 +372,18 @@ impl<const N: usize> Integrator<N> {
         let mut x_new = *x;
         let mut err5 = 0.0;
         let mut err3 = 0.0;
-        for i in 0..N {
-            let (mut acc, mut e5, mut e3) = (0.0, 0.0, 0.0);
-            for j in 0..12 {
-                acc += B[j] * k[j][i];
-                e5 += E5[j] * k[j][i];
-                e3 += E3[j] * k[j][i];
+        let (mut acc, mut e5s, mut e3s) = ([0.0; N], [0.0; N], [0.0; N]);
+        for j in 0..12 {
+            let (b, c5, c3) = (B[j], E5[j], E3[j]);
+            for i in 0..N {
+                let kji = k[j][i];
+                acc[i] += b * kji;
+                e5s[i] += c5 * kji;
+                e3s[i] += c3 * kji;
             }
+        }
+        for i in 0..N {
+            let (acc, e5, e3) = (acc[i], e5s[i], e3s[i]);
             x_new[i] = x[i] + h_s * acc;
             let sc = self.atol + self.rtol * x[i].abs().max(x_new[i].abs());
             if sc > 0.0 {

@@ -497,7 +497,10 @@ fn the_far_safehold_envelope_shard_is_safe_and_the_judge_can_fail() {
 fn every_shipped_campaign_parses_and_draws() {
     let dir = repo().join("deploy/campaigns");
     let mut n = 0;
-    for e in std::fs::read_dir(&dir).unwrap() {
+    let files = std::fs::read_dir(&dir)
+        .unwrap()
+        .chain(std::fs::read_dir(dir.join("ladder")).unwrap());
+    for e in files {
         let p = e.unwrap().path();
         if p.extension().is_some_and(|x| x == "toml") {
             let c =
@@ -509,7 +512,7 @@ fn every_shipped_campaign_parses_and_draws() {
             n += 1;
         }
     }
-    assert!(n >= 2, "found {n} campaign files in {}", dir.display());
+    assert!(n >= 8, "found {n} campaign files in {}", dir.display());
 }
 
 #[test]

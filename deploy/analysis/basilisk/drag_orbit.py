@@ -53,6 +53,10 @@ from Basilisk.simulation import (
 from Basilisk.utilities import SimulationBaseClass, macros, simIncludeGravBody
 from scipy.integrate import solve_ivp
 
+# The same J2-only field file as the J2 check (this directory is on sys.path when a
+# script here runs).
+from j2_orbit import gravity_file
+
 MU = 3.986004418e14
 R_EQ = 6378137.0
 J2 = 1.08262668e-3
@@ -68,21 +72,6 @@ DURATION_S = 3000.0
 SAMPLE_S = 60.0
 STEP_S = 0.025
 CASES = [0.0, 0.01]
-
-
-def gravity_file(path):
-    c20 = -J2 / math.sqrt(5.0)
-    rows = [
-        f"{R_EQ!r},{MU!r},0.0,2,2,1,0.0,0.0",
-        "0,0,1.0,0.0,0.0,0.0",
-        "1,0,0.0,0.0,0.0,0.0",
-        "1,1,0.0,0.0,0.0,0.0",
-        f"2,0,{c20!r},0.0,0.0,0.0",
-        "2,1,0.0,0.0,0.0,0.0",
-        "2,2,0.0,0.0,0.0,0.0",
-    ]
-    with open(path, "w") as f:
-        f.write("\n".join(rows) + "\n")
 
 
 def initial(ecc):

@@ -100,7 +100,9 @@ mod tests {
             "ending on deadline 4 itself: run it, late by 0"
         );
         assert_eq!(next(1401), 5, "1 ns past it: deadline 4 is skipped");
+        assert_eq!(next(1650), 7, "3.5 periods: 4, 5 and 6 skipped");
         assert_eq!(next(1750), 8);
+        assert_eq!(next(0), 4, "a clock before t0 never goes back");
         assert_eq!(
             next_deadline(0, 5, 0, 10),
             5,

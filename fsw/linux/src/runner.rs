@@ -799,28 +799,3 @@ fn safehold_text(safe: &fsw_core::safe::SafeHold, mu_bar_am2: f64) -> String {
         _ => format!("commanding mu_bar = {mu_bar_am2} A m^2"),
     }
 }
-
-#[cfg(test)]
-mod tests {
-    use super::next_deadline;
-
-    #[test]
-    fn a_stall_skips_the_deadlines_it_passed_and_no_other() {
-        // Deadlines at 1000 + 100 i ns; cycle 3 woke at 1300.
-        let next = |done| next_deadline(3, 1000, 100, done);
-        assert_eq!(next(1320), 4, "on time: the next one");
-        assert_eq!(
-            next(1400),
-            4,
-            "ending on deadline 4 itself: run it, late by 0"
-        );
-        assert_eq!(next(1401), 5, "1 ns past it: deadline 4 is skipped");
-        assert_eq!(next(1650), 7, "3.5 periods: 4, 5 and 6 skipped");
-        assert_eq!(next(0), 4, "a clock before t0 never goes back");
-        assert_eq!(
-            next_deadline(0, 5, 0, 10),
-            5,
-            "a zero period divides by 1 ns"
-        );
-    }
-}

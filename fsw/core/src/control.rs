@@ -757,8 +757,15 @@ impl<S: Scalar> Controller<S> {
         let p = self.cfg.params;
         let mu = crate::model::mu_bar_am2(&p, rho_m)
             .map_err(|e| crate::manoeuvre::TargetError::Design(DesignError::Model(e)))?;
-        GainSet::design_at(&p, rho_m, mu, &self.weights())
+        let at_target = GainSet::design_at(&p, rho_m, mu, &self.weights())
             .map_err(crate::manoeuvre::TargetError::Design)?;
+        // The trim is designed about the target, where it will act once the reference
+        // arrives, and is off where it cannot be (the near root). While it stays on, the
+        // trim learned so far is kept, so that the command does not jump.
+        self.integral = integral_for(&self.cfg, &at_target).unwrap_or(None);
+        if self.integral.is_none() {
+            self.trim_am2 = S::from_f64(0.0);
+        }
         self.reference.target_rho_m = rho_m;
         self.reference.rate_m_s = rate_m_s;
         self.hk.rho_target_m = rho_m;

@@ -196,3 +196,22 @@ fn the_trim_removes_the_offset_a_truth_other_than_the_design_leaves() {
     assert!(last(&trimmed) < 1e-6, "{}", last(&trimmed));
     assert!(((trim - need) / need).abs() < 1e-3, "{trim} vs {need}");
 }
+
+#[test]
+fn a_commanded_target_redesigns_the_trim_there_and_the_near_root_flies_eq10_alone() {
+    let nominal = FormationParams::default();
+    let mut c = Controller::new(&far_cfg(Some(IntegralConfig {
+        time_s: 200.0,
+        limit_am2: 0.1,
+    })))
+    .unwrap();
+    let far_ki = c.integral_design().unwrap().k_i_am2_per_m_s;
+    let near = fsw_core::design::target_equilibrium(&nominal, TargetRoot::Near).unwrap();
+    c.command_target(near.rho_m, 3e-5).unwrap();
+    assert!(c.integral_design().is_none(), "no trim about the near root");
+    assert_eq!(c.integral_trim_am2(), 0.0);
+    let far = fsw_core::design::target_equilibrium(&nominal, TargetRoot::Far).unwrap();
+    c.command_target(far.rho_m, 3e-5).unwrap();
+    let back = c.integral_design().unwrap().k_i_am2_per_m_s;
+    assert_eq!(back, far_ki, "the same design about the same root");
+}

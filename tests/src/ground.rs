@@ -178,3 +178,16 @@ pub fn hex_bits(v: &serde_json::Value) -> u64 {
     let s = v.as_str().unwrap_or_else(|| panic!("{v} is not hex text"));
     u64::from_str_radix(s, 16).unwrap_or_else(|e| panic!("{s}: {e}"))
 }
+
+/// Waits until the fsw running into `dir` opened its ground link (tm.ccsds exists; the TC
+/// socket is bound with it), at most 30 s.
+pub fn wait_for_link(dir: &Path) {
+    let t = std::time::Instant::now();
+    while !dir.join("tm.ccsds").exists() {
+        assert!(
+            t.elapsed() < std::time::Duration::from_secs(30),
+            "the fsw never opened its link"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}

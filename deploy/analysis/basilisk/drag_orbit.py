@@ -50,12 +50,12 @@ from Basilisk.simulation import (
     svIntegrators,
     zeroWindModel,
 )
-from Basilisk.utilities import SimulationBaseClass, macros, simIncludeGravBody
+from Basilisk.utilities import SimulationBaseClass, macros
 from scipy.integrate import solve_ivp
 
 # The same J2-only field file as the J2 check (this directory is on sys.path when a
 # script here runs).
-from j2_orbit import gravity_file
+from j2_orbit import add_j2_earth, gravity_file
 
 MU = 3.986004418e14
 R_EQ = 6378137.0
@@ -93,13 +93,7 @@ def basilisk(ecc, grav_path, step_s):
     integ.relTol = 1e-13
     integ.absTol = 1e-9
     sc.setIntegrator(integ)
-    factory = simIncludeGravBody.gravBodyFactory()
-    earth = factory.createEarth()
-    earth.isCentralBody = True
-    earth.mu = MU
-    earth.radEquator = R_EQ
-    earth.useSphericalHarmonicsGravityModel(grav_path, 2)
-    factory.addBodiesTo(sc)
+    add_j2_earth(sc, grav_path)
 
     # The planet at the origin with its frame the inertial one (no SPICE).
     planet = messaging.SpicePlanetStateMsgPayload()

@@ -49,6 +49,17 @@ def gravity_file(path):
         f.write("\n".join(rows) + "\n")
 
 
+def add_j2_earth(sc, grav_path):
+    """The central body of both checks: the Earth of MU and R_EQ, the J2-only field file."""
+    factory = simIncludeGravBody.gravBodyFactory()
+    earth = factory.createEarth()
+    earth.isCentralBody = True
+    earth.mu = MU
+    earth.radEquator = R_EQ
+    earth.useSphericalHarmonicsGravityModel(grav_path, 2)
+    factory.addBodiesTo(sc)
+
+
 def main(out):
     grav_path = out + ".grav.csv"
     gravity_file(grav_path)
@@ -63,13 +74,7 @@ def main(out):
     integ.absTol = 1e-9
     sc.setIntegrator(integ)
     sim.AddModelToTask("t", sc)
-    factory = simIncludeGravBody.gravBodyFactory()
-    earth = factory.createEarth()
-    earth.isCentralBody = True
-    earth.mu = MU
-    earth.radEquator = R_EQ
-    earth.useSphericalHarmonicsGravityModel(grav_path, 2)
-    factory.addBodiesTo(sc)
+    add_j2_earth(sc, grav_path)
     r_p = R_EQ + ALT
     v_p = math.sqrt(MU * (1.0 + ECC) / r_p)
     i = math.radians(INC_DEG)

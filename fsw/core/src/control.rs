@@ -1043,12 +1043,12 @@ impl<S: Scalar> Controller<S> {
         if saturated {
             flags |= DipoleCommand::FLAG_SATURATED;
         }
-        if let (FswMode::Regulate, Some(s), Some(d), false) =
-            (self.mode, good, self.integral, saturated)
+        if let (FswMode::Regulate, Some(s), Some(d), Some(c), false) =
+            (self.mode, good, self.integral, self.cfg.integral, saturated)
         {
             // Integrated only while the command is not clamped: a saturated coil cannot
             // deliver more, and winding the trim up there would overshoot after.
-            self.integrate(&d, s.rho_m);
+            self.integrate(d.k_i_am2_per_m_s, c.limit_am2, s.rho_m);
         }
         self.last_mu_am2 = mu;
         let mu = mu.to_f64();
@@ -1123,14 +1123,11 @@ impl<S: Scalar> Controller<S> {
     }
 
     /// One period of the integral trim on the error rho - rho_ref, held within its limit.
-    fn integrate(&mut self, d: &IntegralDesign, rho_m: f64) {
-        let Some(cfg) = self.cfg.integral else {
-            return;
-        };
+    fn integrate(&mut self, k_i_am2_per_m_s: f64, limit_am2: f64, rho_m: f64) {
         let e = S::from_f64(rho_m - self.law_gains().x_bar[2]);
-        let gain = S::from_f64(d.k_i_am2_per_m_s * self.cfg.period_ns as f64 * 1e-9);
+        let gain = S::from_f64(k_i_am2_per_m_s * self.cfg.period_ns as f64 * 1e-9);
         let t = self.trim_am2 - gain * e;
-        let lim = S::from_f64(cfg.limit_am2);
+        let lim = S::from_f64(limit_am2);
         self.trim_am2 = if !t.is_finite() {
             self.trim_am2
         } else if t > lim {

@@ -5,6 +5,7 @@
 
 use fluxpin_tests::ground::{
     free_udp_port, have, hex_bits, named, python, python_ok, telemetry_bits, tm_packets,
+    wait_for_link,
 };
 use fluxpin_tests::procs::{housekeeping, instance, Proc};
 use fluxpin_tests::{out_dir, repo_root, sil_run, write_scenario};
@@ -135,18 +136,6 @@ fn tc(def: &PacketDef, seq: u16, v: &[Value<'_>]) -> Vec<u8> {
     let mut b = [0u8; 256];
     let n = encode(def, seq, v, &mut b).unwrap();
     b[..n].to_vec()
-}
-
-/// Waits until the fsw opened its link (tm.ccsds exists; the TC socket is bound with it).
-fn wait_for_link(dir: &Path) {
-    let t = Instant::now();
-    while !dir.join("tm.ccsds").exists() {
-        assert!(
-            t.elapsed() < Duration::from_secs(30),
-            "the fsw never opened its link"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
 }
 
 #[test]

@@ -21,7 +21,7 @@
 
 use fluxpin_tests::ground::{
     ctl, free_tcp_port, free_udp_port, have, hex_bits, java_ok, named, python, python_ok,
-    telemetry_bits, tm_packets,
+    telemetry_bits, tm_packets, wait_for_link,
 };
 use fluxpin_tests::procs::housekeeping;
 use fluxpin_tests::{out_dir, repo_root, sil_run, write_scenario, Telemetry};
@@ -317,14 +317,7 @@ fn fly(sc: PathBuf, run: PathBuf) -> std::thread::JoinHandle<std::process::Outpu
         let run = run.clone();
         move || sil_run(&sc, &run)
     });
-    let t = Instant::now();
-    while !run.join("tm.ccsds").exists() {
-        assert!(
-            t.elapsed() < Duration::from_secs(30),
-            "the fsw never opened its link"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    wait_for_link(&run);
     h
 }
 

@@ -7,11 +7,12 @@
 #![deny(missing_docs)]
 
 use fsw_core::design::{design_equilibrium, design_paper_point, paper_weights, TargetRoot};
-use fsw_core::lqr::{Eigenvalues6, LqrWeights};
+use fsw_core::lqr::LqrWeights;
 use fsw_core::model::{equilibria, mu_bar_am2, omega_rad_s, u1_dot_at_rest_m_s2};
 use fsw_linux::plot::{draw_svg, LinePlot, Series};
 use interfaces::scenario::Scenario;
 use interfaces::FormationParams;
+use nalgebra::Complex;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -47,11 +48,11 @@ fn parse_args() -> Result<Args, String> {
     Ok(a)
 }
 
-fn eig_json(e: &Eigenvalues6) -> Value {
+fn eig_json(e: &[Complex<f64>]) -> Value {
     Value::Array(e.iter().map(|c| json!([c.re, c.im])).collect())
 }
 
-fn fmt_eig(e: &Eigenvalues6) -> String {
+fn fmt_eig(e: &[Complex<f64>]) -> String {
     e.iter()
         .map(|c| format!("{:+.4e} {:+.4e}i", c.re, c.im))
         .collect::<Vec<_>>()
@@ -115,7 +116,7 @@ fn run() -> Result<(), String> {
                 "time_s": time_s,
                 "dc_gain_m_per_am2": i.dc_gain_m_per_am2,
                 "k_i_am2_per_m_s": i.k_i_am2_per_m_s,
-                "eig": Value::Array(i.eig.iter().map(|c| json!([c.re, c.im])).collect()),
+                "eig": eig_json(&i.eig),
                 "error": Value::Null,
             }),
             Some((time_s, Err(e))) => json!({ "time_s": time_s, "error": e.to_string() }),
@@ -206,11 +207,7 @@ fn run() -> Result<(), String> {
                     "  integral trim, time constant {time_s} s: DC gain {:.6e} m/(A m^2), k_i = {:.6e} A m^2/(m s)\n    eig = {}\n",
                     i.dc_gain_m_per_am2,
                     i.k_i_am2_per_m_s,
-                    i.eig
-                        .iter()
-                        .map(|c| format!("{:+.4e} {:+.4e}i", c.re, c.im))
-                        .collect::<Vec<_>>()
-                        .join(", ")
+                    fmt_eig(&i.eig)
                 )
             }
             Some((_, Err(e))) => report += &format!("  integral trim: {e}\n"),

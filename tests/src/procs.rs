@@ -17,7 +17,6 @@ use std::time::{Duration, Instant};
 use deploy::launcher::launch::{self, GroupChild, Output, Program};
 use interfaces::{ChildArgs, DipoleCommand, Housekeeping};
 use runtime::ipc::iceoryx2::node::Node;
-use runtime::ipc::iceoryx2::port::subscriber::Subscriber;
 use runtime::ipc::{self, IpcService};
 
 /// An instance id unique to this test process and test name.
@@ -221,8 +220,8 @@ pub fn run_to_end_with(
 /// takes no part in the loop and never blocks the publishers).
 pub struct Observer {
     _node: Node<IpcService>,
-    cmds: Subscriber<IpcService, DipoleCommand, ()>,
-    hk: Subscriber<IpcService, Housekeeping, ()>,
+    cmds: ipc::DipoleCommandSubscriber,
+    hk: ipc::HousekeepingSubscriber,
     /// Every command received so far, with the wall time it was seen.
     pub seen: Vec<(Instant, DipoleCommand)>,
     /// The newest housekeeping sample.
@@ -233,9 +232,8 @@ impl Observer {
     /// Opens (or creates) the instance's command and housekeeping services.
     pub fn new(instance: &str) -> Observer {
         let node = ipc::node(&format!("fluxpin-observer-{instance}")).expect("observer node");
-        let cmds = ipc::subscriber(&ipc::open_dipole_cmd(&node, instance).expect("cmd service"))
-            .expect("cmd subscriber");
-        let hk = ipc::housekeeping_subscriber(&node, instance).expect("hk subscriber");
+        let cmds = ipc::DipoleCommandSubscriber::open(&node, instance).expect("cmd subscriber");
+        let hk = ipc::HousekeepingSubscriber::open(&node, instance).expect("hk subscriber");
         Observer {
             _node: node,
             cmds,
@@ -248,10 +246,10 @@ impl Observer {
     /// Drains both queues.
     pub fn poll(&mut self) {
         while let Ok(Some(s)) = self.cmds.receive() {
-            self.seen.push((Instant::now(), *s.payload()));
+            self.seen.push((Instant::now(), s));
         }
         while let Ok(Some(s)) = self.hk.receive() {
-            self.last_hk = Some(*s.payload());
+            self.last_hk = Some(s);
         }
     }
 

@@ -13,9 +13,7 @@
 
 use crate::launcher::error::{Error, Result};
 use crate::launcher::instance::instance_id_with;
-use interfaces::messages::Channel;
-use interfaces::{DipoleCommand, PlantState};
-use runtime::ipc::{self, open_pubsub};
+use runtime::ipc;
 use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -30,114 +28,11 @@ fn failed(what: &str, e: impl std::fmt::Display) -> Error {
 
 /// `n` round trips (after `n / 10` unrecorded) of a [`PlantState`] out and a
 /// [`DipoleCommand`] back between two threads over raw iceoryx2 ports, both ends
-/// busy-polling. Returns each round trip's wall time, in ns.
+/// busy-polling ([`runtime::ipc::raw_pingpong`], where the iceoryx2 code is compiled).
+/// Returns each round trip's wall time, in ns.
 pub fn raw_iceoryx2_pingpong(n: usize) -> Result<Vec<f64>> {
-    let instance = instance_id_with("bench-raw");
-    let inst = instance.clone();
-    // The answering end: its own node and ports (iceoryx2's ipc ports stay on their thread).
-    let pong = std::thread::Builder::new()
-        .name("raw-pong".into())
-        .spawn(move || -> Result<()> {
-            let node =
-                ipc::node(&format!("bench-raw-pong-{inst}")).map_err(|e| failed("node", e))?;
-            let states = open_pubsub::<_, PlantState>(&node, &inst, Channel::PlantState)
-                .map_err(|e| failed("service", e))?;
-            let cmds = open_pubsub::<_, DipoleCommand>(&node, &inst, Channel::DipoleCommand)
-                .map_err(|e| failed("service", e))?;
-            let sub = states
-                .subscriber_builder()
-                .create()
-                .map_err(|e| failed("subscriber", e))?;
-            let publ = cmds
-                .publisher_builder()
-                .create()
-                .map_err(|e| failed("publisher", e))?;
-            let mut last = Instant::now();
-            loop {
-                match sub.receive().map_err(|e| failed("receive", e))? {
-                    Some(s) => {
-                        let seq = s.payload().seq;
-                        let cmd = DipoleCommand {
-                            seq,
-                            ..DipoleCommand::default()
-                        };
-                        publ.send_copy(cmd).map_err(|e| failed("send", e))?;
-                        if seq == u64::MAX {
-                            return Ok(());
-                        }
-                        last = Instant::now();
-                    }
-                    None if last.elapsed() > ANSWER_TIMEOUT => {
-                        return Err(failed("raw ping-pong", "no state for 5 s"))
-                    }
-                    None => core::hint::spin_loop(),
-                }
-            }
-        })
-        .map_err(|e| failed("thread", e))?;
-    let node = ipc::node(&format!("bench-raw-ping-{instance}")).map_err(|e| failed("node", e))?;
-    let states = open_pubsub::<_, PlantState>(&node, &instance, Channel::PlantState)
-        .map_err(|e| failed("service", e))?;
-    let cmds = open_pubsub::<_, DipoleCommand>(&node, &instance, Channel::DipoleCommand)
-        .map_err(|e| failed("service", e))?;
-    let publ = states
-        .publisher_builder()
-        .create()
-        .map_err(|e| failed("publisher", e))?;
-    let sub = cmds
-        .subscriber_builder()
-        .create()
-        .map_err(|e| failed("subscriber", e))?;
-    let round = |seq: u64, resend: bool| -> Result<()> {
-        let msg = PlantState {
-            seq,
-            ..PlantState::default()
-        };
-        publ.send_copy(msg).map_err(|e| failed("send", e))?;
-        let t0 = Instant::now();
-        let mut sent = t0;
-        loop {
-            if let Some(c) = sub.receive().map_err(|e| failed("receive", e))? {
-                if c.payload().seq == seq {
-                    return Ok(());
-                }
-            }
-            // Until both ends are connected a sample can reach nobody: say it again.
-            if resend && sent.elapsed() > Duration::from_millis(1) {
-                publ.send_copy(msg).map_err(|e| failed("send", e))?;
-                sent = Instant::now();
-            }
-            if t0.elapsed() > ANSWER_TIMEOUT {
-                return Err(failed(
-                    "raw ping-pong",
-                    format!("no answer to {seq} for 5 s"),
-                ));
-            }
-            core::hint::spin_loop();
-        }
-    };
-    let warm = (n / 10).max(10);
-    let mut out = Vec::with_capacity(n);
-    let mut result = round(0, true);
-    for k in 1..=(warm + n) as u64 {
-        if result.is_err() {
-            break;
-        }
-        let t0 = Instant::now();
-        result = round(k, false);
-        if k as usize > warm {
-            out.push(t0.elapsed().as_nanos() as f64);
-        }
-    }
-    // The end message is answered too (u64::MAX), then the pong thread returns.
-    let _ = publ.send_copy(PlantState {
-        seq: u64::MAX,
-        ..PlantState::default()
-    });
-    let joined = pong.join().map_err(|_| failed("raw-pong", "panicked"))?;
-    result?;
-    joined?;
-    Ok(out)
+    ipc::raw_pingpong(&instance_id_with("bench-raw"), n, ANSWER_TIMEOUT)
+        .map_err(|(what, cause)| failed(&what, cause))
 }
 
 /// `n` round trips (after `n / 10` unrecorded) of a counter between two threads

@@ -133,7 +133,7 @@ pub struct IoxEnd<L> {
     _node: iceoryx2::node::Node<IpcService>,
 }
 
-impl Endpoint<PlantState, DipoleCommand> for IoxEnd<PlantLink<IpcService>> {
+impl Endpoint<PlantState, DipoleCommand> for IoxEnd<PlantLink> {
     fn send(&mut self, m: &PlantState) -> Result<()> {
         self.link
             .send(m)
@@ -148,7 +148,7 @@ impl Endpoint<PlantState, DipoleCommand> for IoxEnd<PlantLink<IpcService>> {
     }
 }
 
-impl Endpoint<DipoleCommand, PlantState> for IoxEnd<FswLink<IpcService>> {
+impl Endpoint<DipoleCommand, PlantState> for IoxEnd<FswLink> {
     fn send(&mut self, m: &DipoleCommand) -> Result<()> {
         self.link
             .send(m)
@@ -294,7 +294,7 @@ impl Rendezvous {
 /// The driver's (plant's) end before the peer has connected.
 pub enum PlantBinding {
     /// iceoryx2: the link is open, the peer opens its own (boxed: a link is 3 kB).
-    Iox(Box<IoxEnd<PlantLink<IpcService>>>),
+    Iox(Box<IoxEnd<PlantLink>>),
     /// A socket bound and waiting for the peer's hello datagram.
     Sock(Sock, bool),
 }
@@ -346,7 +346,7 @@ fn wait_mode(kind: TransportKind) -> WaitMode {
 /// The driver's connected end.
 pub enum PlantEnd {
     /// iceoryx2 (boxed: a link is 3 kB).
-    Iox(Box<IoxEnd<PlantLink<IpcService>>>),
+    Iox(Box<IoxEnd<PlantLink>>),
     /// A socket.
     Sock(SockEnd),
 }

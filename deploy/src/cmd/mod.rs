@@ -11,9 +11,8 @@
 //! 3 no acknowledgement within the timeout (no fsw on that instance?).
 
 use crate::launcher::error::{Error, FileOp, IoContext, Result};
-use interfaces::{Channel, CommandAck, CommandKind, GroundCommand};
-use runtime::ipc::iceoryx2::port::update_connections::UpdateConnections;
-use runtime::ipc::{self, open_pubsub, IpcService};
+use interfaces::{CommandAck, CommandKind, GroundCommand};
+use runtime::ipc;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -188,29 +187,25 @@ pub fn cmd_verb(args: &[String]) -> i32 {
 fn send_and_wait(instance: &str, cmd: &GroundCommand) -> Result<Option<CommandAck>> {
     let node = ipc::node(&format!("fluxpin-ground-{}", std::process::id()))
         .map_err(|e| Error::failed("iceoryx2 node", e))?;
-    let cmd_service =
-        open_pubsub::<IpcService, GroundCommand>(&node, instance, Channel::GroundCommand)
-            .map_err(|e| Error::failed("ground command service", e))?;
-    let ack_service = open_pubsub::<IpcService, CommandAck>(&node, instance, Channel::CommandAck)
-        .map_err(|e| Error::failed("acknowledgement service", e))?;
-    let acks = ack_service
-        .subscriber_builder()
-        .create()
-        .map_err(|e| Error::failed("acknowledgement subscriber", e))?;
-    let publisher = cmd_service.publisher_builder().create().map_err(|e| {
-        Error::failed(
+    // The acknowledgement subscriber before the command's publisher: a fast fsw's answer
+    // has a subscriber to reach.
+    let acks = ipc::CommandAckSubscriber::open(&node, instance).map_err(|e| match e {
+        ipc::PortOpenError::Service(e) => Error::failed("acknowledgement service", e),
+        ipc::PortOpenError::Port(e) => Error::failed("acknowledgement subscriber", e),
+    })?;
+    let publisher = ipc::GroundCommandPublisher::open(&node, instance).map_err(|e| match e {
+        ipc::PortOpenError::Service(e) => Error::failed("ground command service", e),
+        ipc::PortOpenError::Port(e) => Error::failed(
             format!("another ground tool is commanding instance {instance}"),
             e,
-        )
+        ),
     })?;
-    publisher
-        .send_copy(*cmd)
-        .map_err(|e| Error::failed("send", e))?;
+    publisher.send(cmd).map_err(|e| Error::failed("send", e))?;
     let until = Instant::now() + ACK_TIMEOUT;
     while Instant::now() < until {
         while let Ok(Some(a)) = acks.receive() {
             if a.id == cmd.id {
-                return Ok(Some(*a));
+                return Ok(Some(a));
             }
         }
         // The fsw polls once per cycle; keep the sample reachable for a late subscriber.

@@ -191,7 +191,7 @@ fn timed(c: &mut Criterion) {
     let instance = format!("bench-hk-{}", std::process::id());
     let node = ipc::node(&instance).expect("node");
     let mut publisher = fsw_linux::ports_ipc::HousekeepingPublisher(
-        ipc::housekeeping_publisher(&node, &instance).expect("hk publisher"),
+        ipc::HousekeepingPublisher::open(&node, &instance).expect("hk publisher"),
     );
     let subscriber = ipc::housekeeping_subscriber(&node, &instance).expect("hk subscriber");
     let hk = *pair.ctl.housekeeping();

@@ -41,12 +41,10 @@ use fsw_core::ccsds::tm::CycleOutput;
 use fsw_core::commands::CommandCounters;
 use fsw_core::control::{Controller, Scalar};
 use fsw_core::schedule::{Happened, Origin, Outcome, Schedule, SCHEDULE_LEN};
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
 use interfaces::files::text::push_f64;
 use interfaces::scenario::{validate_events, EventCommand, TimedEvent};
-use interfaces::{Channel, CommandAck, CommandKind, FswMode, GroundCommand};
-use runtime::ipc::{open_pubsub, IpcService};
+use interfaces::{CommandAck, CommandKind, FswMode, GroundCommand};
+use runtime::ipc::{CommandAckPublisher, GroundCommandSubscriber, IpcService, PortOpenError};
 use std::io::Write;
 use std::path::Path;
 
@@ -132,8 +130,8 @@ pub struct RefRow {
 pub struct Ground {
     timeline: Vec<TimedCommand>,
     next: usize,
-    sub: Option<Subscriber<IpcService, GroundCommand, ()>>,
-    ack: Option<Publisher<IpcService, CommandAck, ()>>,
+    sub: Option<GroundCommandSubscriber>,
+    ack: Option<CommandAckPublisher>,
     /// Accepted and rejected counts.
     pub counters: CommandCounters,
     log: Vec<RefRow>,
@@ -170,24 +168,16 @@ impl Ground {
         let (sub, ack) = match node {
             None => (None, None),
             Some((node, instance)) => {
-                let cmd_service = open_pubsub::<IpcService, GroundCommand>(
-                    node,
-                    instance,
-                    Channel::GroundCommand,
-                )
-                .map_err(|e| e.to_string())?;
-                let ack_service =
-                    open_pubsub::<IpcService, CommandAck>(node, instance, Channel::CommandAck)
-                        .map_err(|e| e.to_string())?;
-                let sub = cmd_service
-                    .subscriber_builder()
-                    .create()
-                    .map_err(|e| format!("ground command subscriber: {e}"))?;
-                let ack = ack_service
-                    .publisher_builder()
-                    .create()
-                    .map_err(|e| format!("command acknowledgement publisher: {e}"))?;
-                (Some(sub), Some(ack))
+                // Both services open before either port, as the fsw always did.
+                let sub = GroundCommandSubscriber::open(node, instance).map_err(|e| match e {
+                    PortOpenError::Port(e) => format!("ground command subscriber: {e}"),
+                    e => e.to_string(),
+                });
+                let ack = CommandAckPublisher::open(node, instance).map_err(|e| match e {
+                    PortOpenError::Port(e) => format!("command acknowledgement publisher: {e}"),
+                    e => e.to_string(),
+                });
+                (Some(sub?), Some(ack?))
             }
         };
         tracing::info!(
@@ -270,7 +260,7 @@ impl Ground {
             while n < received.len() {
                 match sub.receive() {
                     Ok(Some(s)) => {
-                        received[n] = *s;
+                        received[n] = s;
                         n += 1;
                     }
                     _ => break,
@@ -450,7 +440,7 @@ impl Ground {
 
     fn publish(&self, a: &CommandAck) {
         if let Some(p) = &self.ack {
-            let _ = p.send_copy(*a);
+            let _ = p.send(a);
         }
     }
 

@@ -31,26 +31,24 @@
 //! ```
 
 use fsw_core::ports::{Clock, DipoleSink, HousekeepingSink, StateSource};
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::service::Service;
 use interfaces::{DipoleCommand, Housekeeping, PlantState};
 use runtime::ipc::{FswLink, IpcError};
 use std::time::Duration;
 
 /// Lockstep: the next state in arrival order, waiting at most `timeout` (none: a stale cycle).
-pub struct LockstepSource<'a, S: Service> {
-    link: &'a FswLink<S>,
+pub struct LockstepSource<'a> {
+    link: &'a FswLink,
     timeout: Duration,
 }
 
-impl<'a, S: Service> LockstepSource<'a, S> {
+impl<'a> LockstepSource<'a> {
     /// Reads `link`, waiting up to `timeout` per cycle.
-    pub fn new(link: &'a FswLink<S>, timeout: Duration) -> Self {
+    pub fn new(link: &'a FswLink, timeout: Duration) -> Self {
         Self { link, timeout }
     }
 }
 
-impl<S: Service> StateSource for LockstepSource<'_, S> {
+impl StateSource for LockstepSource<'_> {
     type Error = IpcError;
     fn latest_state(&mut self) -> Result<Option<PlantState>, IpcError> {
         self.link.recv_timeout(self.timeout)
@@ -61,9 +59,9 @@ impl<S: Service> StateSource for LockstepSource<'_, S> {
 }
 
 /// Real time: the newest state since the last cycle, without waiting (older ones are dropped).
-pub struct LatestSource<'a, S: Service>(pub &'a FswLink<S>);
+pub struct LatestSource<'a>(pub &'a FswLink);
 
-impl<S: Service> StateSource for LatestSource<'_, S> {
+impl StateSource for LatestSource<'_> {
     type Error = IpcError;
     fn latest_state(&mut self) -> Result<Option<PlantState>, IpcError> {
         self.0.try_recv_latest()
@@ -74,9 +72,9 @@ impl<S: Service> StateSource for LatestSource<'_, S> {
 }
 
 /// Publishes each command on the link.
-pub struct LinkSink<'a, S: Service>(pub &'a FswLink<S>);
+pub struct LinkSink<'a>(pub &'a FswLink);
 
-impl<S: Service> DipoleSink for LinkSink<'_, S> {
+impl DipoleSink for LinkSink<'_> {
     type Error = IpcError;
     fn apply(&mut self, cmd: &DipoleCommand) -> Result<(), IpcError> {
         self.0.send(cmd).map(|_| ())
@@ -96,15 +94,12 @@ impl core::fmt::Display for HousekeepingSendError {
 impl core::error::Error for HousekeepingSendError {}
 
 /// Publishes housekeeping on its iceoryx2 service.
-pub struct HousekeepingPublisher<S: Service>(pub Publisher<S, Housekeeping, ()>);
+pub struct HousekeepingPublisher(pub runtime::ipc::HousekeepingPublisher);
 
-impl<S: Service> HousekeepingSink for HousekeepingPublisher<S> {
+impl HousekeepingSink for HousekeepingPublisher {
     type Error = HousekeepingSendError;
     fn publish(&mut self, hk: &Housekeeping) -> Result<(), HousekeepingSendError> {
-        self.0
-            .send_copy(*hk)
-            .map(|_| ())
-            .map_err(|e| HousekeepingSendError(format!("{e:?}")))
+        self.0.send(hk).map_err(HousekeepingSendError)
     }
 }
 

@@ -9,9 +9,7 @@
 use crate::flight_log::{Header, Policy};
 use crate::runner::{LinkPolicy, Runner};
 use fsw_core::control::{Controller, Scalar};
-use iceoryx2::port::publisher::Publisher;
 use interfaces::scenario::{RunMode, Scenario};
-use interfaces::Housekeeping;
 use runtime::ipc::IpcService;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -162,7 +160,7 @@ pub fn runner_for<S: Scalar>(
     controller: Controller<S>,
     scenario: &Scenario,
     scenario_path: &Path,
-    hk_pub: Option<Publisher<IpcService, Housekeeping, ()>>,
+    hk_pub: Option<runtime::ipc::HousekeepingPublisher>,
     ground_node: Option<(&iceoryx2::node::Node<IpcService>, &str)>,
 ) -> Result<Runner<S>, Failure> {
     let cycles = (scenario.run.duration_s * scenario.control.rate_hz).round() as usize;

@@ -44,12 +44,10 @@ use fsw_core::nav::NavStage;
 use fsw_core::ports::{
     run_cycle, Cycle, DipoleSink, FlightCore, LockstepClock, PortFault, SetClock, StateSource,
 };
-use iceoryx2::port::publisher::Publisher;
 use interfaces::files::estimate;
 use interfaces::files::housekeeping::HousekeepingFile;
 use interfaces::files::timing;
 use interfaces::{DipoleCommand, FswMode, Housekeeping, PlantState, RejectReason};
-use runtime::ipc::IpcService;
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Duration;
@@ -216,7 +214,7 @@ impl<S: Scalar> FlightCore for Supervised<S> {
 pub struct Runner<S: Scalar = f64> {
     /// The controller and its supervision.
     pub core: Supervised<S>,
-    hk_pub: Option<HousekeepingPublisher<IpcService>>,
+    hk_pub: Option<HousekeepingPublisher>,
     clock: LockstepClock,
     timing: Vec<TimingRow>,
     timing_dropped: u64,
@@ -233,7 +231,7 @@ impl<S: Scalar> Runner<S> {
     pub fn new(
         controller: Controller<S>,
         policy: LinkPolicy,
-        hk_pub: Option<Publisher<IpcService, Housekeeping, ()>>,
+        hk_pub: Option<runtime::ipc::HousekeepingPublisher>,
         max_cycles: usize,
     ) -> Self {
         let period_ns = controller.config().period_ns;

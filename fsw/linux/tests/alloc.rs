@@ -91,7 +91,7 @@ fn lockstep_cycle_allocates_nothing() {
     });
     let node = ipc::node(&format!("alloc-fsw-{instance}")).unwrap();
     let link = FswLink::fsw(&node, &instance, WaitMode::Event).unwrap();
-    let hk = ipc::housekeeping_publisher(&node, &instance).ok();
+    let hk = ipc::HousekeepingPublisher::open(&node, &instance).ok();
     let timeout = Duration::from_secs(30);
     let mut runner = Runner::new(
         controller,

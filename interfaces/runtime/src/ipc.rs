@@ -33,8 +33,10 @@
 
 mod config;
 mod error;
+mod floor;
 mod futex;
 mod link;
+mod ports;
 mod services;
 mod wait;
 
@@ -44,7 +46,12 @@ pub use config::{
     CLEANUP_TIMEOUT, CONFIG_ENV, DEPLOY_CONFIG_RELATIVE,
 };
 pub use error::{IpcError, Role};
+pub use floor::raw_pingpong;
 pub use link::{FswLink, Link, PeerEvents, PlantLink, EVENT_WAIT_SLICE};
+pub use ports::{
+    CommandAckPublisher, CommandAckSubscriber, DipoleCommandSubscriber, GroundCommandPublisher,
+    GroundCommandSubscriber, HousekeepingPublisher, HousekeepingSubscriber, PortOpenError,
+};
 pub use services::{
     exclusive_publisher, housekeeping_publisher, housekeeping_subscriber, open_dipole_cmd,
     open_events, open_housekeeping, open_plant_state, open_pubsub, qos, subscriber, EventService,

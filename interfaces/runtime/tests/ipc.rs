@@ -22,7 +22,9 @@ use runtime::ipc::iceoryx2::prelude::{
     CallbackProgression, MessagingPattern, Node, SemanticString, ServiceName, ZeroCopySend,
 };
 use runtime::ipc::iceoryx2::service::Service as _;
-use runtime::ipc::{self, FswLink, IpcError, IpcService, LocalService, PlantLink, Role, WaitMode};
+use runtime::ipc::{
+    self, FswLink, IpcError, IpcService, Link, LocalService, PlantLink, Role, WaitMode,
+};
 
 /// A hard ceiling for every wait in these tests: a hung peer fails the test instead of hanging it.
 const WAIT: Duration = Duration::from_secs(5);
@@ -162,8 +164,12 @@ fn lockstep_round_trip_hybrid() {
 fn local_service_round_trip_in_one_thread() {
     let inst = instance("local");
     let node = ipc::node_with_config::<LocalService>("test-local", &test_config()).unwrap();
-    let plant = PlantLink::plant(&node, &inst, WaitMode::Event).unwrap();
-    let fsw = FswLink::fsw(&node, &inst, WaitMode::Event).unwrap();
+    // The generic end, for a service type other than the project's.
+    let plant =
+        Link::<LocalService, PlantState, DipoleCommand>::plant(&node, &inst, WaitMode::Event)
+            .unwrap();
+    let fsw = Link::<LocalService, DipoleCommand, PlantState>::fsw(&node, &inst, WaitMode::Event)
+        .unwrap();
     for k in 0..50 {
         assert_eq!(plant.send(&state(k)).unwrap(), 1);
         let s = fsw.recv_timeout(WAIT).unwrap().expect("state");

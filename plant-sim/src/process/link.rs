@@ -4,7 +4,7 @@
 use std::time::{Duration, Instant};
 
 use interfaces::{DipoleCommand, PlantState};
-use runtime::ipc::{IpcError, IpcService, PlantLink};
+use runtime::ipc::{IpcError, PlantLink};
 use tracing::{info, warn};
 
 use super::stop::Stop;
@@ -17,7 +17,7 @@ const LINGER_SLICE: Duration = Duration::from_millis(1);
 /// The link to the fsw and what waiting on it needs (apart from the plant, so that a
 /// cycle can wait on the peer while it holds the plant).
 pub(super) struct Peer {
-    pub(super) link: PlantLink<IpcService>,
+    pub(super) link: PlantLink,
     /// The last published state (re-sent unchanged while waiting).
     pub(super) msg: PlantState,
     /// `seq` of the next state to publish (one more than the last published).

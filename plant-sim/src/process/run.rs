@@ -6,7 +6,7 @@ use std::path::Path;
 
 use interfaces::scenario::Scenario;
 use interfaces::{DipoleCommand, PlantState};
-use runtime::ipc::{IpcError, IpcService, PlantLink, WaitMode};
+use runtime::ipc::{IpcError, PlantLink, WaitMode};
 use tracing::warn;
 
 use super::link::Peer;
@@ -39,7 +39,7 @@ impl Run {
     pub(super) fn new(
         sc: Scenario,
         cycle: PlantCycle,
-        link: PlantLink<IpcService>,
+        link: PlantLink,
         tel: TelemetryOut,
         out: &Path,
         wait_mode: WaitMode,

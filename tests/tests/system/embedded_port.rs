@@ -21,7 +21,7 @@ use fsw_linux::ports_ipc::{LinkSink, LockstepSource};
 use fsw_linux::runner::{CycleOutcome, LinkPolicy, Runner};
 use interfaces::{DipoleCommand, FormationParams};
 use runtime::ipc::iceoryx2::config::Config;
-use runtime::ipc::{self, FswLink, IpcService, LocalService, PlantLink, WaitMode};
+use runtime::ipc::{self, FswLink, IpcService, PlantLink, WaitMode};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
@@ -104,10 +104,10 @@ fn instance(tag: &str) -> String {
     format!("t{}-emb-{tag}", std::process::id())
 }
 
-/// (a) run_cycle over the iceoryx2 adapters, on a process-local service.
+/// (a) run_cycle over the iceoryx2 adapters, on the project's service under a test prefix.
 fn through_ports_ipc() -> Vec<String> {
     let (cfg, mut ctl, mut plant) = setup();
-    let node = ipc::node_with_config::<LocalService>("test-emb-ports", &test_config()).unwrap();
+    let node = ipc::node_with_config::<IpcService>("test-emb-ports", &test_config()).unwrap();
     let inst = instance("ports");
     let plant_link = PlantLink::plant(&node, &inst, WaitMode::BusyPoll).unwrap();
     let fsw_link = FswLink::fsw(&node, &inst, WaitMode::BusyPoll).unwrap();

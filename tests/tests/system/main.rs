@@ -4,6 +4,9 @@
 //! One test binary: each file here is a module (the cold build links the workspace once per
 //! binary, not once per file).
 
+// First in name order, which is libtest's start order: its test waits minutes on the wall
+// clock (real-time runs through a real Yamcs), beside the CPU-bound ones.
+mod alarms_and_procedures;
 mod board_ops;
 mod board_pil;
 mod embedded_f32;

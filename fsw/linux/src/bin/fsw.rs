@@ -79,7 +79,7 @@ fn fly<S: Scalar>(
         IpcError::AnotherPublisher { .. } => Failure::Busy(e.to_string()),
         e => Failure::Other(e.to_string()),
     })?;
-    let hk_pub = ipc::housekeeping_publisher(&node, &args.instance).ok();
+    let hk_pub = ipc::HousekeepingPublisher::open(&node, &args.instance).ok();
     let mut runner = fsw_linux::process::runner_for(
         controller,
         scenario,
@@ -158,7 +158,7 @@ fn fly<S: Scalar>(
 /// Lockstep: one cycle per state until the plant's last, or a signal.
 fn lockstep<S: Scalar>(
     runner: &mut Runner<S>,
-    link: &FswLink<ipc::IpcService>,
+    link: &FswLink,
     s: &Scenario,
 ) -> Result<(), Failure> {
     match runtime::rt::pin_lockstep_loop(runtime::rt::LoopOf::Fsw) {
@@ -185,7 +185,7 @@ fn lockstep<S: Scalar>(
 /// Real time: one cycle per timer deadline, on the newest state.
 fn realtime<S: Scalar>(
     runner: &mut Runner<S>,
-    link: &FswLink<ipc::IpcService>,
+    link: &FswLink,
     s: &Scenario,
     node: &iceoryx2::node::Node<runtime::ipc::IpcService>,
 ) -> Result<(), Failure> {

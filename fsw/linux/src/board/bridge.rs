@@ -24,13 +24,9 @@ use fsw_core::ccsds::tm::CycleOutput;
 use fsw_core::frame::ScheduleNote;
 use fsw_core::frame::{self, CommandReply, Kind, Report};
 use fsw_core::schedule::{Entry, Origin};
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
 use interfaces::files::estimate;
-use interfaces::{
-    Channel, CommandAck, DipoleCommand, FswMode, GroundCommand, Housekeeping, PlantState,
-};
-use runtime::ipc::{self, open_pubsub, FswLink, IpcError, IpcService, WaitMode};
+use interfaces::{CommandAck, DipoleCommand, FswMode, GroundCommand, Housekeeping, PlantState};
+use runtime::ipc::{self, FswLink, IpcError, WaitMode};
 use std::sync::atomic::Ordering;
 use std::sync::mpsc::RecvTimeoutError;
 use std::time::{Duration, Instant};
@@ -59,10 +55,10 @@ pub(crate) trait Plant {
 
 /// The plant and ground services over iceoryx2, as the Linux fsw opens them.
 pub(crate) struct IpcPlant {
-    plant: FswLink<IpcService>,
-    hk_pub: Option<Publisher<IpcService, Housekeeping, ()>>,
-    cmd_sub: Option<Subscriber<IpcService, GroundCommand, ()>>,
-    ack_pub: Option<Publisher<IpcService, CommandAck, ()>>,
+    plant: FswLink,
+    hk_pub: Option<ipc::HousekeepingPublisher>,
+    cmd_sub: Option<ipc::GroundCommandSubscriber>,
+    ack_pub: Option<ipc::CommandAckPublisher>,
     started_mono_ns: u64,
 }
 
@@ -77,15 +73,10 @@ impl IpcPlant {
             IpcError::AnotherPublisher { .. } => Failure::Busy(e.to_string()),
             e => Failure::Other(e.to_string()),
         })?;
-        let hk_pub = ipc::housekeeping_publisher(&node, instance).ok();
+        let hk_pub = ipc::HousekeepingPublisher::open(&node, instance).ok();
         let started_mono_ns = crate::runner::monotonic_ns();
-        let cmd_sub =
-            open_pubsub::<IpcService, GroundCommand>(&node, instance, Channel::GroundCommand)
-                .ok()
-                .and_then(|s| s.subscriber_builder().create().ok());
-        let ack_pub = open_pubsub::<IpcService, CommandAck>(&node, instance, Channel::CommandAck)
-            .ok()
-            .and_then(|s| s.publisher_builder().create().ok());
+        let cmd_sub = ipc::GroundCommandSubscriber::open(&node, instance).ok();
+        let ack_pub = ipc::CommandAckPublisher::open(&node, instance).ok();
         Ok(Self {
             plant,
             hk_pub,
@@ -105,18 +96,18 @@ impl Plant for IpcPlant {
     }
     fn publish_housekeeping(&self, hk: &Housekeeping) {
         if let Some(p) = &self.hk_pub {
-            let _ = p.send_copy(*hk);
+            let _ = p.send(hk);
         }
     }
     fn publish_ack(&self, ack: CommandAck) {
         if let Some(p) = &self.ack_pub {
-            let _ = p.send_copy(ack);
+            let _ = p.send(&ack);
         }
     }
     fn receive_ground(&self, out: &mut Vec<GroundCommand>) {
         if let Some(sub) = &self.cmd_sub {
             while let Ok(Some(c)) = sub.receive() {
-                out.push(*c);
+                out.push(c);
             }
         }
     }

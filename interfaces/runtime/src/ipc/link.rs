@@ -1,7 +1,17 @@
-//! [`Link`]: one process's end of the plant <-> fsw connection.
+//! [`Link`]: one process's end of the plant <-> fsw connection, and its two concrete ends
+//! for the project's service, [`PlantLink`] and [`FswLink`].
+//!
+//! Why the concrete ends are types of their own, not aliases of `Link`: every
+//! instantiation of iceoryx2's service-generic code (opening services and ports, and the
+//! TOML (de)serialization of their static configs it carries) is compiled again in each
+//! crate that instantiates it, at the full optimization level. `PlantLink` and `FswLink`
+//! are non-generic, so that code is compiled once, here, whichever crate opens a link;
+//! their `Drop` is here too (the inner link is dropped by this crate's code, not by the
+//! drop glue of the crate that owns the end).
 
 use core::cell::Cell;
 use core::fmt::Debug;
+use core::mem::ManuallyDrop;
 use std::time::{Duration, Instant};
 
 use iceoryx2::node::Node;
@@ -18,7 +28,7 @@ use super::services::{
     exclusive_publisher, open_events, open_pubsub, subscriber, EventService, PubSubService,
     EVENT_NEW_SAMPLE, EVENT_PEER_DIED, EVENT_PEER_JOINED, EVENT_PEER_LEFT,
 };
-use super::{IpcError, Role, WaitMode, HYBRID_MIN_SPIN};
+use super::{IpcError, IpcService, Role, WaitMode, HYBRID_MIN_SPIN};
 use interfaces::messages::{Channel, DipoleCommand, PlantState};
 
 /// Longest single block on the listener. Between blocks the link calls
@@ -64,11 +74,6 @@ pub struct Link<
     listener: Option<Listener<S>>,
     peer_events: Cell<PeerEvents>,
 }
-
-/// The plant's end: publishes [`PlantState`], receives [`DipoleCommand`].
-pub type PlantLink<S = super::IpcService> = Link<S, PlantState, DipoleCommand>;
-/// The fsw's end: publishes [`DipoleCommand`], receives [`PlantState`].
-pub type FswLink<S = super::IpcService> = Link<S, DipoleCommand, PlantState>;
 
 impl<S: Service> Link<S, PlantState, DipoleCommand> {
     /// Opens the plant's end on `instance`. Refuses with
@@ -412,3 +417,131 @@ impl<
             .finish_non_exhaustive()
     }
 }
+
+/// A concrete end over [`IpcService`]: the same methods as [`Link`], each compiled here.
+macro_rules! concrete_end {
+    ($(#[$doc:meta])* $name:ident, $tx:ty, $rx:ty, $open:ident) => {
+        $(#[$doc])*
+        pub struct $name(ManuallyDrop<Link<IpcService, $tx, $rx>>);
+
+        impl $name {
+            #[doc = concat!("Opens this end on `instance` (", stringify!($open), "'s role); see [`Link`].")]
+            pub fn $open(
+                node: &Node<IpcService>,
+                instance: &str,
+                wait_mode: WaitMode,
+            ) -> Result<Self, IpcError> {
+                Link::<IpcService, $tx, $rx>::$open(node, instance, wait_mode)
+                    .map(|l| Self(ManuallyDrop::new(l)))
+            }
+            /// See [`Link::instance`].
+            pub fn instance(&self) -> &str {
+                self.0.instance()
+            }
+            /// See [`Link::role`].
+            pub fn role(&self) -> Role {
+                self.0.role()
+            }
+            /// See [`Link::wait_mode`].
+            pub fn wait_mode(&self) -> WaitMode {
+                self.0.wait_mode()
+            }
+            /// See [`Link::spin_budget`].
+            pub fn spin_budget(&self) -> Duration {
+                self.0.spin_budget()
+            }
+            /// See [`Link::set_spin_budget`].
+            pub fn set_spin_budget(&mut self, budget: Duration) {
+                self.0.set_spin_budget(budget)
+            }
+            /// See [`Link::tx_service_name`].
+            pub fn tx_service_name(&self) -> &str {
+                self.0.tx_service_name()
+            }
+            /// See [`Link::rx_service_name`].
+            pub fn rx_service_name(&self) -> &str {
+                self.0.rx_service_name()
+            }
+            /// See [`Link::send`].
+            pub fn send(&self, msg: &$tx) -> Result<usize, IpcError> {
+                self.0.send(msg)
+            }
+            /// See [`Link::try_recv`].
+            pub fn try_recv(&self) -> Result<Option<$rx>, IpcError> {
+                self.0.try_recv()
+            }
+            /// See [`Link::try_recv_latest`].
+            pub fn try_recv_latest(&self) -> Result<Option<$rx>, IpcError> {
+                self.0.try_recv_latest()
+            }
+            /// See [`Link::update_connections`].
+            pub fn update_connections(&self) -> Result<(), IpcError> {
+                self.0.update_connections()
+            }
+            /// See [`Link::recv_timeout`].
+            pub fn recv_timeout(&self, timeout: Duration) -> Result<Option<$rx>, IpcError> {
+                self.0.recv_timeout(timeout)
+            }
+            /// See [`Link::recv_blocking`].
+            pub fn recv_blocking(&self) -> Result<$rx, IpcError> {
+                self.0.recv_blocking()
+            }
+            /// See [`Link::recv_matching`]; the predicate goes through a `dyn` so that
+            /// only this thin shell is compiled where it is called.
+            pub fn recv_matching(
+                &self,
+                timeout: Duration,
+                mut accept: impl FnMut(&$rx) -> bool,
+            ) -> Result<Option<$rx>, IpcError> {
+                self.recv_matching_dyn(timeout, &mut accept)
+            }
+            fn recv_matching_dyn(
+                &self,
+                timeout: Duration,
+                accept: &mut dyn FnMut(&$rx) -> bool,
+            ) -> Result<Option<$rx>, IpcError> {
+                self.0.recv_matching(timeout, accept)
+            }
+            /// See [`Link::peer_events`].
+            pub fn peer_events(&self) -> PeerEvents {
+                self.0.peer_events()
+            }
+            /// See [`Link::peer_present`].
+            pub fn peer_present(&self) -> bool {
+                self.0.peer_present()
+            }
+            /// See [`Link::subscriber_count`].
+            pub fn subscriber_count(&self) -> usize {
+                self.0.subscriber_count()
+            }
+        }
+
+        impl Drop for $name {
+            fn drop(&mut self) {
+                // SAFETY: the inner link is dropped exactly once, here, and never used after.
+                unsafe { ManuallyDrop::drop(&mut self.0) }
+            }
+        }
+
+        impl Debug for $name {
+            fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+                Debug::fmt(&*self.0, f)
+            }
+        }
+    };
+}
+
+concrete_end!(
+    /// The plant's end: publishes [`PlantState`], receives [`DipoleCommand`].
+    PlantLink,
+    PlantState,
+    DipoleCommand,
+    plant
+);
+concrete_end!(
+    /// The fsw's end: publishes [`DipoleCommand`], receives [`PlantState`].
+    FswLink,
+    DipoleCommand,
+    PlantState,
+    fsw
+);

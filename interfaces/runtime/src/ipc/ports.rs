@@ -40,6 +40,24 @@ impl core::fmt::Display for PortOpenError {
 
 impl std::error::Error for PortOpenError {}
 
+/// The port's `Drop` (here, not in the owner's drop glue) and a `Debug` that names it.
+macro_rules! owned_port {
+    ($name:ident) => {
+        impl Drop for $name {
+            fn drop(&mut self) {
+                // SAFETY: the port is dropped exactly once, here, and never used after.
+                unsafe { ManuallyDrop::drop(&mut self.0) }
+            }
+        }
+
+        impl core::fmt::Debug for $name {
+            fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+                f.write_str(stringify!($name))
+            }
+        }
+    };
+}
+
 macro_rules! publisher_port {
     ($(#[$doc:meta])* $name:ident, $t:ty) => {
         $(#[$doc])*
@@ -56,18 +74,7 @@ macro_rules! publisher_port {
             }
         }
 
-        impl Drop for $name {
-            fn drop(&mut self) {
-                // SAFETY: the port is dropped exactly once, here, and never used after.
-                unsafe { ManuallyDrop::drop(&mut self.0) }
-            }
-        }
-
-        impl core::fmt::Debug for $name {
-            fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-                f.write_str(stringify!($name))
-            }
-        }
+        owned_port!($name);
     };
 }
 
@@ -88,18 +95,7 @@ macro_rules! subscriber_port {
             }
         }
 
-        impl Drop for $name {
-            fn drop(&mut self) {
-                // SAFETY: the port is dropped exactly once, here, and never used after.
-                unsafe { ManuallyDrop::drop(&mut self.0) }
-            }
-        }
-
-        impl core::fmt::Debug for $name {
-            fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-                f.write_str(stringify!($name))
-            }
-        }
+        owned_port!($name);
     };
 }
 
@@ -148,60 +144,52 @@ impl HousekeepingSubscriber {
     }
 }
 
-impl GroundCommandPublisher {
-    /// A publisher on the instance's ground command service, with iceoryx2's defaults
-    /// (the service allows one: a second ground tool is refused).
-    pub fn open(node: &Node<IpcService>, instance: &str) -> Result<Self, PortOpenError> {
-        let service =
-            open_pubsub::<IpcService, GroundCommand>(node, instance, Channel::GroundCommand)
-                .map_err(PortOpenError::Service)?;
-        let p = service
-            .publisher_builder()
-            .create()
-            .map_err(|e| PortOpenError::Port(e.to_string()))?;
-        Ok(Self(ManuallyDrop::new(p)))
-    }
+/// `open` for a port with iceoryx2's defaults on the instance's `$channel` service.
+macro_rules! default_open {
+    ($name:ident, $t:ty, $channel:expr, $builder:ident, $note:literal) => {
+        impl $name {
+            #[doc = concat!("Opens (or creates) the service and a port on it with iceoryx2's defaults", $note, ".")]
+            pub fn open(node: &Node<IpcService>, instance: &str) -> Result<Self, PortOpenError> {
+                let service = open_pubsub::<IpcService, $t>(node, instance, $channel)
+                    .map_err(PortOpenError::Service)?;
+                let port = service
+                    .$builder()
+                    .create()
+                    .map_err(|e| PortOpenError::Port(e.to_string()))?;
+                Ok(Self(ManuallyDrop::new(port)))
+            }
+        }
+    };
 }
 
-impl GroundCommandSubscriber {
-    /// A subscriber on the instance's ground command service, with iceoryx2's defaults.
-    pub fn open(node: &Node<IpcService>, instance: &str) -> Result<Self, PortOpenError> {
-        let service =
-            open_pubsub::<IpcService, GroundCommand>(node, instance, Channel::GroundCommand)
-                .map_err(PortOpenError::Service)?;
-        let s = service
-            .subscriber_builder()
-            .create()
-            .map_err(|e| PortOpenError::Port(e.to_string()))?;
-        Ok(Self(ManuallyDrop::new(s)))
-    }
-}
-
-impl CommandAckPublisher {
-    /// A publisher on the instance's acknowledgement service, with iceoryx2's defaults.
-    pub fn open(node: &Node<IpcService>, instance: &str) -> Result<Self, PortOpenError> {
-        let service = open_pubsub::<IpcService, CommandAck>(node, instance, Channel::CommandAck)
-            .map_err(PortOpenError::Service)?;
-        let p = service
-            .publisher_builder()
-            .create()
-            .map_err(|e| PortOpenError::Port(e.to_string()))?;
-        Ok(Self(ManuallyDrop::new(p)))
-    }
-}
-
-impl CommandAckSubscriber {
-    /// A subscriber on the instance's acknowledgement service, with iceoryx2's defaults.
-    pub fn open(node: &Node<IpcService>, instance: &str) -> Result<Self, PortOpenError> {
-        let service = open_pubsub::<IpcService, CommandAck>(node, instance, Channel::CommandAck)
-            .map_err(PortOpenError::Service)?;
-        let s = service
-            .subscriber_builder()
-            .create()
-            .map_err(|e| PortOpenError::Port(e.to_string()))?;
-        Ok(Self(ManuallyDrop::new(s)))
-    }
-}
+default_open!(
+    GroundCommandPublisher,
+    GroundCommand,
+    Channel::GroundCommand,
+    publisher_builder,
+    " (the service allows one publisher: a second ground tool is refused)"
+);
+default_open!(
+    GroundCommandSubscriber,
+    GroundCommand,
+    Channel::GroundCommand,
+    subscriber_builder,
+    ""
+);
+default_open!(
+    CommandAckPublisher,
+    CommandAck,
+    Channel::CommandAck,
+    publisher_builder,
+    ""
+);
+default_open!(
+    CommandAckSubscriber,
+    CommandAck,
+    Channel::CommandAck,
+    subscriber_builder,
+    ""
+);
 
 /// A subscriber of the instance's dipole commands with the full buffer and history
 /// ([`subscriber`]): a recorder beside the plant.
@@ -225,9 +213,4 @@ impl DipoleCommandSubscriber {
     }
 }
 
-impl Drop for DipoleCommandSubscriber {
-    fn drop(&mut self) {
-        // SAFETY: the port is dropped exactly once, here, and never used after.
-        unsafe { ManuallyDrop::drop(&mut self.0) }
-    }
-}
+owned_port!(DipoleCommandSubscriber);

@@ -168,16 +168,15 @@ impl Ground {
         let (sub, ack) = match node {
             None => (None, None),
             Some((node, instance)) => {
-                // Both services open before either port, as the fsw always did.
                 let sub = GroundCommandSubscriber::open(node, instance).map_err(|e| match e {
                     PortOpenError::Port(e) => format!("ground command subscriber: {e}"),
                     e => e.to_string(),
-                });
+                })?;
                 let ack = CommandAckPublisher::open(node, instance).map_err(|e| match e {
                     PortOpenError::Port(e) => format!("command acknowledgement publisher: {e}"),
                     e => e.to_string(),
-                });
-                (Some(sub?), Some(ack?))
+                })?;
+                (Some(sub), Some(ack))
             }
         };
         tracing::info!(

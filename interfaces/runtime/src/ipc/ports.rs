@@ -15,9 +15,11 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 
-use super::services::{housekeeping_publisher, housekeeping_subscriber, open_pubsub, subscriber};
+use super::services::{
+    housekeeping_publisher, housekeeping_subscriber, open_dipole_cmd, open_pubsub, subscriber,
+};
 use super::{IpcError, IpcService};
-use interfaces::messages::{Channel, CommandAck, GroundCommand, Housekeeping};
+use interfaces::messages::{Channel, CommandAck, DipoleCommand, GroundCommand, Housekeeping};
 
 /// Why a port did not open: its service (the link's error) or the port itself (iceoryx2's
 /// reason, as text).
@@ -191,26 +193,17 @@ default_open!(
     ""
 );
 
-/// A subscriber of the instance's dipole commands with the full buffer and history
-/// ([`subscriber`]): a recorder beside the plant.
-pub struct DipoleCommandSubscriber(
-    ManuallyDrop<Subscriber<IpcService, interfaces::messages::DipoleCommand, ()>>,
+subscriber_port!(
+    /// A subscriber of the instance's dipole commands with the full buffer and history
+    /// ([`subscriber`]): a recorder beside the plant.
+    DipoleCommandSubscriber,
+    DipoleCommand
 );
 
 impl DipoleCommandSubscriber {
     /// Opens `fluxpin/<instance>/dipole_cmd` and a subscriber on it.
     pub fn open(node: &Node<IpcService>, instance: &str) -> Result<Self, IpcError> {
-        let service = super::services::open_dipole_cmd(node, instance)?;
+        let service = open_dipole_cmd(node, instance)?;
         subscriber(&service).map(|s| Self(ManuallyDrop::new(s)))
     }
-    /// The next command, copied out, or `None`; the error is iceoryx2's reason.
-    pub fn receive(&self) -> Result<Option<interfaces::messages::DipoleCommand>, String> {
-        match self.0.receive() {
-            Ok(Some(s)) => Ok(Some(*s)),
-            Ok(None) => Ok(None),
-            Err(e) => Err(e.to_string()),
-        }
-    }
 }
-
-owned_port!(DipoleCommandSubscriber);

@@ -37,15 +37,7 @@ impl Failure {
 
 /// tracing to stderr (`RUST_LOG`, default `info`) and iceoryx2's own log routed into it.
 pub fn init_logging() {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .with_target(false)
-        // Colour only on a terminal: under `sil` stderr is fsw.log, read by people and tools.
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .init();
+    runtime::log::init_stderr("fsw", false);
     runtime::ipc::init_iceoryx2_logging();
 }
 

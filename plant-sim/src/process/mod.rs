@@ -10,7 +10,7 @@
 //! instance, applies [`DipoleCommand`](interfaces::DipoleCommand)s and writes `DIR/telemetry.csv`
 //! ([`interfaces::files::telemetry`]).
 //!
-//! Environment: `RUST_LOG` (log filter, default `info`; logs go to stderr),
+//! Environment: `RUST_LOG` (log filter, `runtime::log`: default `info`; logs go to stderr),
 //! `FLUXPIN_WAIT=hybrid|busy|event` (how the link waits, default `hybrid`;
 //! parsed by `runtime::ipc::WaitMode::from_env`, the fsw's parser too),
 //! `FLUXPIN_PLANT_WAIT_FOREVER=1` (lockstep: never give up on a silent fsw),
@@ -71,7 +71,6 @@
 
 use interfaces::child_args::{ChildArgs, Parsed};
 use std::ffi::OsString;
-use std::io::{self, IsTerminal};
 use std::time::Duration;
 
 use interfaces::scenario::{RunMode, Scenario};
@@ -166,7 +165,7 @@ pub fn main_with_args(args: Vec<OsString>) -> i32 {
             return EXIT_CONFIG;
         }
     };
-    init_tracing();
+    runtime::log::init_stderr("plant-sim", true);
     let file = args.scenario.display().to_string();
     let wait_mode = match WaitMode::from_env() {
         Ok(m) => m,
@@ -291,16 +290,6 @@ pub fn setup(scenario: &Scenario) -> Result<(PlantCycle, f64), SetupError> {
 }
 
 pub use crate::cycle::control_period_ns;
-
-fn init_tracing() {
-    use tracing_subscriber::EnvFilter;
-    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(io::stderr)
-        .with_ansi(io::stderr().is_terminal())
-        .try_init();
-}
 
 /// An optional whole-number environment variable in `lo ..= hi`, refused by name otherwise.
 fn env_u64(key: &str, lo: u64, hi: u64) -> Result<Option<u64>, String> {

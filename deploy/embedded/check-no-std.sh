@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Proves the fsw core and everything it depends on build and run without std or alloc.
 #
-#  0. The core crate is `#![no_std]` in every build: a host build of it with
+#  0. The core crate is `#![no_std]` in every build: a host check of it with
 #     `--cfg fluxpin_std_probe`, which adds one function that names `std::`, must fail
-#     for want of `std` (and the same build without the cfg must succeed).
+#     for want of `std` (and the same check without the cfg must succeed). A check, not
+#     a build: the name is refused at resolution, before any code is generated.
 #  1. Feature graph: `cargo tree -e normal,features` of fluxpin-fsw-core (and of the
 #     no_std example workspace) enables no `std` or `alloc` feature on any crate, and
 #     reaches no iceoryx2/std-only crate.
@@ -31,9 +32,9 @@ fi
 
 echo "-- 0. a host build of the core that names std:: does not compile"
 probe_target="${CARGO_TARGET_DIR:-$root/target}/std-probe"
-(cd "$root" && cargo rustc -q -p fluxpin-fsw-core --lib --target-dir "$probe_target") \
+(cd "$root" && cargo rustc -q -p fluxpin-fsw-core --lib --profile check --target-dir "$probe_target") \
   || fail "the core does not build on the host without the probe"
-if probe_out="$(cd "$root" && cargo rustc -q -p fluxpin-fsw-core --lib --target-dir "$probe_target" -- --cfg fluxpin_std_probe 2>&1)"; then
+if probe_out="$(cd "$root" && cargo rustc -q -p fluxpin-fsw-core --lib --profile check --target-dir "$probe_target" -- --cfg fluxpin_std_probe 2>&1)"; then
   fail "the core built with a function that names std:: (is it still #![no_std]?)"
 fi
 grep -qE "(use of unresolved module or unlinked crate|failed to resolve: use of undeclared crate or module) \`std\`" <<<"$probe_out" \

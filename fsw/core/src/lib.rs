@@ -3,7 +3,7 @@
 //!
 //! `no_std`, allocation-free and panic-free (the crate's lints deny unwrap, expect and
 //! panic outside tests); it depends on nothing that needs the standard library. A host
-//! build of this crate that reaches for `std` fails to compile: `.ci/run` builds it once
+//! build of this crate that reaches for `std` fails to compile: `.ci/run` checks it once
 //! with `--cfg fluxpin_std_probe` (which adds a function that names `std::`) and requires
 //! that error, and once without and requires success.
 //!

@@ -119,8 +119,6 @@ mod futex_service {
 
     impl iceoryx2::service::internal::ServiceInternal<FutexService> for FutexService {}
 }
-/// iceoryx2's process-local service type, for fast in-process tests.
-pub type LocalService = iceoryx2::service::local::Service;
 
 use iceoryx2::prelude::LogLevel;
 

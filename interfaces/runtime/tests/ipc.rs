@@ -22,9 +22,7 @@ use runtime::ipc::iceoryx2::prelude::{
     CallbackProgression, MessagingPattern, Node, SemanticString, ServiceName, ZeroCopySend,
 };
 use runtime::ipc::iceoryx2::service::Service as _;
-use runtime::ipc::{
-    self, FswLink, IpcError, IpcService, Link, LocalService, PlantLink, Role, WaitMode,
-};
+use runtime::ipc::{self, FswLink, IpcError, IpcService, PlantLink, Role, WaitMode};
 
 /// A hard ceiling for every wait in these tests: a hung peer fails the test instead of hanging it.
 const WAIT: Duration = Duration::from_secs(5);
@@ -160,16 +158,14 @@ fn lockstep_round_trip_hybrid() {
     lockstep_round_trip(WaitMode::Hybrid, 200);
 }
 
+/// Both ends on one node in one thread: nothing in a link assumes its peer is another
+/// process or thread.
 #[test]
-fn local_service_round_trip_in_one_thread() {
-    let inst = instance("local");
-    let node = ipc::node_with_config::<LocalService>("test-local", &test_config()).unwrap();
-    // The generic end, for a service type other than the project's.
-    let plant =
-        Link::<LocalService, PlantState, DipoleCommand>::plant(&node, &inst, WaitMode::Event)
-            .unwrap();
-    let fsw = Link::<LocalService, DipoleCommand, PlantState>::fsw(&node, &inst, WaitMode::Event)
-        .unwrap();
+fn both_ends_round_trip_in_one_thread() {
+    let inst = instance("onethread");
+    let node = ipc_node("test-onethread");
+    let plant = PlantLink::plant(&node, &inst, WaitMode::Event).unwrap();
+    let fsw = FswLink::fsw(&node, &inst, WaitMode::Event).unwrap();
     for k in 0..50 {
         assert_eq!(plant.send(&state(k)).unwrap(), 1);
         let s = fsw.recv_timeout(WAIT).unwrap().expect("state");

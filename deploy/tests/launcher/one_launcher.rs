@@ -100,7 +100,7 @@ const ALLOWED: &[(&str, &str, &str)] = &[
         "deploy/ground/yamcs-ctl.sh up|down: the test's own Yamcs",
     ),
     (
-        "interfaces/runtime/tests/ipc.rs",
+        "tests/tests/system/ipc.rs",
         "std::env::current_exe().unwrap()",
         "the test binary itself as a second iceoryx2 process",
     ),

@@ -17,6 +17,7 @@ mod faults_props;
 mod ground;
 mod ground_cmd;
 mod inprocess;
+mod ipc;
 mod manoeuvre;
 mod nav_closed_loop;
 mod nav_plant;

@@ -51,7 +51,7 @@ fn ipc_node(name: &str) -> Node<IpcService> {
 }
 
 fn deploy_config_path() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../deploy/iceoryx2.toml")
+    fluxpin_tests::repo_root().join("deploy/iceoryx2.toml")
 }
 
 fn state(k: u64) -> PlantState {
@@ -484,7 +484,7 @@ fn config_typos_are_refused_with_the_key() {
 }
 
 /// Prints `Config::default()` as TOML (how deploy/iceoryx2.toml was made):
-/// `cargo test -p fluxpin-interfaces --features ipc --test ipc -- --ignored print_default_config --nocapture`
+/// `cargo test -p fluxpin-tests --release --test system -- --ignored --exact ipc::print_default_config --nocapture`
 #[test]
 #[ignore]
 fn print_default_config() {
@@ -511,7 +511,12 @@ fn child_fsw_holder() {
 fn killed_fsw_is_reclaimed_and_replaced() {
     let inst = instance("killed");
     let mut child = Command::new(std::env::current_exe().unwrap())
-        .args(["--exact", "child_fsw_holder", "--ignored", "--nocapture"])
+        .args([
+            "--exact",
+            "ipc::child_fsw_holder",
+            "--ignored",
+            "--nocapture",
+        ])
         .env(CHILD_ENV, &inst)
         .stdout(Stdio::piped())
         .stderr(Stdio::null())

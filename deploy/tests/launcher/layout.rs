@@ -37,14 +37,7 @@ const OURS: &[&str] = &[
 
 /// The only crates the flight core may depend on: each builds without std (and is
 /// used without its std feature).
-const CORE_ALLOWED: &[&str] = &[
-    "fluxpin-interfaces",
-    "nalgebra",
-    "libm",
-    "heapless",
-    "spacepackets",
-    "arbitrary-int",
-];
+const CORE_ALLOWED: &[&str] = &["fluxpin-interfaces", "nalgebra", "libm", "heapless"];
 
 /// (manifest, packages of ours it must not depend on).
 fn forbidden() -> Vec<(&'static str, Vec<&'static str>)> {

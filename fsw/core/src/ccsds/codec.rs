@@ -1,17 +1,13 @@
 //! Bytes of a packet from the table's field list, and back.
 //!
-//! The primary header and the CRC-16/CCITT-FALSE go through the `spacepackets` crate
-//! (no_std, no alloc: its `CcsdsPacketCreatorWithReservedData` and `CcsdsPacketReader`);
-//! the fields are written in table order, big-endian. No allocation, no panic: every
-//! failure is a [`PacketError`] that names what was wrong.
+//! The packets are CCSDS space packets (CCSDS 133.0-B-2): the six-byte primary header
+//! (version 0, no secondary header, unsegmented), the fields in table order, big-endian,
+//! and a CRC-16/CCITT-FALSE over everything before it. Both are a few lines here; a
+//! packet crate would bring a derive stack into every build of the core for them. No
+//! allocation, no panic: every failure is a [`PacketError`] that names what was wrong.
 
 use super::table::{by_apid, Direction, Kind, PacketDef, CRC_LEN, HEADER_LEN};
-use arbitrary_int::{u11, u14};
 use core::fmt;
-use spacepackets::{
-    ByteConversionError, CcsdsPacket, CcsdsPacketCreatorWithReservedData, CcsdsPacketReadError,
-    CcsdsPacketReader, PacketType, SpHeader,
-};
 
 /// One field value.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -175,9 +171,51 @@ impl fmt::Display for PacketError {
 
 impl core::error::Error for PacketError {}
 
+/// CRC-16/CCITT-FALSE of every byte value as the top byte of the register: one table
+/// lookup a byte instead of eight shifts.
+const CRC_TABLE: [u16; 256] = {
+    let mut table = [0u16; 256];
+    let mut i = 0;
+    while i < 256 {
+        let mut crc = (i as u16) << 8;
+        let mut bit = 0;
+        while bit < 8 {
+            crc = if crc & 0x8000 != 0 {
+                (crc << 1) ^ 0x1021
+            } else {
+                crc << 1
+            };
+            bit += 1;
+        }
+        table[i] = crc;
+        i += 1;
+    }
+    table
+};
+
 /// CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, not reflected, no final XOR) of `bytes`.
 pub fn crc16(bytes: &[u8]) -> u16 {
-    spacepackets::crc::CRC_CCITT_FALSE.checksum(bytes)
+    bytes.iter().fold(0xFFFF, |crc, &b| {
+        (crc << 8) ^ CRC_TABLE[usize::from((crc >> 8) as u8 ^ b)]
+    })
+}
+
+/// The primary header: version 0, packet type (TC 1), no secondary header, `apid`
+/// (11 bits), unsegmented (0b11), `seq_count` (14 bits), and the data length field
+/// (the octets after the header, less one).
+fn primary_header(dir: Direction, apid: u16, seq_count: u16, data_len: usize) -> [u8; HEADER_LEN] {
+    let ptype: u16 = match dir {
+        Direction::Tm => 0,
+        Direction::Tc => 1,
+    };
+    let id = (ptype << 12) | (apid & 0x7FF);
+    let seq = 0xC000 | (seq_count & 0x3FFF);
+    // At most a table packet's length (a few hundred octets): the field holds it.
+    let len = u16::try_from(data_len.saturating_sub(1)).unwrap_or(u16::MAX);
+    let [a, b] = id.to_be_bytes();
+    let [c, d] = seq.to_be_bytes();
+    let [e, f] = len.to_be_bytes();
+    [a, b, c, d, e, f]
 }
 
 fn kind_matches(k: Kind, v: &Value<'_>) -> bool {
@@ -209,29 +247,17 @@ pub fn encode(
         });
     }
     let need = def.packet_len();
-    if buf.len() < need {
+    let Some(packet) = buf.get_mut(..need) else {
         return Err(PacketError::BufferTooSmall { need });
-    }
-    let ptype = match def.dir {
-        Direction::Tm => PacketType::Tm,
-        Direction::Tc => PacketType::Tc,
     };
-    let header = SpHeader::new_from_fields(
-        ptype,
-        false,
-        u11::new(def.apid & 0x7FF),
-        spacepackets::SequenceFlags::Unsegmented,
-        u14::new(seq_count & 0x3FFF),
-        0,
-    );
-    let mut p = CcsdsPacketCreatorWithReservedData::new_with_checksum(
-        header,
-        ptype,
-        def.fields_len(),
-        &mut buf[..need],
-    )
-    .map_err(|_| PacketError::BufferTooSmall { need })?;
-    let data = p.user_data_mut();
+    let (header, rest) = packet.split_at_mut(HEADER_LEN);
+    header.copy_from_slice(&primary_header(
+        def.dir,
+        def.apid,
+        seq_count,
+        def.fields_len() + CRC_LEN,
+    ));
+    let (data, _crc) = rest.split_at_mut(def.fields_len());
     let mut at = 0;
     for (i, (field, v)) in def.fields.iter().zip(values).enumerate() {
         if !kind_matches(field.kind, v) {
@@ -260,7 +286,9 @@ pub fn encode(
         }
         at += n;
     }
-    Ok(p.finish())
+    let crc = crc16(&packet[..need - CRC_LEN]);
+    packet[need - CRC_LEN..].copy_from_slice(&crc.to_be_bytes());
+    Ok(need)
 }
 
 /// A packet read back: its definition, header fields and values.
@@ -321,34 +349,22 @@ pub fn decode<const N: usize>(dir: Direction, bytes: &[u8]) -> Result<Decoded<'_
             got: announced,
         });
     }
-    let reader = CcsdsPacketReader::new_with_checksum(bytes).map_err(|e| match e {
-        CcsdsPacketReadError::CrcError => {
-            let n = bytes.len();
-            PacketError::BadCrc {
-                carried: u16::from_be_bytes([bytes[n - 2], bytes[n - 1]]),
-                computed: crc16(&bytes[..n - CRC_LEN]),
-            }
-        }
-        CcsdsPacketReadError::ByteConversion(ByteConversionError::FromSliceTooSmall {
-            found,
-            expected,
-        }) => PacketError::Truncated {
-            need: expected,
-            got: found,
-        },
-        CcsdsPacketReadError::ByteConversion(_) => PacketError::Truncated {
-            need: announced,
-            got: bytes.len(),
-        },
-    })?;
+    // `bytes` is the packet exactly (its length checked against the header and the
+    // table above), so the split below leaves the header, the fields and the CRC.
+    let (covered, carried) = bytes.split_at(announced - CRC_LEN);
+    let carried = u16::from_be_bytes([carried[0], carried[1]]);
+    let computed = crc16(covered);
+    if carried != computed {
+        return Err(PacketError::BadCrc { carried, computed });
+    }
     if N < def.fields.len() {
         return Err(PacketError::FieldMismatch {
             packet: def.name,
             index: N,
         });
     }
-    let seq_count = reader.seq_count().value();
-    let data = reader.user_data();
+    let seq_count = u16::from_be_bytes([bytes[2], bytes[3]]) & 0x3FFF;
+    let data = &covered[HEADER_LEN..];
     let mut values = [Value::U8(0); N];
     let mut at = 0;
     for (i, field) in def.fields.iter().enumerate() {

@@ -55,10 +55,40 @@ pub fn repo_root() -> PathBuf {
 
 static N: AtomicU32 = AtomicU32::new(0);
 
-/// A fresh, empty output directory for one test.
+const OUT_PREFIX: &str = "fluxpin-sil-";
+
+/// Removes the output directories of test processes that are gone (their pid no longer
+/// in `/proc`): a run of the system tests writes several hundred MB under the temp dir,
+/// kept for inspection until the next run, never piling up run after run. A test
+/// process still running (another clone's, in parallel) keeps its own.
+fn remove_outputs_of_finished_runs() {
+    let Ok(entries) = std::fs::read_dir(std::env::temp_dir()) else {
+        return;
+    };
+    let me = std::process::id();
+    for e in entries.flatten() {
+        let name = e.file_name();
+        let Some(pid) = name
+            .to_str()
+            .and_then(|n| n.strip_prefix(OUT_PREFIX))
+            .and_then(|rest| rest.split('-').next())
+            .and_then(|p| p.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        if pid != me && !Path::new(&format!("/proc/{pid}")).exists() {
+            let _ = std::fs::remove_dir_all(e.path());
+        }
+    }
+}
+
+/// A fresh, empty output directory for one test, `<temp>/fluxpin-sil-<pid>-<test>-<n>`;
+/// the first call of a process removes those of finished processes.
 pub fn out_dir(test: &str) -> PathBuf {
+    static CLEANED: std::sync::Once = std::sync::Once::new();
+    CLEANED.call_once(remove_outputs_of_finished_runs);
     let n = N.fetch_add(1, Ordering::Relaxed);
-    let d = std::env::temp_dir().join(format!("fluxpin-sil-{}-{test}-{n}", std::process::id()));
+    let d = std::env::temp_dir().join(format!("{OUT_PREFIX}{}-{test}-{n}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).expect("temp dir");
     d

@@ -348,8 +348,12 @@ mod tests {
         d
     }
 
+    fn write_tmp_path(name: &str) -> PathBuf {
+        std::env::temp_dir().join(format!("fsw-board-{}-{name}", std::process::id()))
+    }
+
     fn write_tmp(name: &str, bytes: &[u8]) -> PathBuf {
-        let p = std::env::temp_dir().join(format!("fsw-board-{}-{name}", std::process::id()));
+        let p = write_tmp_path(name);
         std::fs::write(&p, bytes).unwrap();
         p
     }
@@ -371,6 +375,9 @@ mod tests {
         elf64[4] = 2;
         let p = write_tmp("64.elf", &elf64);
         assert_eq!(elf_text_bytes(&p), Err("not a 32-bit ELF file".into()));
+        for name in ["ok.elf", "notext.elf", "cut.elf", "64.elf"] {
+            let _ = std::fs::remove_file(write_tmp_path(name));
+        }
     }
 
     #[test]

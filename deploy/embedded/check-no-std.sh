@@ -30,7 +30,7 @@ else
   target="$root/fsw/nostd-check/target"
 fi
 
-echo "-- 0. a host build of the core that names std:: does not compile"
+echo "-- 0. a host check of the core that names std:: does not compile"
 probe_target="${CARGO_TARGET_DIR:-$root/target}/std-probe"
 (cd "$root" && cargo rustc -q -p fluxpin-fsw-core --lib --profile check --target-dir "$probe_target") \
   || fail "the core does not build on the host without the probe"

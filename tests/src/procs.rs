@@ -16,8 +16,25 @@ use std::time::{Duration, Instant};
 
 use deploy::launcher::launch::{self, GroupChild, Output, Program};
 use interfaces::{ChildArgs, DipoleCommand, Housekeeping};
+use runtime::ipc::iceoryx2::config::Config;
 use runtime::ipc::iceoryx2::node::Node;
 use runtime::ipc::{self, IpcService};
+
+/// iceoryx2 prefix of the tests' own domain. Fixed, not per process: iceoryx2 keeps one
+/// small global management segment per prefix in /dev/shm for good, so a per-run prefix
+/// would leave one behind per run. Instance ids keep runs apart.
+pub const TEST_PREFIX: &str = "fxtest_";
+
+/// The shipped iceoryx2 config (`deploy/iceoryx2.toml`) in the tests' domain.
+pub fn test_config() -> Config {
+    let (base, _) = ipc::load_config().expect("deploy iceoryx2 config loads");
+    ipc::with_prefix(&base, TEST_PREFIX).expect("valid prefix")
+}
+
+/// A node named `name` in the tests' domain ([`test_config`]).
+pub fn test_node(name: &str) -> Node<IpcService> {
+    ipc::node_with_config::<IpcService>(name, &test_config()).expect("node")
+}
 
 /// An instance id unique to this test process and test name.
 pub fn instance(test: &str) -> String {

@@ -12,7 +12,7 @@ use tracing_subscriber::filter::Targets;
 
 /// The filter `RUST_LOG` names (see the module doc); `program` prefixes the report of a
 /// value that does not parse.
-pub fn filter_from_env(program: &str) -> Targets {
+fn filter_from_env(program: &str) -> Targets {
     let value = std::env::var("RUST_LOG").ok();
     filter_from(value.as_deref()).unwrap_or_else(|(v, e)| {
         eprintln!("{program}: RUST_LOG = {v:?} not understood ({e}); logging at info");

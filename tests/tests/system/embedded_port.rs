@@ -13,6 +13,7 @@
 //! (or `fsw/nostd-check/target` without it), or taken from
 //! `FLUXPIN_PORT_EXAMPLE_BIN`.
 
+use fluxpin_tests::procs::test_node;
 use fsw_core::control::{Controller, ControllerConfig};
 use fsw_core::design::TargetRoot;
 use fsw_core::ports::{run_cycle, CommandLine, NoHousekeeping, TickClock};
@@ -20,8 +21,7 @@ use fsw_core::ports_sim::ModelPlant;
 use fsw_linux::ports_ipc::{LinkSink, LockstepSource};
 use fsw_linux::runner::{CycleOutcome, LinkPolicy, Runner};
 use interfaces::{DipoleCommand, FormationParams};
-use runtime::ipc::iceoryx2::config::Config;
-use runtime::ipc::{self, FswLink, IpcService, PlantLink, WaitMode};
+use runtime::ipc::{FswLink, PlantLink, WaitMode};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
@@ -95,11 +95,6 @@ fn setup() -> (ControllerConfig, Controller, ModelPlant) {
     (cfg, ctl, plant)
 }
 
-fn test_config() -> Config {
-    let (base, _) = ipc::load_config().expect("deploy iceoryx2 config");
-    ipc::with_prefix(&base, "fxtest_").expect("prefix")
-}
-
 fn instance(tag: &str) -> String {
     format!("t{}-emb-{tag}", std::process::id())
 }
@@ -107,7 +102,7 @@ fn instance(tag: &str) -> String {
 /// (a) run_cycle over the iceoryx2 adapters, on the project's service under a test prefix.
 fn through_ports_ipc() -> Vec<String> {
     let (cfg, mut ctl, mut plant) = setup();
-    let node = ipc::node_with_config::<IpcService>("test-emb-ports", &test_config()).unwrap();
+    let node = test_node("test-emb-ports");
     let inst = instance("ports");
     let plant_link = PlantLink::plant(&node, &inst, WaitMode::BusyPoll).unwrap();
     let fsw_link = FswLink::fsw(&node, &inst, WaitMode::BusyPoll).unwrap();
@@ -137,7 +132,7 @@ fn through_ports_ipc() -> Vec<String> {
 /// (b) the Linux runner's lockstep cycle, over inter-process iceoryx2 services.
 fn through_the_runner() -> Vec<String> {
     let (_, ctl, mut plant) = setup();
-    let node = ipc::node_with_config::<IpcService>("test-emb-runner", &test_config()).unwrap();
+    let node = test_node("test-emb-runner");
     let inst = instance("runner");
     let plant_link = PlantLink::plant(&node, &inst, WaitMode::BusyPoll).unwrap();
     let fsw_link = FswLink::fsw(&node, &inst, WaitMode::BusyPoll).unwrap();

@@ -24,6 +24,8 @@ use runtime::ipc::iceoryx2::prelude::{
 use runtime::ipc::iceoryx2::service::Service as _;
 use runtime::ipc::{self, FswLink, IpcError, IpcService, PlantLink, Role, WaitMode};
 
+use fluxpin_tests::procs::{test_config, test_node};
+
 /// A hard ceiling for every wait in these tests: a hung peer fails the test instead of hanging it.
 const WAIT: Duration = Duration::from_secs(5);
 
@@ -33,21 +35,6 @@ static COUNTER: AtomicU32 = AtomicU32::new(0);
 fn instance(test: &str) -> String {
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
     format!("t{}-{test}-{n}", std::process::id())
-}
-
-/// iceoryx2 prefix of the test domain. Fixed, not per process: iceoryx2 keeps
-/// one small global management segment per prefix in /dev/shm for good, so a
-/// per-run prefix would leave one behind per run. Instance ids keep runs apart.
-const TEST_PREFIX: &str = "fxtest_";
-
-/// The shipped config in the test domain.
-fn test_config() -> Config {
-    let (base, _) = ipc::load_config().expect("deploy config loads");
-    ipc::with_prefix(&base, TEST_PREFIX).expect("valid prefix")
-}
-
-fn ipc_node(name: &str) -> Node<IpcService> {
-    ipc::node_with_config::<IpcService>(name, &test_config()).expect("node")
 }
 
 fn deploy_config_path() -> PathBuf {
@@ -83,7 +70,7 @@ fn lockstep_round_trip(mode: WaitMode, steps: u64) {
 
     let plant_inst = inst.clone();
     let plant = thread::spawn(move || -> Result<Vec<DipoleCommand>, IpcError> {
-        let node = ipc_node("test-plant");
+        let node = test_node("test-plant");
         let link = PlantLink::plant(&node, &plant_inst, mode)?;
         let mut got = Vec::new();
         for k in 0..steps {
@@ -105,7 +92,7 @@ fn lockstep_round_trip(mode: WaitMode, steps: u64) {
     let fsw_inst = inst.clone();
     let fsw = thread::spawn(move || -> Result<u64, IpcError> {
         thread::sleep(Duration::from_millis(30)); // start late on purpose
-        let node = ipc_node("test-fsw");
+        let node = test_node("test-fsw");
         let link = FswLink::fsw(&node, &fsw_inst, mode)?;
         let mut answered = 0;
         loop {
@@ -163,7 +150,7 @@ fn lockstep_round_trip_hybrid() {
 #[test]
 fn both_ends_round_trip_in_one_thread() {
     let inst = instance("onethread");
-    let node = ipc_node("test-onethread");
+    let node = test_node("test-onethread");
     let plant = PlantLink::plant(&node, &inst, WaitMode::Event).unwrap();
     let fsw = FswLink::fsw(&node, &inst, WaitMode::Event).unwrap();
     for k in 0..50 {
@@ -180,8 +167,8 @@ fn both_ends_round_trip_in_one_thread() {
 #[test]
 fn second_fsw_is_refused_clearly() {
     let inst = instance("two-fsw");
-    let node_a = ipc_node("test-fsw-a");
-    let node_b = ipc_node("test-fsw-b");
+    let node_a = test_node("test-fsw-a");
+    let node_b = test_node("test-fsw-b");
     let _first = FswLink::fsw(&node_a, &inst, WaitMode::Event).expect("first fsw");
     let err = FswLink::fsw(&node_b, &inst, WaitMode::Event).expect_err("second fsw refused");
     match &err {
@@ -217,7 +204,7 @@ fn second_fsw_is_refused_clearly() {
 #[test]
 fn second_plant_is_refused_clearly() {
     let inst = instance("two-plant");
-    let node = ipc_node("test-plants");
+    let node = test_node("test-plants");
     let _first = PlantLink::plant(&node, &inst, WaitMode::BusyPoll).expect("first plant");
     let err = PlantLink::plant(&node, &inst, WaitMode::BusyPoll).expect_err("second refused");
     let msg = err.to_string();
@@ -232,7 +219,7 @@ fn second_plant_is_refused_clearly() {
 #[test]
 fn late_subscriber_gets_the_last_sample_from_history() {
     let inst = instance("history");
-    let node = ipc_node("test-history");
+    let node = test_node("test-history");
     let plant = PlantLink::plant(&node, &inst, WaitMode::Event).unwrap();
     assert_eq!(plant.send(&state(1)).unwrap(), 0, "nobody subscribed yet");
     assert_eq!(plant.send(&state(2)).unwrap(), 0);
@@ -248,7 +235,7 @@ fn late_subscriber_gets_the_last_sample_from_history() {
 #[test]
 fn recv_timeout_is_bounded_without_a_peer() {
     let inst = instance("timeout");
-    let node = ipc_node("test-timeout");
+    let node = test_node("test-timeout");
     for mode in WaitMode::ALL {
         let fsw = FswLink::fsw(&node, &inst, mode).unwrap();
         let t0 = Instant::now();
@@ -265,7 +252,7 @@ fn recv_timeout_is_bounded_without_a_peer() {
 #[test]
 fn realtime_reader_takes_the_newest_sample() {
     let inst = instance("latest");
-    let node = ipc_node("test-latest");
+    let node = test_node("test-latest");
     let plant = PlantLink::plant(&node, &inst, WaitMode::BusyPoll).unwrap();
     let fsw = FswLink::fsw(&node, &inst, WaitMode::BusyPoll).unwrap();
     // More than the subscriber buffer: safe overflow drops the oldest, the publisher never blocks.
@@ -280,7 +267,7 @@ fn realtime_reader_takes_the_newest_sample() {
 #[test]
 fn housekeeping_round_trip() {
     let inst = instance("hk");
-    let node = ipc_node("test-hk");
+    let node = test_node("test-hk");
     let publisher = ipc::housekeeping_publisher(&node, &inst).unwrap();
     let subscriber = ipc::housekeeping_subscriber(&node, &inst).unwrap();
     let mut hk = Housekeeping {
@@ -303,7 +290,7 @@ fn housekeeping_round_trip() {
 
 #[test]
 fn instance_ids_are_validated() {
-    let node = ipc_node("test-ids");
+    let node = test_node("test-ids");
     for (bad, want) in [
         ("", InstanceIdError::Empty),
         (
@@ -383,7 +370,7 @@ fn mismatched_payload_type_is_refused() {
         seq: u64,
     }
     let inst = instance("types");
-    let node = ipc_node("test-types");
+    let node = test_node("test-types");
     let _current = ipc::open_plant_state(&node, &inst).unwrap();
     let err = ipc::open_pubsub::<_, OldPlantState>(&node, &inst, Channel::PlantState)
         .expect_err("old layout refused");
@@ -414,7 +401,7 @@ fn a_ground_command_v2_sender_is_refused_by_type_name() {
         "fluxpin::GroundCommandV3"
     );
     let inst = instance("cmdv2");
-    let node = ipc_node("test-cmdv2");
+    let node = test_node("test-cmdv2");
     let _current =
         ipc::open_pubsub::<_, interfaces::GroundCommand>(&node, &inst, Channel::GroundCommand)
             .unwrap();
@@ -501,7 +488,7 @@ fn child_fsw_holder() {
     let Ok(inst) = std::env::var(CHILD_ENV) else {
         return;
     };
-    let node = ipc_node("test-child-fsw");
+    let node = test_node("test-child-fsw");
     let _link = FswLink::fsw(&node, &inst, WaitMode::Event).expect("child fsw");
     println!("CHILD-READY");
     thread::sleep(Duration::from_secs(30));
@@ -594,7 +581,7 @@ fn thread_cpu_time() -> Duration {
 /// another thread ends a long wait at once, carrying its event id.
 #[test]
 fn a_blocked_event_wait_sleeps_and_a_notification_wakes_it() {
-    let node = ipc_node("test-futex-listener");
+    let node = test_node("test-futex-listener");
     let inst = instance("futex");
     let events = ipc::open_events(&node, &inst, Channel::PlantState).unwrap();
     let listener = events.listener_builder().create().unwrap();
@@ -618,7 +605,7 @@ fn a_blocked_event_wait_sleeps_and_a_notification_wakes_it() {
 
     let notifier_inst = inst.clone();
     let notifier = thread::spawn(move || {
-        let node = ipc_node("test-futex-notifier");
+        let node = test_node("test-futex-notifier");
         let events = ipc::open_events(&node, &notifier_inst, Channel::PlantState).unwrap();
         let notifier = events.notifier_builder().create().unwrap();
         thread::sleep(Duration::from_millis(50));

@@ -348,36 +348,34 @@ mod tests {
         d
     }
 
-    fn write_tmp_path(name: &str) -> PathBuf {
-        std::env::temp_dir().join(format!("fsw-board-{}-{name}", std::process::id()))
-    }
-
-    fn write_tmp(name: &str, bytes: &[u8]) -> PathBuf {
-        let p = write_tmp_path(name);
+    /// [`elf_text_bytes`] of `bytes` written to a temp file named `name`, removed again.
+    fn text_bytes_of(name: &str, bytes: &[u8]) -> Result<u64, String> {
+        let p = std::env::temp_dir().join(format!("fsw-board-{}-{name}", std::process::id()));
         std::fs::write(&p, bytes).unwrap();
-        p
+        let got = elf_text_bytes(&p);
+        let _ = std::fs::remove_file(&p);
+        got
     }
 
     #[test]
     fn reads_the_text_section_size_and_names_what_is_wrong() {
-        let p = write_tmp("ok.elf", &elf(12345, true));
-        assert_eq!(elf_text_bytes(&p), Ok(12345));
-        let p = write_tmp("notext.elf", &elf(12345, false));
-        assert_eq!(elf_text_bytes(&p), Err("no .text section".into()));
+        assert_eq!(text_bytes_of("ok.elf", &elf(12345, true)), Ok(12345));
+        assert_eq!(
+            text_bytes_of("notext.elf", &elf(12345, false)),
+            Err("no .text section".into())
+        );
         let mut cut = elf(1, true);
         cut.truncate(0x34 + 30);
-        let p = write_tmp("cut.elf", &cut);
         assert_eq!(
-            elf_text_bytes(&p),
+            text_bytes_of("cut.elf", &cut),
             Err("truncated ELF section table".into())
         );
         let mut elf64 = elf(1, true);
         elf64[4] = 2;
-        let p = write_tmp("64.elf", &elf64);
-        assert_eq!(elf_text_bytes(&p), Err("not a 32-bit ELF file".into()));
-        for name in ["ok.elf", "notext.elf", "cut.elf", "64.elf"] {
-            let _ = std::fs::remove_file(write_tmp_path(name));
-        }
+        assert_eq!(
+            text_bytes_of("64.elf", &elf64),
+            Err("not a 32-bit ELF file".into())
+        );
     }
 
     #[test]

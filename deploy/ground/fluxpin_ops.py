@@ -15,7 +15,10 @@ step named.
 
 Command line of every procedure: `--yamcs HOST:PORT` (default 127.0.0.1 and
 FLUXPIN_YAMCS_HTTP_PORT or 8090: the Yamcs `sil ground up` starts), `--instance NAME`
-(default `fluxpin`). `sil ground procedure NAME` runs one with the Yamcs venv's python.
+(default `fluxpin`), and `--set NAME=VALUE` (repeatable) for the parameters a procedure
+declares with their defaults (`Procedure.main(__doc__, run, {"hold_s": 60.0})`, read in
+`run` as `p.param("hold_s")`; `--help` lists them). `sil ground procedure NAME` runs one
+with the Yamcs venv's python.
 
 Telemetry is read from one realtime parameter subscription opened at start (every
 sample, with Yamcs's alarm evaluation); commands go through one command connection, so
@@ -62,6 +65,7 @@ class Procedure:
         self.step_no = 0
         self.t0 = time.monotonic()
         self.names = []
+        self.params = {}
 
     # --- telemetry -------------------------------------------------------------------
 
@@ -243,22 +247,49 @@ class Procedure:
         print(f"PASS step {self.step_no}: {title} ({time.monotonic() - t:.1f} s): {detail}", flush=True)
         return got
 
+    def param(self, name):
+        """A declared parameter: its default, or the value `--set NAME=VALUE` gave."""
+        return self.params[name]
+
     @staticmethod
-    def main(doc, run):
-        """Parses the command line, runs `run(p)`, prints the verdict and exits."""
+    def main(doc, run, params=None):
+        """Parses the command line, runs `run(p)`, prints the verdict and exits.
+
+        `params`: the procedure's parameters and their defaults (numbers), which
+        `--set NAME=VALUE` overrides; an unknown name or a value that is not a number
+        exits 2 naming it."""
+        params = dict(params or {})
         title = os.path.splitext(os.path.basename(sys.argv[0]))[0]
         port = os.environ.get("FLUXPIN_YAMCS_HTTP_PORT", "8090")
+        listed = ", ".join(f"{k}={v:g}" for k, v in params.items()) or "none"
         ap = argparse.ArgumentParser(prog=title, description=doc)
         ap.add_argument("--yamcs", default=f"127.0.0.1:{port}", help="Yamcs HOST:PORT")
         ap.add_argument("--instance", default="fluxpin", help="Yamcs instance")
+        ap.add_argument(
+            "--set",
+            action="append",
+            default=[],
+            metavar="NAME=VALUE",
+            help=f"a parameter of this procedure (defaults: {listed})",
+        )
         a = ap.parse_args()
+        for item in a.set:
+            name, eq, value = item.partition("=")
+            if not eq or name not in params:
+                ap.error(f"--set {item}: no parameter {name!r} (this procedure has: {listed})")
+            try:
+                params[name] = float(value)
+            except ValueError:
+                ap.error(f"--set {item}: {value!r} is not a number")
         url = a.yamcs.split("://", 1)[-1].rstrip("/")
-        print(f"procedure {title} against {url} instance {a.instance}", flush=True)
+        shown = "".join(f" {k}={v:g}" for k, v in params.items())
+        print(f"procedure {title} against {url} instance {a.instance}{shown}", flush=True)
         try:
             p = Procedure(url, a.instance, title)
         except Exception as e:
             print(f"FAIL step 0: connect to Yamcs at {url}: {e}", flush=True)
             os._exit(1)
+        p.params = params
         run(p)
         print(f"procedure {title}: PASSED, {p.step_no} steps in {time.monotonic() - p.t0:.1f} s", flush=True)
         # A subscription's cancel blocks for seconds: the process ends without it.

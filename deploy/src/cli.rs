@@ -107,9 +107,10 @@ Usage:
         A local Yamcs (from PyPI; needs Java 17) with Fluxpin's XTCE database
         and links: TM udp 10015, TC udp 10025, web http://127.0.0.1:8090.
         `down` stops only the server `up` started. See deploy/ground/.
-  sil ground procedure NAME [--yamcs HOST:PORT] [--instance NAME]
+  sil ground procedure NAME [--yamcs HOST:PORT] [--instance NAME] [--set K=V]...
         Run one operations procedure of deploy/ground/procedures/ against a
         running pair through that Yamcs; exit 0 passed, 1 a step failed.
+        --set K=V gives one of its parameters (its --help lists them).
   sil --help | -h | help [VERB]
   sil --version
 

@@ -1,10 +1,12 @@
 #!/usr/bin/env python3
-"""At the far equilibrium, a set_target 0.7003 m time-tagged 30 s ahead: accepted into
-the on-board schedule, not flown before its time, completed at it, and then rho held
-within 0.1 mm of the new target for 60 s.
+"""At the far equilibrium, a set_target 0.7003 m time-tagged ahead_s (30 s) ahead:
+accepted into the on-board schedule, not flown before its time, completed at it, and
+then rho held within 0.1 mm of the new target for hold_s (60 s).
 
 Needs a pair flying the far equilibrium in real time with [ground] tc_udp and tm_udp
-pointed at this Yamcs (e.g. deploy/scenarios/ground-far-realtime.toml), 150 s or more.
+pointed at this Yamcs (e.g. deploy/scenarios/ground-far-realtime.toml) for ahead_s +
+hold_s + about 60 s (the reference's ramp and the settling): 150 s or more with the
+defaults. `--set ahead_s=10 --set hold_s=20` shortens both.
 """
 import os
 import sys
@@ -13,12 +15,12 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from fluxpin_ops import Procedure, StepFailed  # noqa: E402
 
 TARGET_M = 0.7003
-AHEAD_S = 30.0
 HOLD_M = 1e-4
-HOLD_S = 60.0
+PARAMS = {"ahead_s": 30.0, "hold_s": 60.0}
 
 
 def run(p):
+    ahead_s, hold_s = p.param("ahead_s"), p.param("hold_s")
     p.watch(["t_run_s", "mode", "rho_m", "rho_ref_m"])
 
     def far():
@@ -33,14 +35,14 @@ def run(p):
     at = {}
 
     def schedule():
-        at["t"] = p.fsw_time_s() + AHEAD_S
+        at["t"] = p.fsw_time_s() + ahead_s
         c = p.send_and_await_acceptance(
             "set_target", {"rho_m": TARGET_M, "rate_m_s": 0.0, "exec_time_s": at["t"]}
         )
         at["cmd"] = c
         return f"exec_time_s {at['t']:.3f}: {c.attributes.get('Verifier_Accepted_Status')}"
 
-    p.step(f"set_target {TARGET_M} m scheduled {AHEAD_S:g} s ahead is accepted", schedule)
+    p.step(f"set_target {TARGET_M} m scheduled {ahead_s:g} s ahead is accepted", schedule)
     p.step(
         "the reference holds until the command's time",
         lambda: p.hold_parameter(
@@ -49,7 +51,7 @@ def run(p):
     )
     p.step(
         "the command completes at its time",
-        lambda: p.await_completion(at["cmd"], "set_target", AHEAD_S + 15.0),
+        lambda: p.await_completion(at["cmd"], "set_target", ahead_s + 15.0),
     )
 
     def executed_on_time():
@@ -78,9 +80,9 @@ def run(p):
         ),
     )
     p.step(
-        f"rho stays within {HOLD_M * 1e3:g} mm for {HOLD_S:g} s",
-        lambda: p.hold_parameter("rho_m", near, HOLD_S, f"within {HOLD_M * 1e3:g} mm of {TARGET_M}"),
+        f"rho stays within {HOLD_M * 1e3:g} mm for {hold_s:g} s",
+        lambda: p.hold_parameter("rho_m", near, hold_s, f"within {HOLD_M * 1e3:g} mm of {TARGET_M}"),
     )
 
 
-Procedure.main(__doc__, run)
+Procedure.main(__doc__, run, PARAMS)

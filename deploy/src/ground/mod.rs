@@ -14,11 +14,12 @@
 use std::path::PathBuf;
 
 /// Usage text.
-pub const USAGE: &str = "usage: sil ground up | down | status | install\n       sil ground procedure NAME|FILE.py [--yamcs HOST:PORT] [--instance NAME]";
+pub const USAGE: &str = "usage: sil ground up | down | status | install\n       sil ground procedure NAME|FILE.py [--yamcs HOST:PORT] [--instance NAME] [--set NAME=VALUE]...";
 
 /// `sil ground procedure --help`.
 const PROCEDURE_HELP: &str =
     "usage: sil ground procedure NAME|FILE.py [--yamcs HOST:PORT] [--instance NAME]
+                           [--set NAME=VALUE]...
 
 Runs one operations procedure against a running pair through Yamcs: each step sends
 telecommands and waits on their command-history stages, or asserts telemetry with a
@@ -30,6 +31,8 @@ the first failed step (named in the report), 2 a bad command line.
   --yamcs H:P      Yamcs's HTTP address (default 127.0.0.1 and FLUXPIN_YAMCS_HTTP_PORT
                    or 8090: the Yamcs `sil ground up` starts)
   --instance NAME  the Yamcs instance (default fluxpin)
+  --set NAME=VALUE one of the procedure's parameters (its --help lists them and their
+                   defaults: deploy/ground/yamcs-ctl.sh python FILE.py --help); repeatable
 ";
 
 fn procedures_dir(script: &std::path::Path) -> PathBuf {
@@ -68,22 +71,13 @@ fn procedure(script: &std::path::Path, args: &[String]) -> i32 {
         eprintln!("sil ground: procedure needs a NAME (sil ground procedure --help lists them)");
         return crate::EXIT_USAGE;
     };
-    let mut opts = Vec::new();
-    let mut it = rest.iter();
-    while let Some(a) = it.next() {
-        match (a.as_str(), it.next()) {
-            ("--yamcs" | "--instance", Some(v)) => {
-                opts.push(a.clone());
-                opts.push(v.clone());
-            }
-            (other, _) => {
-                eprintln!(
-                    "sil ground procedure: unknown or incomplete option `{other}` (try --help)"
-                );
-                return crate::EXIT_USAGE;
-            }
+    let opts = match procedure_opts(rest) {
+        Ok(o) => o,
+        Err(other) => {
+            eprintln!("sil ground procedure: unknown or incomplete option `{other}` (try --help)");
+            return crate::EXIT_USAGE;
         }
-    }
+    };
     let file = if name.ends_with(".py") {
         PathBuf::from(name)
     } else {
@@ -110,6 +104,24 @@ fn procedure(script: &std::path::Path, args: &[String]) -> i32 {
             crate::EXIT_FAILED
         }
     }
+}
+
+/// The options a procedure is run with, as given; `Err` names the first that is unknown
+/// or lacks its value. `--set`'s NAME=VALUE is the procedure's to judge (it knows its
+/// parameters).
+fn procedure_opts(rest: &[String]) -> Result<Vec<String>, String> {
+    let mut opts = Vec::new();
+    let mut it = rest.iter();
+    while let Some(a) = it.next() {
+        match (a.as_str(), it.next()) {
+            ("--yamcs" | "--instance" | "--set", Some(v)) => {
+                opts.push(a.clone());
+                opts.push(v.clone());
+            }
+            (other, _) => return Err(other.to_string()),
+        }
+    }
+    Ok(opts)
 }
 
 /// The control script: `FLUXPIN_YAMCS_CTL`, else `deploy/ground/yamcs-ctl.sh` under the
@@ -149,5 +161,29 @@ pub fn ground_verb(args: &[String]) -> i32 {
             eprintln!("sil ground: cannot run bash {}: {e}", script.display());
             crate::EXIT_FAILED
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::procedure_opts;
+
+    fn words(a: &[&str]) -> Vec<String> {
+        a.iter().map(|s| s.to_string()).collect()
+    }
+
+    #[test]
+    fn procedure_options_pass_through_and_the_first_bad_one_is_named() {
+        let given = words(&["--set", "hold_s=20", "--yamcs", "h:1", "--set", "ahead_s=5"]);
+        assert_eq!(procedure_opts(&given), Ok(given.clone()));
+        assert_eq!(procedure_opts(&[]), Ok(vec![]));
+        assert_eq!(
+            procedure_opts(&words(&["--yamcs", "h:1", "--set"])),
+            Err("--set".to_string())
+        );
+        assert_eq!(
+            procedure_opts(&words(&["--hold", "20"])),
+            Err("--hold".to_string())
+        );
     }
 }

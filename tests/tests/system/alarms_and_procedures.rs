@@ -4,9 +4,12 @@
 //! set_target at the far equilibrium, a refusal with the fsw's reason, the mode alarm at
 //! the near one), while a procedure with a wrong expectation fails at that step, named.
 //!
-//! Its runs are real time (160 s far, 25 s near) behind a Yamcs start: minutes of wall
-//! clock at little CPU. libtest starts tests in name order, and this module's name sorts
-//! first, so that those minutes pass beside the CPU-bound tests instead of after them.
+//! Its runs are real time (100 s far, 12 s near) behind a Yamcs start: two minutes of
+//! wall clock at little CPU, the longest test of the system binary. The far procedure
+//! runs with `ahead_s=10` and `hold_s=20` (its defaults are 30 s and 60 s: the same
+//! steps, each checked as strictly, in less than half the wall clock). libtest starts
+//! tests in name order, and this module's name sorts first, so that those minutes pass
+//! beside the CPU-bound tests instead of after them.
 //! Java 17 and the venv of `deploy/ground/yamcs-ctl.sh` are needed: missing, the test
 //! skips with the reason, unless FLUXPIN_GROUND_REQUIRED=1 (.ci/run), where it fails.
 
@@ -88,12 +91,27 @@ fn operations_procedures_pass_through_yamcs_and_a_wrong_expectation_fails_at_its
     // procedure whose expectation is wrong.
     let far = dir.join("far");
     let sil = fly(
-        write_scenario(&dir, "far", &far_rt(y.tm, y.tc, 160.0)),
+        write_scenario(&dir, "far", &far_rt(y.tm, y.tc, 100.0)),
         far.clone(),
     );
-    let (code, a) = y.procedure("far_scheduled_set_target");
+    // A parameter the procedure does not have is refused by name before it connects.
+    let (code, bad) = y.procedure_with("far_scheduled_set_target", &["--set", "hold=20"]);
+    assert_eq!(code, 2, "{bad}");
+    assert!(
+        bad.contains("no parameter 'hold'") && bad.contains("ahead_s=30, hold_s=60"),
+        "{bad}"
+    );
+    let (code, a) = y.procedure_with(
+        "far_scheduled_set_target",
+        &["--set", "ahead_s=10", "--set", "hold_s=20"],
+    );
     assert_eq!(code, 0, "{a}");
-    assert!(a.contains("PASSED"), "{a}");
+    assert!(
+        a.contains("PASSED")
+            && a.contains("scheduled 10 s ahead is accepted")
+            && a.contains("for 20 s"),
+        "{a}"
+    );
     let (code, b) = y.procedure("rejected_command_reason");
     assert_eq!(code, 0, "{b}");
     let wrong = dir.join("wrong_reason.py");
@@ -151,7 +169,7 @@ fn operations_procedures_pass_through_yamcs_and_a_wrong_expectation_fails_at_its
     // set_mode regulate.
     let near = dir.join("near");
     let sil = fly(
-        write_scenario(&dir, "near", &rt_scenario(y.tm, y.tc, 25.0)),
+        write_scenario(&dir, "near", &rt_scenario(y.tm, y.tc, 12.0)),
         near.clone(),
     );
     let (code, c) = y.procedure("safehold_mode_alarm");

@@ -100,10 +100,16 @@ impl Yamcs {
     /// `sil ground procedure NAME --yamcs ...`: its exit code and its report (stdout and
     /// stderr).
     pub(crate) fn procedure(&self, name: &str) -> (i32, String) {
+        self.procedure_with(name, &[])
+    }
+
+    /// [`Yamcs::procedure`] with more options (`--set NAME=VALUE`).
+    pub(crate) fn procedure_with(&self, name: &str, more: &[&str]) -> (i32, String) {
         let o = Command::new(fluxpin_tests::bin("sil"))
             .args(["ground", "procedure", name, "--yamcs"])
             .arg(format!("127.0.0.1:{}", self.http))
             .args(["--instance", "fluxpin"])
+            .args(more)
             .envs(self.env.iter().map(|(a, b)| (a, b)))
             .output()
             .expect("sil starts");

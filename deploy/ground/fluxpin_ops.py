@@ -47,7 +47,7 @@ class StepFailed(Exception):
 
 
 class Procedure:
-    def __init__(self, url, instance, title):
+    def __init__(self, url, instance, title, params=None):
         from yamcs.client import YamcsClient
 
         self.title = title
@@ -65,7 +65,7 @@ class Procedure:
         self.step_no = 0
         self.t0 = time.monotonic()
         self.names = []
-        self.params = {}
+        self.params = dict(params or {})
 
     # --- telemetry -------------------------------------------------------------------
 
@@ -285,11 +285,10 @@ class Procedure:
         shown = "".join(f" {k}={v:g}" for k, v in params.items())
         print(f"procedure {title} against {url} instance {a.instance}{shown}", flush=True)
         try:
-            p = Procedure(url, a.instance, title)
+            p = Procedure(url, a.instance, title, params)
         except Exception as e:
             print(f"FAIL step 0: connect to Yamcs at {url}: {e}", flush=True)
             os._exit(1)
-        p.params = params
         run(p)
         print(f"procedure {title}: PASSED, {p.step_no} steps in {time.monotonic() - p.t0:.1f} s", flush=True)
         # A subscription's cancel blocks for seconds: the process ends without it.

@@ -306,7 +306,7 @@ mod tests {
     use super::*;
 
     fn p(args: &[&str]) -> std::result::Result<Command, String> {
-        parse(&args.iter().map(|s| s.to_string()).collect::<Vec<_>>()).map_err(|e| {
+        parse(&crate::words(args)).map_err(|e| {
             assert_eq!(e.exit_code(), EXIT_USAGE, "{e}");
             e.to_string()
         })

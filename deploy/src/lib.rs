@@ -1,13 +1,15 @@
 //! The `sil` launcher: runs `plant-sim` and `fsw` side by side on a fresh
 //! instance id, supervises both, and turns the run into files a person reads.
 //!
-//! Layers (a verb depends on [`core`] and never on another verb):
-//! - [`core`]: instance ids, finding the child programs, the one launcher
-//!   ([`core::launch`]: every child process is started there), progress,
-//!   telemetry reading, the run plots.
+//! Layers (a verb depends on [`launcher`] and [`report`] and never on another verb):
+//! - [`launcher`]: instance ids, finding the child programs, the one launcher
+//!   ([`launcher::launch`]: every child process is started there), the board (QEMU and
+//!   its bridge), progress, error text;
+//! - [`report`]: reading a run's files (telemetry, the navigation figures) and its plots;
 //! - one module per verb: [`run`] (`sil run`), [`overlay`] (`sil overlay`),
 //!   [`bench`] (`sil bench` and its hidden peer), [`campaign`] (`sil campaign`
-//!   and `sil campaign-merge`), [`cmd`] (`sil cmd`), [`ground`] (`sil ground`).
+//!   and `sil campaign-merge`), [`cmd`] (`sil cmd`), [`ground`] (`sil ground`),
+//!   [`replay`] (`sil replay`).
 //! - [`cli`]: the argument parser and the dispatch to the verbs.
 //!
 //! Output files of one run (in `--out DIR`, default `out/<scenario-stem>`):
@@ -36,3 +38,9 @@ pub const EXIT_USAGE: i32 = 2;
 pub const EXIT_FAILED: i32 = 1;
 /// Exit code after Ctrl-C (SIGINT).
 pub const EXIT_INTERRUPTED: i32 = 130;
+
+/// Command-line words as the parsers take them (the unit tests' argument lists).
+#[cfg(test)]
+pub(crate) fn words(a: &[&str]) -> Vec<String> {
+    a.iter().map(|s| s.to_string()).collect()
+}

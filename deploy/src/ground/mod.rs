@@ -167,10 +167,7 @@ pub fn ground_verb(args: &[String]) -> i32 {
 #[cfg(test)]
 mod tests {
     use super::procedure_opts;
-
-    fn words(a: &[&str]) -> Vec<String> {
-        a.iter().map(|s| s.to_string()).collect()
-    }
+    use crate::words;
 
     #[test]
     fn procedure_options_pass_through_and_the_first_bad_one_is_named() {

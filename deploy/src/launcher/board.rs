@@ -579,10 +579,7 @@ pub fn qemu_program(elf: &Path, link: &LinkSetup, log: &Path) -> Result<Program>
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn s(v: &[&str]) -> Vec<String> {
-        v.iter().map(|x| x.to_string()).collect()
-    }
+    use crate::words as s;
 
     #[test]
     fn fsw_target_is_taken_out_and_checked() {

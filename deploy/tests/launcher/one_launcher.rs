@@ -410,7 +410,7 @@ fn no_verb_imports_a_sibling_verb() {
     assert!(scanned >= 10, "only {scanned} files under the verb folders");
     assert!(
         bad.is_empty(),
-        "a verb imports a sibling verb (move what they share into deploy/src/core):\n{}",
+        "a verb imports a sibling verb (move what they share into deploy/src/launcher or deploy/src/report):\n{}",
         bad.join("\n")
     );
 }

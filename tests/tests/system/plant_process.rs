@@ -61,7 +61,7 @@ impl Drop for TempDir {
     }
 }
 
-/// The child plant-sim, started by the one launcher (deploy's `core::launch`);
+/// The child plant-sim, started by the one launcher (deploy's `launcher::launch`);
 /// SIGTERM then SIGKILL on drop if it still runs.
 struct PlantChild {
     child: Option<GroupChild>,

@@ -32,9 +32,9 @@ fn filter_from(value: Option<&str>) -> Result<Targets, (String, String)> {
     }
 }
 
-/// Installs the stderr subscriber with [`filter_from_env`] unless one is installed
-/// already; `show_target` prints each event's module path. Colour only on a terminal:
-/// under `sil` stderr is a log file read by people and tools.
+/// Installs the stderr subscriber with the `RUST_LOG` filter (the module doc) unless one
+/// is installed already; `show_target` prints each event's module path. Colour only on a
+/// terminal: under `sil` stderr is a log file read by people and tools.
 pub fn init_stderr(program: &str, show_target: bool) {
     use tracing_subscriber::layer::SubscriberExt;
     use tracing_subscriber::util::SubscriberInitExt;

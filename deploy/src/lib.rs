@@ -7,7 +7,7 @@
 //!   its bridge), progress, error text;
 //! - [`report`]: reading a run's files (telemetry, the navigation figures) and its plots;
 //! - one module per verb: [`run`] (`sil run`), [`overlay`] (`sil overlay`),
-//!   [`bench`] (`sil bench` and its hidden peer), [`campaign`] (`sil campaign`
+//!   [`bench`](mod@bench) (`sil bench` and its hidden peer), [`campaign`] (`sil campaign`
 //!   and `sil campaign-merge`), [`cmd`] (`sil cmd`), [`ground`] (`sil ground`),
 //!   [`replay`] (`sil replay`).
 //! - [`cli`]: the argument parser and the dispatch to the verbs.

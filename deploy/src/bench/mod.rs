@@ -18,10 +18,10 @@
 //!    and overruns from its timing.csv.
 //! 6. The scipy baseline (`deploy/bench/scipy_baseline.py`), if python3 and scipy are there.
 //!
-//! One file per section: [`machine`] (the host, first), [`in_process`] (1), [`pairs`]
-//! (2, 3), [`floors`] (2b), [`binaries`] (4), [`default_run`] (4b), [`frozen_image`] (4c),
-//! [`replay`] (4d), [`realtime`] (5, 5b),
-//! [`python`] (6); this file holds the options, the order and the summary.
+//! One file per section: `machine.rs` (the host, first), `in_process.rs` (1), `pairs.rs`
+//! (2, 3), `floors.rs` (2b), `binaries.rs` (4), `default_run.rs` (4b), `frozen_image.rs`
+//! (4c), `replay.rs` (4d), `realtime.rs` (5, 5b), `python.rs` (6); this file holds the
+//! options, the order and the summary.
 //!
 //! No figure is checked against a target here: a slow machine prints slow numbers.
 //! Every child (the peers, the real binaries) is started by the one launcher

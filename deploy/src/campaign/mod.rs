@@ -5,7 +5,7 @@
 //! - [`rng`]: SplitMix64, run seeds and key streams (Seeds below);
 //! - [`dist`]: the distributions and their parsing;
 //! - [`keys`]: which keys may be dispersed and where each one is written;
-//! - [`file`]: the campaign file, its base scenario, and drawing one run;
+//! - [`file`](mod@file): the campaign file, its base scenario, and drawing one run;
 //! - [`shard`]: `--shard K/N`;
 //! - [`args`]: the command lines of `sil campaign` and `sil campaign-merge`;
 //! - [`exec`]: running the pairs through the launcher on a worker pool;

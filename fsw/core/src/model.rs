@@ -517,7 +517,7 @@ impl Shape {
 /// Hence u1_dot falls to a single minimum at s_min and rises after: at most two roots, the
 /// near one in [d0, s_min] and the far one in [s_min, s_max], however close together.
 /// Each is found by Newton's method safeguarded by bisection on the closed forms of
-/// [`Shape`], then settled on the exact residual [`u1_dot_at_rest_m_s2`]: bisected to two
+/// `Shape`, then settled on the exact residual [`u1_dot_at_rest_m_s2`]: bisected to two
 /// adjacent floating-point numbers of rho with a sign change between them, and the one of
 /// the two with the smaller |residual| is returned (ties to the smaller rho). That is the
 /// rule the earlier 20 000-point scan ended with, so the roots are the same numbers bit for

@@ -16,7 +16,7 @@
 //! as `1.0` and far magnitudes as `1.5e-8`, which [`push_f64`] lays out as `{}` does.
 //! The two agree on the digits but for one choice: when the value lies exactly halfway
 //! between two shortest candidates, zmij rounds to the even one and std up. Only a
-//! value whose exact decimal expansion is short can be halfway ([`may_tie`]); those
+//! value whose exact decimal expansion is short can be halfway (`may_tie`); those
 //! few (none in a trajectory but magnitudes above 2^53) go through `write!`.
 //! Integers go through `itoa` (also in the lock file). The differential tests below
 //! hold every byte to `format!`.

@@ -25,12 +25,12 @@ impl GroupChild {
         self.child.id() as i32
     }
 
-    /// The stdout pipe, once, if [`Output::Piped`].
+    /// The stdout pipe, once, if [`Output::Piped`](super::Output::Piped).
     pub fn take_stdout(&mut self) -> Option<ChildStdout> {
         self.child.stdout.take()
     }
 
-    /// The stderr pipe, once, if [`Output::Piped`].
+    /// The stderr pipe, once, if [`Output::Piped`](super::Output::Piped).
     pub fn take_stderr(&mut self) -> Option<ChildStderr> {
         self.child.stderr.take()
     }

@@ -8,10 +8,10 @@ use interfaces::messages::InstanceIdError;
 /// Which process owns a publisher; named in refusals.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Role {
-    /// The plant simulator (publishes [`PlantState`](crate::PlantState)).
+    /// The plant simulator (publishes [`PlantState`](interfaces::PlantState)).
     Plant,
-    /// The flight software (publishes [`DipoleCommand`](crate::DipoleCommand) and
-    /// [`Housekeeping`](crate::Housekeeping)).
+    /// The flight software (publishes [`DipoleCommand`](interfaces::DipoleCommand) and
+    /// [`Housekeeping`](interfaces::Housekeeping)).
     Fsw,
 }
 

@@ -26,9 +26,11 @@ fn failed(what: &str, e: impl std::fmt::Display) -> Error {
     Error::failed(what, e)
 }
 
-/// `n` round trips (after `n / 10` unrecorded) of a [`PlantState`](interfaces::PlantState) out and a
-/// [`DipoleCommand`](interfaces::DipoleCommand) back between two threads over raw iceoryx2 ports, both ends
-/// busy-polling ([`runtime::ipc::raw_pingpong`], where the iceoryx2 code is compiled).
+/// `n` round trips (after `n / 10` unrecorded) of a
+/// [`PlantState`](interfaces::PlantState) out and a
+/// [`DipoleCommand`](interfaces::DipoleCommand) back between two threads over raw
+/// iceoryx2 ports, both ends busy-polling ([`runtime::ipc::raw_pingpong`], where the
+/// iceoryx2 code is compiled).
 /// Returns each round trip's wall time, in ns.
 pub fn raw_iceoryx2_pingpong(n: usize) -> Result<Vec<f64>> {
     ipc::raw_pingpong(&instance_id_with("bench-raw"), n, ANSWER_TIMEOUT)

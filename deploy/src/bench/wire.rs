@@ -1,8 +1,8 @@
 //! The transports `sil bench` compares, and the two ends of its lockstep pair.
 //!
 //! One lockstep pair is two processes: the `sil bench` process plays the plant
-//! ([`Plant`](plant_sim::plant::Plant) from plant-sim: measure, publish state k, wait for command k,
-//! apply it, integrate one control period), and a child `sil __bench-peer`
+//! ([`Plant`](plant_sim::plant::Plant) from plant-sim: measure, publish state k, wait
+//! for command k, apply it, integrate one control period), and a child `sil __bench-peer`
 //! plays the fsw ([`Controller::step`] from fsw, answering state k at its
 //! simulated time k x period). The same two functions run over every
 //! [`TransportKind`], so a difference in cycle time is the transport's, not

@@ -1,4 +1,5 @@
-//! The `plant-sim` process: [`Plant`](crate::plant::Plant) on iceoryx2, in lockstep or real time.
+//! The `plant-sim` process: [`Plant`](crate::plant::Plant) on iceoryx2, in lockstep or
+//! real time.
 //!
 //! This module owns the process contract the launcher and the tests rely on.
 //!
